@@ -1,0 +1,403 @@
+r"""Assembly of the LPS weak form: :func:`assemble`.
+
+For u, v in a vector P1/P2 space on the meshed region Ω̂ and ξ = y − x
+(paper §2, eqs. Ldel_s_2 and Ldel_d_2 with w = 1/|ξ|², m = |B_δ|):
+
+.. math::
+    a(u,v) = a_s(u,v) + a_d(u,v),\qquad
+    a_s(u,v) = \frac{15}{2|B_\delta|}\int_{\hat\Omega}\int_{\hat\Omega\cap B_\delta(x)}
+        (\mu(x)+\mu(y))\,\frac{[\xi\cdot(u(y)-u(x))][\xi\cdot(v(y)-v(x))]}{|\xi|^4}\,dy\,dx,
+
+.. math::
+    a_d(u,v) = \int_{\hat\Omega} (\lambda-\mu)(x)\,\theta_u(x)\,\theta_v(x)\,dx,\qquad
+    \theta_u(x) = \frac{3}{|B_\delta|}\int_{\hat\Omega\cap B_\delta(x)}
+        \frac{\xi\cdot(u(y)-u(x))}{|\xi|^2}\,dy ,
+
+so that ``a(u, v) = −∫ v·(L u)`` for v vanishing on a constraint layer.  Balls
+are truncated by the mesh boundary (free surfaces, line of sight along each
+ray); ``|B_δ|`` stays the full-ball volume.
+
+Where the work happens
+----------------------
+* outer quadrature points and weights: :func:`outer_points`;
+* horizon neighbourhoods: rays walked through the mesh (:mod:`nlfem.neighbours`,
+  :func:`nlfem._kernels._walk`), computed in pass 1 (:func:`reach`) to get the
+  exact sparsity pattern, and again in pass 2 while accumulating;
+* the dilatation map θ (rows ``D(x)``) and ``K_d = Dᵀ diag(W (λ−μ)) D`` are formed
+  element by element in :func:`nlfem._kernels.assemble_rays`, never stored;
+* shear form: bond vectors expanded into x–x, x–y, y–y blocks, same kernel.
+"""
+from __future__ import annotations
+
+import os
+import threading
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import _kernels
+from .model import LPS, ball_volume, coefficient_at_points, coefficient_at_vertices, \
+    coefficient_per_element, validate_on_mesh
+from .neighbours import barycentric_maps, check_mesh, element_volumes, face_neighbours, mesh_size
+from .quadrature import gauss_legendre_01, outer_rule, sphere_rule
+
+__all__ = ["assemble", "Quadrature", "outer_points", "scalar_dofs", "element_degree",
+           "MeshData", "mesh_data"]
+
+STRATEGIES = ("rays",)
+
+
+@dataclass(frozen=True)
+class Quadrature:
+    """What to integrate with (kept separate from the model, as UFL's metadata).
+
+    Parameters
+    ----------
+    strategy
+        ``"rays"`` (default, accurate): inner integrals along rays from each outer
+        point, split exactly where the ray crosses element faces and stopped
+        exactly at δ or at the mesh boundary.
+    outer_order
+        Degree of the outer tetrahedron rule (default: 2 for P1 and P2).
+    directions
+        ``(n_theta, n_phi)`` of the spherical product rule (default (4, 8): 32 rays,
+        exact for spherical polynomials of degree 7).
+    radial_points
+        Gauss points per ray segment (default: degree + 1, exact for the
+        polynomial pieces of P1/P2 fields).
+    """
+
+    strategy: str = "rays"
+    outer_order: int | None = None
+    directions: tuple = (4, 8)
+    radial_points: int | None = None
+
+    def __post_init__(self):
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"unknown quadrature strategy {self.strategy!r}; "
+                             f"allowed: {', '.join(STRATEGIES)}")
+        d = tuple(self.directions)
+        if len(d) != 2 or any(int(v) != v or v < 1 for v in d):
+            raise ValueError(f"directions must be (n_theta, n_phi) positive integers, got {d!r}")
+        object.__setattr__(self, "directions", (int(d[0]), int(d[1])))
+        if self.outer_order is not None and (int(self.outer_order) != self.outer_order
+                                             or self.outer_order < 1):
+            raise ValueError(f"outer_order must be an integer >= 1, got {self.outer_order!r}")
+        if self.radial_points is not None and (int(self.radial_points) != self.radial_points
+                                               or self.radial_points < 1):
+            raise ValueError(f"radial_points must be an integer >= 1, got {self.radial_points!r}")
+
+
+@dataclass(frozen=True)
+class MeshData:
+    """Per-mesh data computed once and reused by every assembly on that mesh."""
+
+    A: np.ndarray          # (ne, 4, 4) barycentric maps
+    nbr: np.ndarray        # (ne, 4) face neighbours
+    vol: np.ndarray        # (ne,) volumes
+    h: float               # largest edge
+    inradius: float        # smallest inradius
+    extent: float          # largest side of the bounding box
+
+
+_MESH_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def mesh_data(mesh) -> MeshData:
+    """Topology and geometry of ``mesh`` for ray walking (cached per mesh object)."""
+    try:
+        return _MESH_CACHE[mesh]
+    except (KeyError, TypeError):
+        pass
+    check_mesh(mesh)
+    vol = element_volumes(mesh)
+    p = mesh.p[:, mesh.t]
+    area = np.zeros(mesh.t.shape[1])
+    for b in range(4):
+        o = [a for a in range(4) if a != b]
+        area += 0.5 * np.linalg.norm(np.cross(p[:, o[1]] - p[:, o[0]], p[:, o[2]] - p[:, o[0]],
+                                              axis=0), axis=0)
+    data = MeshData(A=np.ascontiguousarray(barycentric_maps(mesh)), nbr=face_neighbours(mesh),
+                    vol=vol, h=mesh_size(mesh), inradius=float((3 * vol / area).min()),
+                    extent=float((mesh.p.max(axis=1) - mesh.p.min(axis=1)).max()))
+    try:
+        _MESH_CACHE[mesh] = data
+    except TypeError:  # pragma: no cover - unhashable mesh
+        pass
+    return data
+
+
+def element_degree(basis) -> int:
+    """1 or 2 for ``ElementVector(ElementTetP1/P2)``; ValueError otherwise."""
+    import skfem
+
+    el = basis.elem
+    if not isinstance(el, skfem.ElementVector):
+        raise ValueError("nlfem.assemble needs a vector basis: "
+                         "skfem.Basis(mesh, skfem.ElementVector(skfem.ElementTetP1() or ElementTetP2()))")
+    inner = el.elem
+    if type(inner) is skfem.ElementTetP1 and el.dim == 3:
+        return 1
+    if type(inner) is skfem.ElementTetP2 and el.dim == 3:
+        return 2
+    raise ValueError(f"unsupported element {type(inner).__name__} (dim {el.dim}); "
+                     "use ElementVector(ElementTetP1()) or ElementVector(ElementTetP2()) in 3D")
+
+
+def scalar_dofs(basis) -> np.ndarray:
+    """Scalar basis-function ids per element, shape ``(nelems, nloc)``.
+
+    scikit-fem numbers the vector dofs of ``ElementVector`` as ``3 g + k``
+    (component k of scalar function g); this returns the g's and checks the layout.
+    """
+    ed = basis.element_dofs
+    g = ed[0::3] // 3
+    for k in range(3):
+        if not np.array_equal(ed[k::3], 3 * g + k):
+            raise ValueError("unexpected dof layout of the vector basis")  # pragma: no cover
+    return np.ascontiguousarray(g.T.astype(np.int64))
+
+
+def outer_points(mesh, order: int):
+    """Outer quadrature points ``X (ne, nq, 3)``, weights ``W (ne, nq)``, barycentrics ``(nq, 4)``."""
+    lamq, w = outer_rule(order)
+    p = mesh.p[:, mesh.t]                              # (3, 4, ne)
+    X = np.einsum("qb,cbe->eqc", lamq, p)
+    W = element_volumes(mesh)[:, None] * w[None, :]
+    return np.ascontiguousarray(X), np.ascontiguousarray(W), np.ascontiguousarray(lamq)
+
+
+def _coefficients(model: LPS, mesh, X):
+    """μ at element vertices (ne, 4) and λ − μ at the outer points (ne, nq), validated."""
+    ne = mesh.t.shape[1]
+    muv = coefficient_at_vertices(model.mu, mesh, "mu")
+    lamv = coefficient_at_vertices(model.lam, mesh, "lam")
+    Xc = np.transpose(X, (2, 0, 1))                    # (3, ne, nq)
+
+    def at_q(spec, name):
+        arr = coefficient_per_element(spec, ne, name)
+        if arr is not None:
+            return np.repeat(arr[:, None], X.shape[1], axis=1)
+        return coefficient_at_points(spec, Xc, name)
+
+    lamq, muq = at_q(model.lam, "lam"), at_q(model.mu, "mu")
+    validate_on_mesh(model, np.concatenate([lamv.ravel(), lamq.ravel()]),
+                     np.concatenate([muv.ravel(), muq.ravel()]))
+    return np.ascontiguousarray(muv), np.ascontiguousarray(lamq - muq)
+
+
+def _chunks(ne: int, nthreads: int, target: int | None):
+    size = target or max(16, min(2048, ne // (8 * nthreads) + 1))
+    return [(a, min(ne, a + size)) for a in range(0, ne, size)]
+
+
+def _run_threads(jobs, fn, nthreads, progress, desc):
+    """Run ``fn(worker_id, job)`` for all jobs on ``nthreads`` threads (numba releases the GIL)."""
+    results = [None] * len(jobs)
+    lock = threading.Lock()
+    nxt = [0]
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=len(jobs), desc=desc, leave=False)
+    errors = []
+
+    def worker(wid):
+        while True:
+            with lock:
+                i = nxt[0]
+                nxt[0] += 1
+            if i >= len(jobs) or errors:
+                return
+            try:
+                results[i] = fn(wid, jobs[i])
+            except BaseException as exc:  # pragma: no cover - re-raised below
+                errors.append(exc)
+                return
+            if bar is not None:
+                with lock:
+                    bar.update(1)
+
+    threads = [threading.Thread(target=worker, args=(w,)) for w in range(nthreads)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    if bar is not None:
+        bar.close()
+    if errors:
+        raise errors[0]
+    return results
+
+
+def reach(md: MeshData, edofs, X, dirs, delta, nsdofs, nthreads=None, progress=False, chunk=None):
+    """Pass 1: sorted scalar dofs reached by the rays of every element (CSR ``ptr, sets``)."""
+    ne = edofs.shape[0]
+    nthreads = nthreads or _default_threads()
+    lamq_dummy = np.zeros((X.shape[1], 4))
+    jobs = _chunks(ne, nthreads, chunk)
+    marks = [np.zeros(nsdofs, np.int64) for _ in range(nthreads)]
+    maxseg = _maxseg(md, delta)
+    fails = [0]
+
+    def run(wid, job):
+        e0, e1 = job
+        cap = (e1 - e0) * max(64, 4 * edofs.shape[1])
+        while True:
+            ptr = np.zeros(e1 - e0 + 1, np.int64)
+            buf = np.empty(cap, np.int64)
+            used, nf = _kernels.local_sets(e0, e1, md.A, md.nbr, edofs, lamq_dummy, X, dirs,
+                                           delta, marks[wid], ptr, buf, maxseg)
+            if used >= 0:
+                fails[0] += nf
+                return ptr[:-1], buf[:used].copy(), used
+            cap *= 2
+
+    res = _run_threads(jobs, run, nthreads, progress, "nlfem: horizon search")
+    if fails[0]:
+        raise RuntimeError(f"{fails[0]} rays could not be walked through the mesh "
+                           "(broken connectivity or an extremely thin element)")
+    counts = []
+    for (e0, e1), (ptr, buf, used) in zip(jobs, res):
+        counts.append(np.diff(np.append(ptr, used)))
+    cnt = np.concatenate(counts)
+    lptr = np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
+    lsets = np.concatenate([r[1] for r in res]).astype(np.int64)
+    return lptr, lsets
+
+
+def _maxseg(md: MeshData, delta: float) -> int:
+    return int(min(200000, 64 + 16 * np.ceil(delta / md.inradius)))
+
+
+def _default_threads() -> int:
+    env = os.environ.get("NLFEM_NUM_THREADS")
+    if env:
+        return max(1, int(env))
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover
+        return max(1, os.cpu_count() or 1)
+
+
+def block_pattern(nsdofs, edofs, lptr, lsets, full: bool):
+    """Block sparsity (3×3 blocks on scalar dofs) of the nonlocal form.
+
+    ``full``: all pairs within each element's reach set (dilatation couples
+    everything a ball sees); otherwise own dofs × reach set and its transpose
+    (shear form only).
+    """
+    ne, nloc = edofs.shape
+    if full:
+        rptr, rsets = lptr, lsets
+        rows = lsets
+        els = np.repeat(np.arange(ne), np.diff(lptr))
+    else:
+        rptr = np.arange(0, ne * nloc + 1, nloc, dtype=np.int64)
+        rsets = np.ascontiguousarray(edofs.ravel())
+        rows = np.concatenate([rsets, lsets])
+        els = np.concatenate([np.repeat(np.arange(ne), nloc),
+                              ne + np.repeat(np.arange(ne), np.diff(lptr))])
+    order = np.argsort(rows, kind="stable")
+    inc_el = np.ascontiguousarray(els[order].astype(np.int64))
+    inc_ptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=nsdofs))]).astype(np.int64)
+    indptr, indices = _kernels.build_pattern(nsdofs, rptr, rsets, lptr, lsets, inc_ptr, inc_el,
+                                             not full)
+    return indptr, indices
+
+
+def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | None = None,
+             directions=(4, 8), radial_points: int | None = None, quadrature: Quadrature | None = None,
+             threads: int | None = None, progress: bool = False, chunk: int | None = None
+             ) -> sp.csr_matrix:
+    r"""Stiffness matrix of the LPS weak form, ``v @ K @ u == a(u, v)``.
+
+    Parameters
+    ----------
+    basis
+        ``skfem.Basis(mesh, skfem.ElementVector(E))`` on a ``skfem.MeshTet`` with
+        ``E = ElementTetP1()`` or ``ElementTetP2()``.
+    model
+        :class:`nlfem.LPS` (horizon δ, λ, μ).
+    strategy, outer_order, directions, radial_points
+        Quadrature choices, see :class:`Quadrature` (or pass ``quadrature=``).
+    threads
+        Worker threads (default: the CPUs available; env ``NLFEM_NUM_THREADS``).
+    progress
+        Show tqdm progress bars for the two passes.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix
+        Symmetric, in scikit-fem's dof numbering (``skfem.condense`` /
+        ``skfem.solve`` work unchanged).  ``K r = 0`` for the six rigid motions
+        (every bond contribution is a rank-one ``b bᵀ`` with ``b·r = 0``).
+
+    Notes
+    -----
+    Shear form (eq. Ldel_s_2): each ray point ``y = x + r e`` contributes
+    ``15/(2|B_δ|) W ω g (μ(x)+μ(y)) b bᵀ`` with ``b = e ⊗ (φ(y) − φ(x))``
+    (the ``r²`` of the volume element cancels ``|ξ|²/|ξ|⁴``).  Dilatation
+    (eq. Ldel_d_2): ``K_d = Σ_x W (λ−μ)(x) D(x) D(x)ᵀ`` with
+    ``D(x)·u = θ_u(x)``; skipped when ``λ = μ`` everywhere.  With shared outer
+    and inner points ``a(u,u) ≥ Σ_x W κ θ_u(x)²`` for a homogeneous material
+    (Cauchy–Schwarz on the ray rule), so the discrete form is coercive whenever
+    ``κ = λ + 2μ/3 > 0``.
+    """
+    if not isinstance(model, LPS):
+        raise ValueError(f"model must be an nlfem.LPS, got {type(model).__name__}")
+    quad = quadrature or Quadrature(strategy=strategy, outer_order=outer_order,
+                                    directions=directions, radial_points=radial_points)
+    mesh = basis.mesh
+    md = mesh_data(mesh)
+    deg = element_degree(basis)
+    delta = model.horizon
+    if delta > md.extent:
+        raise ValueError(f"horizon delta={delta:g} is larger than the mesh "
+                         f"(largest bounding-box side {md.extent:g})")
+    order = quad.outer_order or 2
+    ng = quad.radial_points or (deg + 1)
+    X, Wq, lamq = outer_points(mesh, order)
+    muv, cq = _coefficients(model, mesh, X)
+    with_dil = bool(np.any(cq != 0.0))
+    edofs = scalar_dofs(basis)
+    nsdofs = basis.N // 3
+    dirs, dw = sphere_rule(*quad.directions)
+    dirs = np.ascontiguousarray(dirs)
+    dw = np.ascontiguousarray(dw)
+    gx, gw = gauss_legendre_01(ng)
+    nthreads = threads or _default_threads()
+
+    lptr, lsets = reach(md, edofs, X, dirs, delta, nsdofs, nthreads, progress, chunk)
+    indptr, indices = block_pattern(nsdofs, edofs, lptr, lsets, with_dil)
+    B = ball_volume(delta)
+    cshear, cdil = 15.0 / (2.0 * B), 3.0 / B
+    ne, nloc = edofs.shape
+    npair = nloc * (nloc + 1) // 2
+    nb = indices.shape[0]
+    datas = [np.zeros((nb, 3, 3)) for _ in range(nthreads)]
+    YYs = [np.zeros((ne, npair, 6)) for _ in range(nthreads)]
+    locs = [-np.ones(nsdofs, np.int64) for _ in range(nthreads)]
+    maxseg = _maxseg(md, delta)
+    jobs = _chunks(ne, nthreads, chunk)
+
+    def run(wid, job):
+        return _kernels.assemble_rays(job[0], job[1], md.A, md.nbr, edofs, deg, lamq, X, Wq, cq,
+                                      muv, dirs, dw, gx, gw, delta, cshear, cdil, with_dil,
+                                      lptr, lsets, indptr, indices, datas[wid], YYs[wid],
+                                      locs[wid], maxseg)
+
+    fails = _run_threads(jobs, run, nthreads, progress, "nlfem: assembly")
+    if sum(fails):
+        raise RuntimeError(f"{sum(fails)} rays could not be walked through the mesh")
+    data = datas[0]
+    YY = YYs[0]
+    for k in range(1, nthreads):
+        data += datas[k]
+        YY += YYs[k]
+    del datas, YYs
+    _kernels.scatter_yy(YY, edofs, indptr, indices, data)
+    K = sp.bsr_matrix((data, indices, indptr), shape=(3 * nsdofs, 3 * nsdofs))
+    return K.tocsr()
