@@ -83,16 +83,16 @@ def _walk(T0, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta):
 
 
 @njit(cache=True, nogil=True)
-def local_sets(e0, e1, A, nbr, edofs, lamq, X, dirs, delta, mark, out_ptr, out_buf, maxseg):
-    """Pass 1: for every element the sorted set of scalar dofs its rays reach.
+def local_sets(g0, g1, gptr, gel, A, nbr, edofs, X, dirs, delta, mark, out_ptr, out_buf, maxseg):
+    """Pass 1: for every group of outer elements the sorted set of scalar dofs its rays reach.
 
-    Writes the sets of elements ``e0..e1`` consecutively into ``out_buf``
-    (``out_ptr[k]`` = start of element ``e0 + k``), growing nothing: the caller
-    sizes ``out_buf``; returns the number of entries used, or −(k+1) when the
-    buffer ran out at element ``e0 + k``, and the number of failed walks.
+    Groups ``g0..g1`` (elements ``gel[gptr[g]:gptr[g+1]]``) are written
+    consecutively into ``out_buf`` (``out_ptr[k]`` = start of group ``g0 + k``);
+    returns the number of entries used, or −(k+1) when the buffer ran out at
+    group ``g0 + k``, and the number of failed walks.
     """
     nloc = edofs.shape[1]
-    nq = lamq.shape[0]
+    nq = X.shape[1]
     nd = dirs.shape[0]
     segT = np.empty(maxseg, np.int64)
     segr0 = np.empty(maxseg)
@@ -104,49 +104,53 @@ def local_sets(e0, e1, A, nbr, edofs, lamq, X, dirs, delta, mark, out_ptr, out_b
     touched = np.empty(out_buf.shape[0], np.int64)
     pos = 0
     fails = 0
-    for k in range(e1 - e0):
-        T = e0 + k
+    for k in range(g1 - g0):
+        G = g0 + k
         out_ptr[k] = pos
         n = 0
-        for a in range(nloc):
-            g = edofs[T, a]
-            if mark[g] == 0:
-                mark[g] = 1
-                if pos + n >= out_buf.shape[0]:
-                    for i in range(n):
-                        mark[touched[i]] = 0
-                    mark[g] = 0
-                    return -(k + 1), fails
-                touched[n] = g
-                n += 1
-        for q in range(nq):
-            for c in range(3):
-                x[c] = X[T, q, c]
-            for d in range(nd):
+        for t in range(gptr[G], gptr[G + 1]):
+            T = gel[t]
+            for a in range(nloc):
+                g = edofs[T, a]
+                if mark[g] == 0:
+                    mark[g] = 1
+                    if pos + n >= out_buf.shape[0]:
+                        for i in range(n):
+                            mark[touched[i]] = 0
+                        mark[g] = 0
+                        return -(k + 1), fails
+                    touched[n] = g
+                    n += 1
+            for q in range(nq):
                 for c in range(3):
-                    e[c] = dirs[d, c]
-                nseg, R, ok = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
-                if not ok:
-                    fails += 1
-                for s in range(nseg):
-                    Tp = segT[s]
-                    for a in range(nloc):
-                        g = edofs[Tp, a]
-                        if mark[g] == 0:
-                            mark[g] = 1
-                            if pos + n >= out_buf.shape[0]:
-                                for i in range(n):
-                                    mark[touched[i]] = 0
-                                mark[g] = 0
-                                return -(k + 1), fails
-                            touched[n] = g
-                            n += 1
+                    x[c] = X[T, q, c]
+                for d in range(nd):
+                    for c in range(3):
+                        e[c] = dirs[d, c]
+                    nseg, R, ok = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
+                    if not ok:
+                        fails += 1
+                    for s in range(nseg):
+                        if segr1[s] <= segr0[s]:
+                            continue
+                        Tp = segT[s]
+                        for a in range(nloc):
+                            g = edofs[Tp, a]
+                            if mark[g] == 0:
+                                mark[g] = 1
+                                if pos + n >= out_buf.shape[0]:
+                                    for i in range(n):
+                                        mark[touched[i]] = 0
+                                    mark[g] = 0
+                                    return -(k + 1), fails
+                                touched[n] = g
+                                n += 1
         srt = np.sort(touched[:n])
         for i in range(n):
             out_buf[pos + i] = srt[i]
             mark[srt[i]] = 0
         pos += n
-    out_ptr[e1 - e0] = pos
+    out_ptr[g1 - g0] = pos
     return pos, fails
 
 
@@ -215,20 +219,23 @@ def _find(indptr, indices, g, c):
 
 
 @njit(cache=True, nogil=True)
-def assemble_rays(e0, e1, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, dirs, dw,
+def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, dirs, dw,
                   gx, gw, delta, cshear, cdil, with_dil,
                   lptr, lsets, indptr, indices, data, YY, loc_of, maxseg):
-    """Pass 2: accumulate the shear and dilatation forms of elements ``e0..e1``.
+    """Pass 2: accumulate the shear and dilatation forms of element groups ``g0..g1``.
 
     For outer point x (weight W) of element T and ray direction e (weight ω):
 
     * shear (eq. Ldel_s_2 in weak form): every ray point y = x + r e adds
       ``cshear · W ω g (μ(x)+μ(y)) b bᵀ`` with the bond vector
       ``b = e ⊗ (φ(y) − φ(x))`` (``cshear = 15/(2|B_δ|)``); expanded into the
-      x–x, x–y and y–y blocks, the latter collected per element in ``YY``;
+      x–x, x–y (scattered per element) and y–y blocks (collected per element in ``YY``);
     * dilatation (eq. Ldel_d_2 in weak form): the row of the θ map,
-      ``D(x) = cdil Σ ω [Σ_g g r φ(y) − R²/2 φ(x)] ⊗ e`` (``cdil = 3/|B_δ|``),
-      and ``K_d += W (λ−μ)(x) D Dᵀ``.
+      ``D(x) = cdil Σ ω [Σ_g g r φ(y) − R²/2 φ(x)] ⊗ e`` (``cdil = 3/|B_δ|``);
+      the rows of all outer points of a group are kept densely over the
+      group's reach set and ``K_d += Dᵀ diag(W (λ−μ)) D`` is one BLAS product
+      per group, scattered once (groups of neighbouring elements share most of
+      their reach, so this cuts the scatter work by the group size).
 
     Returns the number of failed ray walks (0 unless the mesh is broken).
     """
@@ -254,180 +261,194 @@ def assemble_rays(e0, e1, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, dirs, dw,
     Mxx = np.empty(6)
     tx = np.empty(3)
     maxl = 0
-    for T in range(e0, e1):
-        n = lptr[T + 1] - lptr[T]
+    maxg = 0
+    for G in range(g0, g1):
+        n = lptr[G + 1] - lptr[G]
         if n > maxl:
             maxl = n
-    Kloc = np.zeros((3 * maxl, 3 * maxl))
+        m = gptr[G + 1] - gptr[G]
+        if m > maxg:
+            maxg = m
+    Krow = np.zeros((3 * nloc, 3 * maxl))
     C = np.zeros((maxl, 6))
-    Dloc = np.zeros((nq, 3 * maxl))
-    Dw = np.zeros((nq, 3 * maxl))
+    ncol = maxg * nq if with_dil else 1
+    Dloc = np.zeros((3 * maxl, ncol))
+    Dw = np.zeros((3 * maxl, ncol))
+    wc = np.zeros(ncol)
     ownloc = np.empty(nloc, np.int64)
-    isown = np.zeros(maxl, np.bool_)
     fails = 0
-    for T in range(e0, e1):
-        l0 = lptr[T]
-        n = lptr[T + 1] - l0
+    for G in range(g0, g1):
+        l0 = lptr[G]
+        n = lptr[G + 1] - l0
         for i in range(n):
             loc_of[lsets[l0 + i]] = i
-        for a in range(nloc):
-            ownloc[a] = loc_of[edofs[T, a]]
-            isown[ownloc[a]] = True
-        Kloc[:3 * n, :3 * n] = 0.0
+        mcols = (gptr[G + 1] - gptr[G]) * nq
         if with_dil:
-            Dloc[:, :3 * n] = 0.0
-        for q in range(nq):
-            W = Wq[T, q]
-            for c in range(3):
-                x[c] = X[T, q, c]
-            for c in range(4):
-                lam[c] = lamq[q, c]
-            _basis(lam, deg, phix)
-            mux = 0.0
-            for c in range(4):
-                mux += lam[c] * muv[T, c]
-            for c in range(6):
-                Mxx[c] = 0.0
-            for c in range(3):
-                tx[c] = 0.0
-            C[:n, :] = 0.0
-            for d in range(nd):
+            Dloc[:3 * n, :mcols] = 0.0
+        for t in range(gptr[G], gptr[G + 1]):
+            T = gel[t]
+            col0 = (t - gptr[G]) * nq
+            for a in range(nloc):
+                ownloc[a] = loc_of[edofs[T, a]]
+            Krow[:, :3 * n] = 0.0
+            for q in range(nq):
+                W = Wq[T, q]
                 for c in range(3):
-                    e[c] = dirs[d, c]
-                ee[0] = e[0] * e[0]
-                ee[1] = e[1] * e[1]
-                ee[2] = e[2] * e[2]
-                ee[3] = e[0] * e[1]
-                ee[4] = e[0] * e[2]
-                ee[5] = e[1] * e[2]
-                om = dw[d]
-                nseg, R, ok = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
-                if not ok:
-                    fails += 1
-                S0 = 0.0
-                for s in range(nseg):
-                    Tp = segT[s]
-                    r0 = segr0[s]
-                    L = segr1[s] - r0
-                    if L <= 0.0:
-                        continue
-                    for a in range(nloc):
-                        Cb[a] = 0.0
-                        Db[a] = 0.0
-                    for a in range(npair):
-                        P[a] = 0.0
-                    for g in range(ng):
-                        rg = r0 + L * gx[g]
-                        wg = L * gw[g] * om
-                        for c in range(4):
-                            lam[c] = alpha[s, c] + beta[s, c] * rg
-                        _basis(lam, deg, phi)
-                        muy = 0.0
-                        for c in range(4):
-                            muy += lam[c] * muv[Tp, c]
-                        sw = wg * (mux + muy)
-                        S0 += sw
+                    x[c] = X[T, q, c]
+                for c in range(4):
+                    lam[c] = lamq[q, c]
+                _basis(lam, deg, phix)
+                mux = 0.0
+                for c in range(4):
+                    mux += lam[c] * muv[T, c]
+                for c in range(6):
+                    Mxx[c] = 0.0
+                for c in range(3):
+                    tx[c] = 0.0
+                C[:n, :] = 0.0
+                Ws = cshear * W
+                for d in range(nd):
+                    for c in range(3):
+                        e[c] = dirs[d, c]
+                    ee[0] = e[0] * e[0]
+                    ee[1] = e[1] * e[1]
+                    ee[2] = e[2] * e[2]
+                    ee[3] = e[0] * e[1]
+                    ee[4] = e[0] * e[2]
+                    ee[5] = e[1] * e[2]
+                    om = dw[d]
+                    nseg, R, ok = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
+                    if not ok:
+                        fails += 1
+                    S0 = 0.0
+                    for s in range(nseg):
+                        Tp = segT[s]
+                        r0 = segr0[s]
+                        L = segr1[s] - r0
+                        if L <= 0.0:
+                            continue
+                        for a in range(nloc):
+                            Cb[a] = 0.0
+                            Db[a] = 0.0
+                        for a in range(npair):
+                            P[a] = 0.0
+                        for g in range(ng):
+                            rg = r0 + L * gx[g]
+                            wg = L * gw[g] * om
+                            for c in range(4):
+                                lam[c] = alpha[s, c] + beta[s, c] * rg
+                            _basis(lam, deg, phi)
+                            muy = 0.0
+                            for c in range(4):
+                                muy += lam[c] * muv[Tp, c]
+                            sw = wg * (mux + muy)
+                            S0 += sw
+                            k = 0
+                            for a in range(nloc):
+                                Cb[a] += sw * phi[a]
+                                Db[a] += wg * rg * phi[a]
+                                sa = sw * phi[a]
+                                for b in range(a, nloc):
+                                    P[k] += sa * phi[b]
+                                    k += 1
+                        for a in range(nloc):
+                            j = loc_of[edofs[Tp, a]]
+                            for c in range(6):
+                                C[j, c] += Cb[a] * ee[c]
+                            if with_dil:
+                                for c in range(3):
+                                    Dloc[3 * j + c, col0 + q] += cdil * Db[a] * e[c]
                         k = 0
                         for a in range(nloc):
-                            Cb[a] += sw * phi[a]
-                            Db[a] += wg * rg * phi[a]
-                            sa = sw * phi[a]
                             for b in range(a, nloc):
-                                P[k] += sa * phi[b]
+                                f = Ws * P[k]
+                                for c in range(6):
+                                    YY[Tp, k, c] += f * ee[c]
                                 k += 1
-                    for a in range(nloc):
-                        j = loc_of[edofs[Tp, a]]
-                        for c in range(6):
-                            C[j, c] += Cb[a] * ee[c]
-                        if with_dil:
-                            for c in range(3):
-                                Dloc[q, 3 * j + c] += cdil * Db[a] * e[c]
-                    Ws = cshear * W
-                    k = 0
-                    for a in range(nloc):
-                        for b in range(a, nloc):
-                            for c in range(6):
-                                YY[Tp, k, c] += Ws * P[k] * ee[c]
-                            k += 1
-                for c in range(6):
-                    Mxx[c] += S0 * ee[c]
-                half = 0.5 * om * R * R
-                for c in range(3):
-                    tx[c] += half * e[c]
-            Ws = cshear * W
-            # x–x block: W φ_a(x) φ_b(x) Σ ω ∫(μx+μy) e⊗e
-            for a in range(nloc):
-                ia = ownloc[a]
-                for b in range(nloc):
-                    ib = ownloc[b]
-                    f = Ws * phix[a] * phix[b]
-                    Kloc[3 * ia + 0, 3 * ib + 0] += f * Mxx[0]
-                    Kloc[3 * ia + 1, 3 * ib + 1] += f * Mxx[1]
-                    Kloc[3 * ia + 2, 3 * ib + 2] += f * Mxx[2]
-                    Kloc[3 * ia + 0, 3 * ib + 1] += f * Mxx[3]
-                    Kloc[3 * ia + 1, 3 * ib + 0] += f * Mxx[3]
-                    Kloc[3 * ia + 0, 3 * ib + 2] += f * Mxx[4]
-                    Kloc[3 * ia + 2, 3 * ib + 0] += f * Mxx[4]
-                    Kloc[3 * ia + 1, 3 * ib + 2] += f * Mxx[5]
-                    Kloc[3 * ia + 2, 3 * ib + 1] += f * Mxx[5]
-            # x–y blocks and their transposes: −W φ_a(x) C_j
-            for a in range(nloc):
-                ia = ownloc[a]
-                f = -Ws * phix[a]
-                for j in range(n):
-                    c0 = f * C[j, 0]
-                    c1 = f * C[j, 1]
-                    c2 = f * C[j, 2]
-                    c3 = f * C[j, 3]
-                    c4 = f * C[j, 4]
-                    c5 = f * C[j, 5]
-                    Kloc[3 * ia + 0, 3 * j + 0] += c0
-                    Kloc[3 * ia + 1, 3 * j + 1] += c1
-                    Kloc[3 * ia + 2, 3 * j + 2] += c2
-                    Kloc[3 * ia + 0, 3 * j + 1] += c3
-                    Kloc[3 * ia + 1, 3 * j + 0] += c3
-                    Kloc[3 * ia + 0, 3 * j + 2] += c4
-                    Kloc[3 * ia + 2, 3 * j + 0] += c4
-                    Kloc[3 * ia + 1, 3 * j + 2] += c5
-                    Kloc[3 * ia + 2, 3 * j + 1] += c5
-                    Kloc[3 * j + 0, 3 * ia + 0] += c0
-                    Kloc[3 * j + 1, 3 * ia + 1] += c1
-                    Kloc[3 * j + 2, 3 * ia + 2] += c2
-                    Kloc[3 * j + 1, 3 * ia + 0] += c3
-                    Kloc[3 * j + 0, 3 * ia + 1] += c3
-                    Kloc[3 * j + 2, 3 * ia + 0] += c4
-                    Kloc[3 * j + 0, 3 * ia + 2] += c4
-                    Kloc[3 * j + 2, 3 * ia + 1] += c5
-                    Kloc[3 * j + 1, 3 * ia + 2] += c5
-            if with_dil:
-                for a in range(nloc):
-                    ia = ownloc[a]
+                    for c in range(6):
+                        Mxx[c] += S0 * ee[c]
+                    half = 0.5 * om * R * R
                     for c in range(3):
-                        Dloc[q, 3 * ia + c] -= cdil * tx[c] * phix[a]
-        if with_dil:
-            m = 3 * n
-            for q in range(nq):
-                f = Wq[T, q] * cq[T, q]
-                for i in range(m):
-                    Dw[q, i] = f * Dloc[q, i]
-            Kloc[:m, :m] += np.dot(Dw[:, :m].T.copy(), Dloc[:, :m].copy())
-        # scatter the local dense matrix into the global block pattern
-        for i in range(n):
-            gi = lsets[l0 + i]
+                        tx[c] += half * e[c]
+                # x–x block W φ_a(x) φ_b(x) Σ ω ∫(μx+μy) e⊗e: half here, half via the mirror
+                for a in range(nloc):
+                    for b in range(nloc):
+                        ib = ownloc[b]
+                        f = 0.5 * Ws * phix[a] * phix[b]
+                        Krow[3 * a + 0, 3 * ib + 0] += f * Mxx[0]
+                        Krow[3 * a + 1, 3 * ib + 1] += f * Mxx[1]
+                        Krow[3 * a + 2, 3 * ib + 2] += f * Mxx[2]
+                        Krow[3 * a + 0, 3 * ib + 1] += f * Mxx[3]
+                        Krow[3 * a + 1, 3 * ib + 0] += f * Mxx[3]
+                        Krow[3 * a + 0, 3 * ib + 2] += f * Mxx[4]
+                        Krow[3 * a + 2, 3 * ib + 0] += f * Mxx[4]
+                        Krow[3 * a + 1, 3 * ib + 2] += f * Mxx[5]
+                        Krow[3 * a + 2, 3 * ib + 1] += f * Mxx[5]
+                # x–y blocks −W φ_a(x) C_j (the transposes are added at the scatter)
+                for a in range(nloc):
+                    f = -Ws * phix[a]
+                    for j in range(n):
+                        if C[j, 0] == 0.0 and C[j, 1] == 0.0 and C[j, 2] == 0.0:
+                            continue
+                        c3 = f * C[j, 3]
+                        c4 = f * C[j, 4]
+                        c5 = f * C[j, 5]
+                        Krow[3 * a + 0, 3 * j + 0] += f * C[j, 0]
+                        Krow[3 * a + 1, 3 * j + 1] += f * C[j, 1]
+                        Krow[3 * a + 2, 3 * j + 2] += f * C[j, 2]
+                        Krow[3 * a + 0, 3 * j + 1] += c3
+                        Krow[3 * a + 1, 3 * j + 0] += c3
+                        Krow[3 * a + 0, 3 * j + 2] += c4
+                        Krow[3 * a + 2, 3 * j + 0] += c4
+                        Krow[3 * a + 1, 3 * j + 2] += c5
+                        Krow[3 * a + 2, 3 * j + 1] += c5
+                if with_dil:
+                    for a in range(nloc):
+                        ia = ownloc[a]
+                        for c in range(3):
+                            Dloc[3 * ia + c, col0 + q] -= cdil * tx[c] * phix[a]
+            # scatter the element's shear rows (own dofs × reach) and their mirror
+            for a in range(nloc):
+                ga = edofs[T, a]
+                p = indptr[ga]
+                for j in range(n):
+                    gj = lsets[l0 + j]
+                    while indices[p] < gj:
+                        p += 1
+                    for u in range(3):
+                        for v in range(3):
+                            data[p, u, v] += Krow[3 * a + u, 3 * j + v]
             for j in range(n):
                 gj = lsets[l0 + j]
+                for a in range(nloc):
+                    p = _find(indptr, indices, gj, edofs[T, a])
+                    for u in range(3):
+                        for v in range(3):
+                            data[p, u, v] += Krow[3 * a + v, 3 * j + u]
+        if with_dil:
+            for cc in range(mcols):
+                T = gel[gptr[G] + cc // nq]
+                wc[cc] = Wq[T, cc % nq] * cq[T, cc % nq]
+            for i in range(3 * n):
+                for cc in range(mcols):
+                    Dw[i, cc] = wc[cc] * Dloc[i, cc]
+            for i in range(n):
+                gi = lsets[l0 + i]
+                p = indptr[gi]
                 s0 = 3 * i
-                t0 = 3 * j
-                # skip empty blocks cheaply (shear-only: only rows/cols of own dofs)
-                if not with_dil and not (isown[i] or isown[j]):
-                    continue
-                p = _find(indptr, indices, gi, gj)
-                for u in range(3):
-                    for v in range(3):
-                        data[p, u, v] += Kloc[s0 + u, t0 + v]
+                for j in range(n):
+                    gj = lsets[l0 + j]
+                    while indices[p] < gj:
+                        p += 1
+                    t0 = 3 * j
+                    for u in range(3):
+                        for v in range(3):
+                            acc = 0.0
+                            for cc in range(mcols):
+                                acc += Dw[s0 + u, cc] * Dloc[t0 + v, cc]
+                            data[p, u, v] += acc
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
-            isown[i] = False
     return fails
 
 

@@ -232,23 +232,42 @@ def _run_threads(jobs, fn, nthreads, progress, desc):
     return results
 
 
-def reach(md: MeshData, edofs, X, dirs, delta, nsdofs, nthreads=None, progress=False, chunk=None):
-    """Pass 1: sorted scalar dofs reached by the rays of every element (CSR ``ptr, sets``)."""
-    ne = edofs.shape[0]
+def element_groups(mesh, size: int):
+    """Groups of ``size`` neighbouring elements (Morton order of the centroids).
+
+    Returns ``(gptr, gel)``: the elements of group ``k`` are ``gel[gptr[k]:gptr[k+1]]``.
+    """
+    ne = mesh.t.shape[1]
+    c = mesh.p[:, mesh.t].mean(axis=1)
+    lo = c.min(axis=1, keepdims=True)
+    span = np.maximum(c.max(axis=1, keepdims=True) - lo, 1e-300)
+    q = np.minimum((((c - lo) / span) * 1023).astype(np.int64), 1023)
+    code = np.zeros(ne, dtype=np.int64)
+    for bit in range(10):
+        for d in range(3):
+            code |= ((q[d] >> bit) & 1) << (3 * bit + d)
+    gel = np.argsort(code, kind="stable").astype(np.int64)
+    gptr = np.append(np.arange(0, ne, size), ne).astype(np.int64)
+    return gptr, gel
+
+
+def reach(md: MeshData, edofs, X, dirs, delta, nsdofs, gptr, gel, nthreads=None,
+          progress=False, chunk=None):
+    """Pass 1: sorted scalar dofs reached by the rays of every element group (CSR ``ptr, sets``)."""
+    ngroups = gptr.shape[0] - 1
     nthreads = nthreads or _default_threads()
-    lamq_dummy = np.zeros((X.shape[1], 4))
-    jobs = _chunks(ne, nthreads, chunk)
+    jobs = _chunks(ngroups, nthreads, chunk)
     marks = [np.zeros(nsdofs, np.int64) for _ in range(nthreads)]
     maxseg = _maxseg(md, delta)
     fails = [0]
 
     def run(wid, job):
-        e0, e1 = job
-        cap = (e1 - e0) * max(64, 4 * edofs.shape[1])
+        g0, g1 = job
+        cap = int(gptr[g1] - gptr[g0]) * max(64, 4 * edofs.shape[1])
         while True:
-            ptr = np.zeros(e1 - e0 + 1, np.int64)
+            ptr = np.zeros(g1 - g0 + 1, np.int64)
             buf = np.empty(cap, np.int64)
-            used, nf = _kernels.local_sets(e0, e1, md.A, md.nbr, edofs, lamq_dummy, X, dirs,
+            used, nf = _kernels.local_sets(g0, g1, gptr, gel, md.A, md.nbr, edofs, X, dirs,
                                            delta, marks[wid], ptr, buf, maxseg)
             if used >= 0:
                 fails[0] += nf
@@ -259,10 +278,7 @@ def reach(md: MeshData, edofs, X, dirs, delta, nsdofs, nthreads=None, progress=F
     if fails[0]:
         raise RuntimeError(f"{fails[0]} rays could not be walked through the mesh "
                            "(broken connectivity or an extremely thin element)")
-    counts = []
-    for (e0, e1), (ptr, buf, used) in zip(jobs, res):
-        counts.append(np.diff(np.append(ptr, used)))
-    cnt = np.concatenate(counts)
+    cnt = np.concatenate([np.diff(np.append(ptr, used)) for ptr, _, used in res])
     lptr = np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
     lsets = np.concatenate([r[1] for r in res]).astype(np.int64)
     return lptr, lsets
@@ -282,24 +298,23 @@ def _default_threads() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def block_pattern(nsdofs, edofs, lptr, lsets, full: bool):
+def block_pattern(nsdofs, own_ptr, own_sets, lptr, lsets, full: bool):
     """Block sparsity (3×3 blocks on scalar dofs) of the nonlocal form.
 
-    ``full``: all pairs within each element's reach set (dilatation couples
+    ``full``: all pairs within each group's reach set (the dilatation couples
     everything a ball sees); otherwise own dofs × reach set and its transpose
-    (shear form only).
+    (shear form only).  ``own_ptr, own_sets``: the own dofs of each group.
     """
-    ne, nloc = edofs.shape
+    ng = lptr.shape[0] - 1
     if full:
         rptr, rsets = lptr, lsets
         rows = lsets
-        els = np.repeat(np.arange(ne), np.diff(lptr))
+        els = np.repeat(np.arange(ng), np.diff(lptr))
     else:
-        rptr = np.arange(0, ne * nloc + 1, nloc, dtype=np.int64)
-        rsets = np.ascontiguousarray(edofs.ravel())
+        rptr, rsets = own_ptr, own_sets
         rows = np.concatenate([rsets, lsets])
-        els = np.concatenate([np.repeat(np.arange(ne), nloc),
-                              ne + np.repeat(np.arange(ne), np.diff(lptr))])
+        els = np.concatenate([np.repeat(np.arange(ng), np.diff(own_ptr)),
+                              ng + np.repeat(np.arange(ng), np.diff(lptr))])
     order = np.argsort(rows, kind="stable")
     inc_el = np.ascontiguousarray(els[order].astype(np.int64))
     inc_ptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=nsdofs))]).astype(np.int64)
@@ -310,8 +325,8 @@ def block_pattern(nsdofs, edofs, lptr, lsets, full: bool):
 
 def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | None = None,
              directions=(4, 8), radial_points: int | None = None, quadrature: Quadrature | None = None,
-             threads: int | None = None, progress: bool = False, chunk: int | None = None
-             ) -> sp.csr_matrix:
+             threads: int | None = None, progress: bool = False, chunk: int | None = None,
+             group_size: int | None = None) -> sp.csr_matrix:
     r"""Stiffness matrix of the LPS weak form, ``v @ K @ u == a(u, v)``.
 
     Parameters
@@ -370,8 +385,12 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
     gx, gw = gauss_legendre_01(ng)
     nthreads = threads or _default_threads()
 
-    lptr, lsets = reach(md, edofs, X, dirs, delta, nsdofs, nthreads, progress, chunk)
-    indptr, indices = block_pattern(nsdofs, edofs, lptr, lsets, with_dil)
+    gsize = (group_size or 1) if with_dil else 1
+    gptr, gel = element_groups(mesh, gsize)
+    lptr, lsets = reach(md, edofs, X, dirs, delta, nsdofs, gptr, gel, nthreads, progress, chunk)
+    own = edofs[gel]                                   # own dofs per group (G = 1 here)
+    indptr, indices = block_pattern(nsdofs, np.arange(0, own.size + 1, own.shape[1]),
+                                    np.ascontiguousarray(own.ravel()), lptr, lsets, with_dil)
     B = ball_volume(delta)
     cshear, cdil = 15.0 / (2.0 * B), 3.0 / B
     ne, nloc = edofs.shape
@@ -381,10 +400,10 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
     YYs = [np.zeros((ne, npair, 6)) for _ in range(nthreads)]
     locs = [-np.ones(nsdofs, np.int64) for _ in range(nthreads)]
     maxseg = _maxseg(md, delta)
-    jobs = _chunks(ne, nthreads, chunk)
+    jobs = _chunks(gptr.shape[0] - 1, nthreads, chunk)
 
     def run(wid, job):
-        return _kernels.assemble_rays(job[0], job[1], md.A, md.nbr, edofs, deg, lamq, X, Wq, cq,
+        return _kernels.assemble_rays(job[0], job[1], gptr, gel, md.A, md.nbr, edofs, deg, lamq, X, Wq, cq,
                                       muv, dirs, dw, gx, gw, delta, cshear, cdil, with_dil,
                                       lptr, lsets, indptr, indices, datas[wid], YYs[wid],
                                       locs[wid], maxseg)
@@ -399,5 +418,6 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
         YY += YYs[k]
     del datas, YYs
     _kernels.scatter_yy(YY, edofs, indptr, indices, data)
-    K = sp.bsr_matrix((data, indices, indptr), shape=(3 * nsdofs, 3 * nsdofs))
-    return K.tocsr()
+    K = sp.bsr_matrix((data, indices, indptr), shape=(3 * nsdofs, 3 * nsdofs)).tocsr()
+    K.eliminate_zeros()   # pattern entries no bond reached (e.g. group reach sets)
+    return K
