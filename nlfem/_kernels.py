@@ -483,3 +483,91 @@ def scatter_yy(YY, edofs, indptr, indices, data):
                         for v in range(3):
                             data[p, u, v] += blk[v, u]
                 k += 1
+
+
+@njit(cache=True, nogil=True)
+def gradient_weights(els, A, nbr, edofs, deg, lamq, X, dirs, dw, gx, gw, delta, cdil,
+                     lptr, lsets, optr, ocol, oval, loc_of, maxseg):
+    """Weights of the nonlocal gradient at the outer points of elements ``els``.
+
+    ``𝒢u(x) = cdil ∫_{B_δ(x)∩Ω̂} (u(y) − u(x)) ⊗ e / r dy`` (``e = ξ/|ξ|``,
+    ``r = |ξ|``, ``cdil = 3/|B_δ|``) is written as
+    ``𝒢u(x)_{ij} = Σ_g w_g(x)_j u_{g,i}`` over scalar basis functions g with
+    ``w_g(x) = cdil Σ_rays ω [Σ_seg Σ_gauss γ r φ_g(y) − (R²/2) φ_g(x)] e``.
+    Row ``3 p + j`` (outer point p, component j) of the map gets the entries
+    ``ocol[optr[p] + k] = g``, ``oval[3 (optr[p] + k) + j]``; the dilatation is
+    ``θ_u(x) = tr 𝒢u(x)`` (eq. Ldel_d_2's inner integral).
+    """
+    nloc = edofs.shape[1]
+    nq = lamq.shape[0]
+    nd = dirs.shape[0]
+    ng = gx.shape[0]
+    segT = np.empty(maxseg, np.int64)
+    segr0 = np.empty(maxseg)
+    segr1 = np.empty(maxseg)
+    alpha = np.empty((maxseg, 4))
+    beta = np.empty((maxseg, 4))
+    x = np.empty(3)
+    e = np.empty(3)
+    lam = np.empty(4)
+    phi = np.empty(nloc)
+    phix = np.empty(nloc)
+    maxl = 0
+    for k in range(els.shape[0]):
+        n = lptr[k + 1] - lptr[k]
+        if n > maxl:
+            maxl = n
+    Wl = np.zeros((maxl, 3))
+    fails = 0
+    for k in range(els.shape[0]):
+        T = els[k]
+        l0 = lptr[k]
+        n = lptr[k + 1] - l0
+        for i in range(n):
+            loc_of[lsets[l0 + i]] = i
+        for q in range(nq):
+            p = k * nq + q
+            Wl[:n, :] = 0.0
+            for c in range(3):
+                x[c] = X[T, q, c]
+            for c in range(4):
+                lam[c] = lamq[q, c]
+            _basis(lam, deg, phix)
+            for d in range(nd):
+                for c in range(3):
+                    e[c] = dirs[d, c]
+                om = dw[d]
+                nseg, R, ok = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
+                if not ok:
+                    fails += 1
+                for s in range(nseg):
+                    Tp = segT[s]
+                    r0 = segr0[s]
+                    L = segr1[s] - r0
+                    if L <= 0.0:
+                        continue
+                    for g in range(ng):
+                        rg = r0 + L * gx[g]
+                        wg = L * gw[g] * om * rg * cdil
+                        for c in range(4):
+                            lam[c] = alpha[s, c] + beta[s, c] * rg
+                        _basis(lam, deg, phi)
+                        for a in range(nloc):
+                            j = loc_of[edofs[Tp, a]]
+                            f = wg * phi[a]
+                            for c in range(3):
+                                Wl[j, c] += f * e[c]
+                half = 0.5 * om * R * R * cdil
+                for a in range(nloc):
+                    j = loc_of[edofs[T, a]]
+                    f = half * phix[a]
+                    for c in range(3):
+                        Wl[j, c] -= f * e[c]
+            o = optr[p]
+            for i in range(n):
+                ocol[o + i] = lsets[l0 + i]
+                for c in range(3):
+                    oval[3 * (o + i) + c] = Wl[i, c]
+        for i in range(n):
+            loc_of[lsets[l0 + i]] = -1
+    return fails
