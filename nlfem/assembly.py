@@ -326,7 +326,8 @@ def block_pattern(nsdofs, own_ptr, own_sets, lptr, lsets, full: bool):
 def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | None = None,
              directions=(4, 8), radial_points: int | None = None, quadrature: Quadrature | None = None,
              threads: int | None = None, progress: bool = False, chunk: int | None = None,
-             group_size: int | None = None) -> sp.csr_matrix:
+             group_size: int | None = None, interface=None, variant: str = "plain",
+             band_halfwidth: float | None = None) -> sp.csr_matrix:
     r"""Stiffness matrix of the LPS weak form, ``v @ K @ u == a(u, v)``.
 
     Parameters
@@ -342,6 +343,11 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
         Worker threads (default: the CPUs available; env ``NLFEM_NUM_THREADS``).
     progress
         Show tqdm progress bars for the two passes.
+    interface, variant, band_halfwidth
+        Material-interface models (see :mod:`nlfem.interface`): ``variant="plain"``
+        (default) is the LPS form above; other variants add the interface forms
+        on the elements meeting the band ``Γ_w`` (``w = band_halfwidth``, default δ)
+        and return a **non-symmetric** matrix.
 
     Returns
     -------
@@ -420,4 +426,9 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
     _kernels.scatter_yy(YY, edofs, indptr, indices, data)
     K = sp.bsr_matrix((data, indices, indptr), shape=(3 * nsdofs, 3 * nsdofs)).tocsr()
     K.eliminate_zeros()   # pattern entries no bond reached (e.g. group reach sets)
+    if variant != "plain" or interface is not None:
+        from .interface import interface_matrix
+        if variant != "plain":
+            K = (K + interface_matrix(basis, model, interface, variant=variant,
+                                      halfwidth=band_halfwidth, quadrature=quad)).tocsr()
     return K
