@@ -218,6 +218,100 @@ def _find(indptr, indices, g, c):
     return -1
 
 
+@njit(cache=True)
+def _finish_point(nloc, n, ownloc, phix, Ws, Mxx, C, Krow, with_dil, Dloc, col, cdil, tx):
+    """Close the bonds of one outer point x: x–x and x–y shear blocks, θ's x part.
+
+    ``Mxx = Σ s e⊗e`` and ``C_j = Σ s φ_j(y) e⊗e`` (6 symmetric components) were
+    summed over the inner points; ``Ws = cshear W``.  Writes the element rows
+    ``Krow`` (own dof a × reach j); the mirrored blocks are added at the scatter.
+    """
+    for a in range(nloc):
+        for b in range(nloc):
+            ib = ownloc[b]
+            f = 0.5 * Ws * phix[a] * phix[b]        # half here, half via the mirror
+            Krow[3 * a + 0, 3 * ib + 0] += f * Mxx[0]
+            Krow[3 * a + 1, 3 * ib + 1] += f * Mxx[1]
+            Krow[3 * a + 2, 3 * ib + 2] += f * Mxx[2]
+            Krow[3 * a + 0, 3 * ib + 1] += f * Mxx[3]
+            Krow[3 * a + 1, 3 * ib + 0] += f * Mxx[3]
+            Krow[3 * a + 0, 3 * ib + 2] += f * Mxx[4]
+            Krow[3 * a + 2, 3 * ib + 0] += f * Mxx[4]
+            Krow[3 * a + 1, 3 * ib + 2] += f * Mxx[5]
+            Krow[3 * a + 2, 3 * ib + 1] += f * Mxx[5]
+    for a in range(nloc):
+        f = -Ws * phix[a]
+        for j in range(n):
+            if C[j, 0] == 0.0 and C[j, 1] == 0.0 and C[j, 2] == 0.0:
+                continue
+            c3 = f * C[j, 3]
+            c4 = f * C[j, 4]
+            c5 = f * C[j, 5]
+            Krow[3 * a + 0, 3 * j + 0] += f * C[j, 0]
+            Krow[3 * a + 1, 3 * j + 1] += f * C[j, 1]
+            Krow[3 * a + 2, 3 * j + 2] += f * C[j, 2]
+            Krow[3 * a + 0, 3 * j + 1] += c3
+            Krow[3 * a + 1, 3 * j + 0] += c3
+            Krow[3 * a + 0, 3 * j + 2] += c4
+            Krow[3 * a + 2, 3 * j + 0] += c4
+            Krow[3 * a + 1, 3 * j + 2] += c5
+            Krow[3 * a + 2, 3 * j + 1] += c5
+    if with_dil:
+        for a in range(nloc):
+            ia = ownloc[a]
+            for c in range(3):
+                Dloc[3 * ia + c, col] -= cdil * tx[c] * phix[a]
+
+
+@njit(cache=True)
+def _scatter_rows(T, nloc, n, l0, lsets, edofs, indptr, indices, data, Krow):
+    """Add element T's shear rows (own dofs × reach set) and their mirror blocks."""
+    for a in range(nloc):
+        ga = edofs[T, a]
+        p = indptr[ga]
+        for j in range(n):
+            gj = lsets[l0 + j]
+            while indices[p] < gj:
+                p += 1
+            for u in range(3):
+                for v in range(3):
+                    data[p, u, v] += Krow[3 * a + u, 3 * j + v]
+    for j in range(n):
+        gj = lsets[l0 + j]
+        for a in range(nloc):
+            p = _find(indptr, indices, gj, edofs[T, a])
+            for u in range(3):
+                for v in range(3):
+                    data[p, u, v] += Krow[3 * a + v, 3 * j + u]
+
+
+@njit(cache=True)
+def _scatter_dilatation(G, n, l0, mcols, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, lsets,
+                        indptr, indices, data):
+    """``K_d += Dᵀ diag(W (λ−μ)) D`` over a group's reach set, formed on the fly while scattering."""
+    for cc in range(mcols):
+        T = gel[gptr[G] + cc // nq]
+        wc[cc] = Wq[T, cc % nq] * cq[T, cc % nq]
+    for i in range(3 * n):
+        for cc in range(mcols):
+            Dw[i, cc] = wc[cc] * Dloc[i, cc]
+    for i in range(n):
+        gi = lsets[l0 + i]
+        p = indptr[gi]
+        s0 = 3 * i
+        for j in range(n):
+            gj = lsets[l0 + j]
+            while indices[p] < gj:
+                p += 1
+            t0 = 3 * j
+            for u in range(3):
+                for v in range(3):
+                    acc = 0.0
+                    for cc in range(mcols):
+                        acc += Dw[s0 + u, cc] * Dloc[t0 + v, cc]
+                    data[p, u, v] += acc
+
+
 @njit(cache=True, nogil=True)
 def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, dirs, dw,
                   gx, gw, delta, cshear, cdil, with_dil,
@@ -370,83 +464,12 @@ def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, d
                     half = 0.5 * om * R * R
                     for c in range(3):
                         tx[c] += half * e[c]
-                # x–x block W φ_a(x) φ_b(x) Σ ω ∫(μx+μy) e⊗e: half here, half via the mirror
-                for a in range(nloc):
-                    for b in range(nloc):
-                        ib = ownloc[b]
-                        f = 0.5 * Ws * phix[a] * phix[b]
-                        Krow[3 * a + 0, 3 * ib + 0] += f * Mxx[0]
-                        Krow[3 * a + 1, 3 * ib + 1] += f * Mxx[1]
-                        Krow[3 * a + 2, 3 * ib + 2] += f * Mxx[2]
-                        Krow[3 * a + 0, 3 * ib + 1] += f * Mxx[3]
-                        Krow[3 * a + 1, 3 * ib + 0] += f * Mxx[3]
-                        Krow[3 * a + 0, 3 * ib + 2] += f * Mxx[4]
-                        Krow[3 * a + 2, 3 * ib + 0] += f * Mxx[4]
-                        Krow[3 * a + 1, 3 * ib + 2] += f * Mxx[5]
-                        Krow[3 * a + 2, 3 * ib + 1] += f * Mxx[5]
-                # x–y blocks −W φ_a(x) C_j (the transposes are added at the scatter)
-                for a in range(nloc):
-                    f = -Ws * phix[a]
-                    for j in range(n):
-                        if C[j, 0] == 0.0 and C[j, 1] == 0.0 and C[j, 2] == 0.0:
-                            continue
-                        c3 = f * C[j, 3]
-                        c4 = f * C[j, 4]
-                        c5 = f * C[j, 5]
-                        Krow[3 * a + 0, 3 * j + 0] += f * C[j, 0]
-                        Krow[3 * a + 1, 3 * j + 1] += f * C[j, 1]
-                        Krow[3 * a + 2, 3 * j + 2] += f * C[j, 2]
-                        Krow[3 * a + 0, 3 * j + 1] += c3
-                        Krow[3 * a + 1, 3 * j + 0] += c3
-                        Krow[3 * a + 0, 3 * j + 2] += c4
-                        Krow[3 * a + 2, 3 * j + 0] += c4
-                        Krow[3 * a + 1, 3 * j + 2] += c5
-                        Krow[3 * a + 2, 3 * j + 1] += c5
-                if with_dil:
-                    for a in range(nloc):
-                        ia = ownloc[a]
-                        for c in range(3):
-                            Dloc[3 * ia + c, col0 + q] -= cdil * tx[c] * phix[a]
-            # scatter the element's shear rows (own dofs × reach) and their mirror
-            for a in range(nloc):
-                ga = edofs[T, a]
-                p = indptr[ga]
-                for j in range(n):
-                    gj = lsets[l0 + j]
-                    while indices[p] < gj:
-                        p += 1
-                    for u in range(3):
-                        for v in range(3):
-                            data[p, u, v] += Krow[3 * a + u, 3 * j + v]
-            for j in range(n):
-                gj = lsets[l0 + j]
-                for a in range(nloc):
-                    p = _find(indptr, indices, gj, edofs[T, a])
-                    for u in range(3):
-                        for v in range(3):
-                            data[p, u, v] += Krow[3 * a + v, 3 * j + u]
+                _finish_point(nloc, n, ownloc, phix, Ws, Mxx, C, Krow, with_dil, Dloc,
+                              col0 + q, cdil, tx)
+            _scatter_rows(T, nloc, n, l0, lsets, edofs, indptr, indices, data, Krow)
         if with_dil:
-            for cc in range(mcols):
-                T = gel[gptr[G] + cc // nq]
-                wc[cc] = Wq[T, cc % nq] * cq[T, cc % nq]
-            for i in range(3 * n):
-                for cc in range(mcols):
-                    Dw[i, cc] = wc[cc] * Dloc[i, cc]
-            for i in range(n):
-                gi = lsets[l0 + i]
-                p = indptr[gi]
-                s0 = 3 * i
-                for j in range(n):
-                    gj = lsets[l0 + j]
-                    while indices[p] < gj:
-                        p += 1
-                    t0 = 3 * j
-                    for u in range(3):
-                        for v in range(3):
-                            acc = 0.0
-                            for cc in range(mcols):
-                                acc += Dw[s0 + u, cc] * Dloc[t0 + v, cc]
-                            data[p, u, v] += acc
+            _scatter_dilatation(G, n, l0, mcols, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, lsets,
+                                indptr, indices, data)
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
     return fails
@@ -571,3 +594,113 @@ def gradient_weights(els, A, nbr, edofs, deg, lamq, X, dirs, dw, gx, gw, delta, 
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
     return fails
+
+
+@njit(cache=True, nogil=True)
+def assemble_pairs(g0, g1, gptr, gel, edofs, deg, lamq, X, Wq, cq, muv, cptr, cand, delta,
+                   cshear, cdil, with_dil, lptr, lsets, indptr, indices, data, YY, loc_of):
+    """The crude "indicator" rule: inner points are the outer quadrature points.
+
+    A pair (x, y) of quadrature points counts iff ``0 < |y − x| < δ``, with
+    weight ``W_x W_y``: the ball is approximated by the quadrature points
+    that fall inside it, an O(h/δ) error in the ball's moments.  Same forms
+    as :func:`assemble_rays` (bond ``b = ξ ⊗ (φ(y) − φ(x)) / |ξ|²``).
+    """
+    nloc = edofs.shape[1]
+    nq = lamq.shape[0]
+    npair = nloc * (nloc + 1) // 2
+    e = np.empty(3)
+    ee = np.empty(6)
+    lam = np.empty(4)
+    phi = np.empty(nloc)
+    phix = np.empty(nloc)
+    Mxx = np.empty(6)
+    tx = np.empty(3)
+    maxl = 0
+    for G in range(g0, g1):
+        n = lptr[G + 1] - lptr[G]
+        if n > maxl:
+            maxl = n
+    Krow = np.zeros((3 * nloc, 3 * maxl))
+    C = np.zeros((maxl, 6))
+    Dloc = np.zeros((3 * maxl, nq))
+    Dw = np.zeros((3 * maxl, nq))
+    wc = np.zeros(nq)
+    ownloc = np.empty(nloc, np.int64)
+    d2 = delta * delta
+    for G in range(g0, g1):
+        T = gel[gptr[G]]
+        l0 = lptr[G]
+        n = lptr[G + 1] - l0
+        for i in range(n):
+            loc_of[lsets[l0 + i]] = i
+        for a in range(nloc):
+            ownloc[a] = loc_of[edofs[T, a]]
+        Krow[:, :3 * n] = 0.0
+        if with_dil:
+            Dloc[:3 * n, :] = 0.0
+        for q in range(nq):
+            Ws = cshear * Wq[T, q]
+            for c in range(4):
+                lam[c] = lamq[q, c]
+            _basis(lam, deg, phix)
+            mux = 0.0
+            for c in range(4):
+                mux += lam[c] * muv[T, c]
+            for c in range(6):
+                Mxx[c] = 0.0
+            for c in range(3):
+                tx[c] = 0.0
+            C[:n, :] = 0.0
+            for kk in range(cptr[T], cptr[T + 1]):
+                Tp = cand[kk]
+                for qq in range(nq):
+                    r2 = 0.0
+                    for c in range(3):
+                        e[c] = X[Tp, qq, c] - X[T, q, c]
+                        r2 += e[c] * e[c]
+                    if r2 >= d2 or r2 == 0.0:
+                        continue
+                    r = np.sqrt(r2)
+                    for c in range(3):
+                        e[c] /= r
+                    ee[0] = e[0] * e[0]
+                    ee[1] = e[1] * e[1]
+                    ee[2] = e[2] * e[2]
+                    ee[3] = e[0] * e[1]
+                    ee[4] = e[0] * e[2]
+                    ee[5] = e[1] * e[2]
+                    for c in range(4):
+                        lam[c] = lamq[qq, c]
+                    _basis(lam, deg, phi)
+                    muy = 0.0
+                    for c in range(4):
+                        muy += lam[c] * muv[Tp, c]
+                    Wy = Wq[Tp, qq]
+                    sw = Wy * (mux + muy) / r2
+                    for c in range(6):
+                        Mxx[c] += sw * ee[c]
+                    k = 0
+                    for a in range(nloc):
+                        j = loc_of[edofs[Tp, a]]
+                        f = sw * phi[a]
+                        for c in range(6):
+                            C[j, c] += f * ee[c]
+                        if with_dil:
+                            for c in range(3):
+                                Dloc[3 * j + c, q] += cdil * Wy / r * phi[a] * e[c]
+                        for b in range(a, nloc):
+                            g = Ws * f * phi[b]
+                            for c in range(6):
+                                YY[Tp, k, c] += g * ee[c]
+                            k += 1
+                    for c in range(3):
+                        tx[c] += Wy / r * e[c]
+            _finish_point(nloc, n, ownloc, phix, Ws, Mxx, C, Krow, with_dil, Dloc, q, cdil, tx)
+        _scatter_rows(T, nloc, n, l0, lsets, edofs, indptr, indices, data, Krow)
+        if with_dil:
+            _scatter_dilatation(G, n, l0, nq, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, lsets,
+                                indptr, indices, data)
+        for i in range(n):
+            loc_of[lsets[l0 + i]] = -1
+    return 0

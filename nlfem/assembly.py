@@ -46,7 +46,7 @@ from .quadrature import gauss_legendre_01, outer_rule, sphere_rule
 __all__ = ["assemble", "Quadrature", "outer_points", "scalar_dofs", "element_degree",
            "MeshData", "mesh_data"]
 
-STRATEGIES = ("rays",)
+STRATEGIES = ("rays", "indicator")
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,10 @@ class Quadrature:
     strategy
         ``"rays"`` (default, accurate): inner integrals along rays from each outer
         point, split exactly where the ray crosses element faces and stopped
-        exactly at δ or at the mesh boundary.
+        exactly at δ or at the mesh boundary.  ``"indicator"`` (crude, for
+        comparison): the inner points are the outer quadrature points of all
+        elements, kept iff ``0 < |y − x| < δ``; its ball moments carry an
+        O(h/δ) error, so it is not asymptotically compatible (δ ∝ h).
     outer_order
         Degree of the outer tetrahedron rule (default: 2 for P1 and P2).
     directions
@@ -323,6 +326,27 @@ def block_pattern(nsdofs, own_ptr, own_sets, lptr, lsets, full: bool):
     return indptr, indices
 
 
+def _candidate_elements(mesh, X, delta):
+    """Elements that may hold a quadrature point within δ of one of T's (KD-tree, CSR)."""
+    from scipy.spatial import cKDTree
+
+    c = mesh.p[:, mesh.t].mean(axis=1).T
+    rad = np.sqrt(((X - c[:, None, :]) ** 2).sum(axis=2)).max()
+    tree = cKDTree(c)
+    lists = tree.query_ball_point(c, delta + 2 * rad)
+    cnt = np.array([len(v) for v in lists])
+    cptr = np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
+    cand = np.concatenate([np.sort(np.asarray(v, dtype=np.int64)) for v in lists])
+    return cptr, cand
+
+
+def _candidate_dofs(edofs, cptr, cand, gel):
+    """Sorted scalar dofs of the candidate elements of each (single-element) group."""
+    sets = [np.unique(edofs[cand[cptr[T]:cptr[T + 1]]]) for T in gel]
+    lptr = np.concatenate([[0], np.cumsum([len(v) for v in sets])]).astype(np.int64)
+    return lptr, np.concatenate(sets).astype(np.int64)
+
+
 def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | None = None,
              directions=(4, 8), radial_points: int | None = None, quadrature: Quadrature | None = None,
              threads: int | None = None, progress: bool = False, chunk: int | None = None,
@@ -391,15 +415,20 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
     gx, gw = gauss_legendre_01(ng)
     nthreads = threads or _default_threads()
 
-    gsize = (group_size or 1) if with_dil else 1
-    gptr, gel = element_groups(mesh, gsize)
-    lptr, lsets = reach(md, edofs, X, dirs, delta, nsdofs, gptr, gel, nthreads, progress, chunk)
-    own = edofs[gel]                                   # own dofs per group (G = 1 here)
-    indptr, indices = block_pattern(nsdofs, np.arange(0, own.size + 1, own.shape[1]),
-                                    np.ascontiguousarray(own.ravel()), lptr, lsets, with_dil)
     B = ball_volume(delta)
     cshear, cdil = 15.0 / (2.0 * B), 3.0 / B
     ne, nloc = edofs.shape
+    if quad.strategy == "indicator":
+        gptr, gel = element_groups(mesh, 1)
+        cptr, cand = _candidate_elements(mesh, X, delta)
+        lptr, lsets = _candidate_dofs(edofs, cptr, cand, gel)
+    else:
+        gptr, gel = element_groups(mesh, (group_size or 1) if with_dil else 1)
+        lptr, lsets = reach(md, edofs, X, dirs, delta, nsdofs, gptr, gel, nthreads, progress,
+                            chunk)
+    own = edofs[gel]                                   # own dofs per group (G = 1 here)
+    indptr, indices = block_pattern(nsdofs, np.arange(0, own.size + 1, own.shape[1]),
+                                    np.ascontiguousarray(own.ravel()), lptr, lsets, with_dil)
     npair = nloc * (nloc + 1) // 2
     nb = indices.shape[0]
     datas = [np.zeros((nb, 3, 3)) for _ in range(nthreads)]
@@ -409,10 +438,15 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
     jobs = _chunks(gptr.shape[0] - 1, nthreads, chunk)
 
     def run(wid, job):
-        return _kernels.assemble_rays(job[0], job[1], gptr, gel, md.A, md.nbr, edofs, deg, lamq, X, Wq, cq,
-                                      muv, dirs, dw, gx, gw, delta, cshear, cdil, with_dil,
-                                      lptr, lsets, indptr, indices, datas[wid], YYs[wid],
-                                      locs[wid], maxseg)
+        if quad.strategy == "indicator":
+            return _kernels.assemble_pairs(job[0], job[1], gptr, gel, edofs, deg, lamq, X, Wq,
+                                           cq, muv, cptr, cand, delta, cshear, cdil, with_dil,
+                                           lptr, lsets, indptr, indices, datas[wid], YYs[wid],
+                                           locs[wid])
+        return _kernels.assemble_rays(job[0], job[1], gptr, gel, md.A, md.nbr, edofs, deg, lamq,
+                                      X, Wq, cq, muv, dirs, dw, gx, gw, delta, cshear, cdil,
+                                      with_dil, lptr, lsets, indptr, indices, datas[wid],
+                                      YYs[wid], locs[wid], maxseg)
 
     fails = _run_threads(jobs, run, nthreads, progress, "nlfem: assembly")
     if sum(fails):
