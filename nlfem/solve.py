@@ -256,6 +256,6 @@ def linf_error(basis, uh, exact, elements=None) -> float:
 
 
 def _diff_at_qp(basis, uh, exact):
-    uq = basis.interpolate(uh).value                    # (3, ne, nq)
+    uq = np.asarray(basis.interpolate(uh))                   # (3, ne, nq)
     xq = basis.mapping.F(basis.X)                       # (3, ne, nq)
     return uq - np.asarray(exact(xq))

@@ -1,0 +1,31 @@
+site_name: nlfem
+site_description: Nonlocal (peridynamic) weak forms on tetrahedral finite-element meshes, built on scikit-fem
+docs_dir: docs
+theme:
+  name: mkdocs
+  navigation_depth: 3
+strict: true
+markdown_extensions:
+  - toc:
+      permalink: true
+  - tables
+  - fenced_code
+  - admonition
+  - attr_list
+  - def_list
+exclude_docs: |
+  gen_api.py
+nav:
+  - Home: index.md
+  - Installation: install.md
+  - Quick start: quickstart.md
+  - Scenes and the command line: scenes.md
+  - Theory: theory.md
+  - Tutorials:
+      - Overview: tutorials/index.md
+      - 1. Local elasticity with scikit-fem: tutorials/step1_local.md
+      - 2. The LPS patch test: tutorials/step2_patch.md
+      - "3. Horizon and quadrature: speed against error": tutorials/step3_horizon.md
+      - 4. A bimaterial bar: tutorials/step4_bimaterial.md
+      - 5. A sphere inclusion from Gmsh: tutorials/step5_sphere.md
+  - API reference: api.md

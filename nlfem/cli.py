@@ -1,0 +1,297 @@
+"""The ``nlfem`` command line: ``run``, ``study``, ``info`` and ``demo``.
+
+Every failure ends with exit status 1 (2 for a wrong command line) and one
+line ``nlfem: error: <message>`` on stderr; ``--debug`` shows the traceback
+instead.  ``--quiet`` silences progress output.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["main", "build_parser", "demo_scene"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line and exit status 2."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        self.exit(2, f"nlfem: error: {message} (see '{self.prog} --help')\n")
+
+
+def _common(p: argparse.ArgumentParser, suppress: bool) -> None:
+    d = argparse.SUPPRESS if suppress else False
+    p.add_argument("-q", "--quiet", action="store_true", default=d,
+                   help="no progress output (progress bars and step timings)")
+    p.add_argument("--debug", action="store_true", default=d,
+                   help="show the full traceback on errors")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``nlfem`` command."""
+    from . import __version__
+
+    parser = _Parser(prog="nlfem",
+                     description="Nonlocal (peridynamic, LPS) against local elasticity on "
+                                 "tetrahedral meshes.",
+                     epilog="Run 'nlfem COMMAND --help' for the options of a command.")
+    parser.add_argument("--version", action="version", version=f"nlfem {__version__}")
+    _common(parser, suppress=False)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("run", help="solve a scene; write VTU/XDMF and a JSON summary",
+                       description="Solve the nonlocal and the local problem of a scene and "
+                                   "write the fields (VTU/XDMF) and a JSON summary.")
+    p.add_argument("scene", type=Path, help="scene file (TOML)")
+    p.add_argument("-o", "--out", type=Path, default=None,
+                   help="output folder (default: the scene's output.directory)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene field, e.g. --set mesh.n=4 (repeatable)")
+    _common(p, suppress=True)
+
+    p = sub.add_parser("study", help="convergence study over horizons: tables and plots",
+                       description="Solve the scene for each horizon and write a table of "
+                                   "errors, rates, times, nnz and iterations (Markdown, CSV) "
+                                   "and a plot (PNG). With horizon.delta_over_h and a built-in "
+                                   "mesh, the mesh is refined with delta (h = delta / ratio); "
+                                   "otherwise the mesh is fixed.")
+    p.add_argument("scene", type=Path, help="scene file (TOML)")
+    p.add_argument("--delta", type=float, nargs="+", required=True, metavar="DELTA",
+                   help="the horizons, e.g. --delta 0.2 0.1 0.05")
+    p.add_argument("--fixed-mesh", action="store_true",
+                   help="keep the scene's mesh for every delta")
+    p.add_argument("-o", "--out", type=Path, default=None,
+                   help="output folder (default: the scene's output.directory)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene field, e.g. --set mesh.element=P2 (repeatable)")
+    _common(p, suppress=True)
+
+    p = sub.add_parser("info", help="mesh size, quality, subdomains and the cost of delta",
+                       description="Describe a mesh (any meshio file, or the mesh of a scene "
+                                   "file) and estimate what a horizon costs before anything "
+                                   "is assembled.")
+    p.add_argument("mesh", type=Path, help="mesh file (.msh, .vtu, ...) or scene file (.toml)")
+    p.add_argument("--delta", type=float, nargs="+", default=None, metavar="DELTA",
+                   help="horizons to estimate (default: 1, 2 and 3 times h)")
+    p.add_argument("--element", choices=("P1", "P2"), default=None,
+                   help="element for the estimate (default: P1, or the scene's)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    _common(p, suppress=True)
+
+    p = sub.add_parser("demo", help="the built-in example: a cube, cubic solution, "
+                                    "nonlocal vs local",
+                       description="Solve a homogeneous cube with a cubic manufactured "
+                                   "solution, nonlocally (LPS, volume-constraint layer of "
+                                   "width 2 delta) and locally (scikit-fem), print the "
+                                   "comparison and write nlfem-demo.vtu and nlfem-demo.json.")
+    p.add_argument("--n", type=int, default=8,
+                   help="cells per side of the cube (default 8; the mesh adds the layer)")
+    p.add_argument("--delta-over-h", type=float, default=1.0,
+                   help="horizon in units of the cell size (default 1)")
+    p.add_argument("--element", choices=("P1", "P2"), default="P1", help="element (P1)")
+    p.add_argument("--jitter", type=float, default=0.2,
+                   help="perturb interior vertices by up to JITTER * h (default 0.2; 0: uniform)")
+    p.add_argument("--strategy", choices=("rays", "indicator"), default="rays",
+                   help="quadrature strategy (default rays)")
+    p.add_argument("-o", "--out", type=Path, default=Path("."),
+                   help="output folder (default: the current folder)")
+    _common(p, suppress=True)
+    return parser
+
+
+# --------------------------------------------------------------------------- commands
+def _cmd_run(args) -> int:
+    from .scene import load_scene
+    from .study import run
+
+    scene = load_scene(args.scene, args.overrides)
+    res = run(scene, out_dir=args.out, progress=not args.quiet)
+    _print_summary(res.summary, title=scene.title or str(args.scene))
+    for f in res.files:
+        print(f"wrote {f}")
+    return 0
+
+
+def _cmd_study(args) -> int:
+    from .scene import load_scene
+    from .study import study, study_markdown
+
+    scene = load_scene(args.scene, args.overrides)
+    res = study(scene, args.delta, out_dir=args.out, progress=not args.quiet,
+                refine=False if args.fixed_mesh else None)
+    print(study_markdown(res))
+    for f in res.files:
+        print(f"wrote {f}")
+    return 0
+
+
+def _cmd_info(args) -> int:
+    from .io import cost_estimate, mesh_info, read_mesh
+
+    path = args.mesh
+    element = args.element or "P1"
+    deltas = args.delta
+    dilatation = True
+    if path.suffix == ".toml":
+        from .scene import load_scene
+        from .study import build_mesh
+        from .meshes import mesh_size
+
+        scene = load_scene(path)
+        mesh = build_mesh(scene)
+        element = args.element or scene.mesh.element
+        dilatation = any(m.lam != m.mu for m in scene.materials)
+        if deltas is None:
+            deltas = [scene.horizon.value(mesh_size(mesh))]
+    else:
+        mesh = read_mesh(path)
+    info = mesh_info(mesh)
+    if deltas is None:
+        deltas = [k * info["h"] for k in (1.0, 2.0, 3.0)]
+    for d in deltas:
+        if not d > 0:
+            raise ValueError(f"--delta: every horizon must be > 0, got {d!r}")
+    costs = [cost_estimate(mesh, d, element, dilatation) for d in deltas]
+    if args.json:
+        print(json.dumps({"file": str(path), **info, "element": element, "cost": costs},
+                         indent=2))
+        return 0
+    print(f"mesh: {path}")
+    print(f"  vertices {info['nverts']}, tetrahedra {info['nelems']}, "
+          f"h = {info['h']:.4g} (edges {info['edge_min']:.4g} .. {info['edge_max']:.4g})")
+    lo, hi = info["bbox"]
+    print(f"  bounding box {_vec(lo)} .. {_vec(hi)}, volume {info['volume']:.4g}")
+    print(f"  quality (radius ratio, 1 = regular): min {info['quality_min']:.3f}, "
+          f"mean {info['quality_mean']:.3f}")
+    subs = ", ".join(f"{k} ({v})" for k, v in info["subdomains"].items()) or "none"
+    bnds = ", ".join(f"{k} ({v})" for k, v in info["boundaries"].items()) or "none"
+    print(f"  subdomains: {subs}")
+    print(f"  boundary groups: {bnds}")
+    print(f"cost of the nonlocal matrix ({element}, "
+          f"{'with' if dilatation else 'without'} the dilatation form; estimates before "
+          "assembly):")
+    print(f"  {'delta':>10} {'delta/h':>8} {'ndofs':>9} {'nnz/row':>9} {'nnz(K)':>12} "
+          f"{'memory':>10} {'local nnz':>12}")
+    for c in costs:
+        print(f"  {c['delta']:>10.4g} {c['delta_over_h']:>8.2f} {c['ndofs']:>9d} "
+              f"{c['nnz_per_row']:>9.0f} {c['nnz_estimate']:>12.3g} "
+              f"{c['memory_mib']:>7.1f} MiB {c['nnz_local']:>12.3g}")
+    return 0
+
+
+def _vec(v) -> str:
+    return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
+
+
+def demo_scene(n: int = 8, delta_over_h: float = 1.0, element: str = "P1",
+               strategy: str = "rays", jitter: float = 0.2):
+    """The scene of ``nlfem demo``: a unit cube, ``n`` cells per side, cubic solution.
+
+    The mesh is padded by the constraint layer (``pad = "auto"``), so every dof
+    of the cube itself is free, and its interior vertices are moved by up to
+    ``jitter · h`` so that the comparison does not profit from a uniform grid.
+    """
+    from .scene import parse_scene
+
+    return parse_scene({
+        "title": "nlfem demo: homogeneous cube, cubic manufactured solution",
+        "mesh": {"generator": "box", "n": n, "pad": "auto", "jitter": jitter,
+                 "element": element},
+        "materials": {"all": {"E": 1.0, "nu": 0.25}},
+        "horizon": {"delta_over_h": delta_over_h},
+        "constraints": {"layer": 2.0},
+        "load": {"solution": "cubic"},
+        "quadrature": {"strategy": strategy},
+        "output": {"name": "nlfem-demo", "formats": ["vtu"]},
+    })
+
+
+def _cmd_demo(args) -> int:
+    from .study import run
+
+    if args.n < 1:
+        raise ValueError(f"--n: must be a positive integer, got {args.n}")
+    if not args.delta_over_h > 0:
+        raise ValueError(f"--delta-over-h: must be > 0, got {args.delta_over_h}")
+    scene = demo_scene(args.n, args.delta_over_h, args.element, args.strategy, args.jitter)
+    t0 = time.perf_counter()
+    res = run(scene, out_dir=args.out, progress=not args.quiet)
+    _print_summary(res.summary, title=scene.title)
+    for f in res.files:
+        print(f"wrote {f}")
+    print(f"total time {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _print_summary(s: dict, title: str) -> None:
+    m, e, t = s["mesh"], s["errors"], s["times"]
+    sv = s["solver"]
+    print(title)
+    print(f"  mesh: {m['nelems']} tetrahedra, {m['nverts']} vertices, h = {m['h']:.4g}; "
+          f"{s['element']}, {s['ndofs']} dofs ({s['nconstrained']} prescribed)")
+    print(f"  horizon delta = {s['delta']:.4g} ({s['delta_over_h']:.3g} h)"
+          + (f"; {s['gamma_delta_elements']} elements in Gamma_delta"
+             if s.get("gamma_delta_elements") else ""))
+    exact = "l2_nonlocal_vs_exact" in e
+    head = "L2 error vs exact" if exact else "L2 norm"
+    print(f"  {'':16} {head:>18} {'nnz':>10} {'assembly':>9} {'solve':>8} {'iters':>6}")
+    rows = (("nonlocal (LPS)", e.get("l2_nonlocal_vs_exact") if exact else e.get("l2_nonlocal"),
+             s["nnz"],
+             t.get("assemble"), t.get("solve"), sv["nonlocal"].get("iterations")),
+            ("local (FE)", e.get("l2_local_vs_exact") if exact else e.get("l2_local"),
+             s["nnz_local"], t.get("assemble_local"), t.get("solve_local"),
+             sv["local"].get("iterations")))
+    for name, err, nnz, ta, ts, it in rows:
+        print(f"  {name:16} {_num(err):>18} {nnz:>10d} {_sec(ta):>9} {_sec(ts):>8} "
+              f"{'' if it is None else it:>6}")
+    if "l2_nonlocal_vs_exact_free" in e:
+        print(f"  away from the layer ({s['free_elements']} elements): L2 error nonlocal "
+              f"{e['l2_nonlocal_vs_exact_free']:.3e}, local {e['l2_local_vs_exact_free']:.3e}")
+    print(f"  nonlocal - local: L2 {e['l2_nonlocal_minus_local']:.3e} "
+          f"(relative {e['relative_nonlocal_minus_local']:.3e})")
+    if exact and e["relative_nonlocal_minus_local"] < 1e-10:
+        print("  (they agree to round-off: for a cubic u the LPS operator equals the Navier "
+              "operator away from the layer -- the patch test -- and on a uniform mesh both "
+              "discrete solutions reproduce the nodal interpolant)")
+
+
+def _num(v) -> str:
+    return "–" if v is None else f"{v:.3e}"
+
+
+def _sec(v) -> str:
+    return "–" if v is None else f"{v:.2f} s"
+
+
+COMMANDS = {"run": _cmd_run, "study": _cmd_study, "info": _cmd_info, "demo": _cmd_demo}
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``nlfem`` console script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return COMMANDS[args.command](args)
+    except (ValueError, KeyError, FileNotFoundError, TypeError, RuntimeError, ImportError,
+            OSError, MemoryError) as err:
+        if args.debug:
+            raise
+        msg = err.args[0] if isinstance(err, KeyError) and err.args else str(err)
+        if isinstance(err, OSError) and err.filename:
+            msg = f"{err.strerror}: {err.filename}"
+        msg = " ".join(str(msg).split()) or type(err).__name__
+        print(f"nlfem: error: {msg}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:  # pragma: no cover
+        print("nlfem: error: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,315 @@
+"""Mesh and result files: reading meshes, writing VTU/XDMF results and JSON summaries.
+
+Everything goes through meshio, so any format meshio reads can be a mesh
+(Gmsh ``.msh``, ``.vtu``, ``.xdmf``, ``.mesh``, ...) and the results open in
+ParaView directly.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from skfem import MeshTet
+
+from .meshes import (edge_lengths, element_volumes, from_meshio, mesh_size, radius_ratio,
+                     to_meshio)
+
+__all__ = ["read_mesh", "write_mesh", "write_results", "write_xdmf", "write_summary", "mesh_info",
+           "cost_estimate", "local_nnz", "vertex_values", "RESULT_FORMATS"]
+
+RESULT_FORMATS = ("vtu", "xdmf")
+
+
+def read_mesh(path) -> MeshTet:
+    """Read a tetrahedral mesh with meshio (physical groups → subdomains).
+
+    Parameters
+    ----------
+    path
+        Any file meshio reads.
+
+    Raises
+    ------
+    FileNotFoundError
+        When the file does not exist.
+    ValueError
+        When meshio cannot read it or it holds cells other than linear tetrahedra.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"mesh file not found: {path}")
+    m = _meshio_read(path)
+    return from_meshio(m, name=str(path))
+
+
+def _meshio_read(path: Path):
+    """``meshio.read`` without its side effects.
+
+    meshio prints every failed attempt and calls ``sys.exit(1)`` when no reader
+    succeeds; here each candidate reader is tried in turn (Gmsh first for
+    ``.msh``) and a failure is a ``ValueError``.
+    """
+    import meshio
+    from meshio import _helpers
+
+    try:
+        formats = list(_helpers._filetypes_from_path(path))
+        readers = _helpers.reader_map
+    except (AttributeError, KeyError, meshio.ReadError):
+        formats, readers = [], {}
+    if not formats:
+        try:
+            return meshio.read(path)
+        except SystemExit:
+            raise ValueError(f"{path}: meshio cannot read this file") from None
+        except Exception as err:
+            raise ValueError(f"{path}: meshio cannot read this file ({err})") from None
+    if "gmsh" in formats:
+        formats = ["gmsh"] + [f for f in formats if f != "gmsh"]
+    problems = []
+    for fmt in formats:
+        if fmt not in readers:
+            continue
+        try:
+            return readers[fmt](str(path))
+        except SystemExit:
+            problems.append(f"not {fmt}")
+        except Exception as err:  # meshio raises many kinds for corrupt files
+            problems.append(f"not {fmt}" + (f": {err}" if str(err) else ""))
+    if not problems:
+        raise ValueError(f"{path}: unknown mesh format {path.suffix!r}")
+    raise ValueError(f"{path}: not a readable mesh ({'; '.join(problems)})")
+
+
+def write_mesh(path, mesh: MeshTet) -> Path:
+    """Write ``mesh`` with its subdomains as integer cell data ``material_id`` (1, 2, ...).
+
+    For Gmsh files the data is ``gmsh:physical`` and the names go to the
+    physical names, so :func:`read_mesh` gives the same subdomains back; other
+    formats keep the names in ``field_data``.
+    """
+    path = Path(path)
+    names = list((mesh.subdomains or {}).keys())
+    tag = np.zeros(mesh.t.shape[1], dtype=np.int32)
+    for i, name in enumerate(names):
+        tag[mesh.subdomains[name]] = i + 1
+    field = {name: np.array([i + 1, 3]) for i, name in enumerate(names)}
+    key = "gmsh:physical" if path.suffix == ".msh" else "material_id"
+    cell = {key: tag}
+    if key == "gmsh:physical":
+        cell["gmsh:geometrical"] = tag
+    m = to_meshio(mesh, cell_data=cell, field_data=field)
+    if path.suffix == ".msh":
+        m.write(path, file_format="gmsh22", binary=False)
+    else:
+        m.write(path)
+    return path
+
+
+def vertex_values(basis, u: np.ndarray) -> np.ndarray:
+    """Vertex values of a vector field, shape ``(nverts, 3)`` (P1 or P2 dofs)."""
+    return np.asarray(u)[basis.nodal_dofs].T.copy()
+
+
+def write_results(path, mesh: MeshTet, point_data: dict, cell_data: dict) -> Path:
+    """Write the solution fields with meshio; the suffix (.vtu or .xdmf) picks the format.
+
+    Parameters
+    ----------
+    path
+        Output file (``.vtu`` or ``.xdmf``).
+    mesh
+        The mesh (vertex values only; P2 fields are written at the vertices).
+    point_data
+        ``{name: (nverts,) or (nverts, 3)}``.
+    cell_data
+        ``{name: (nelems,)}``.
+    """
+    path = Path(path)
+    fmt = path.suffix.lstrip(".")
+    if fmt not in RESULT_FORMATS:
+        raise ValueError(f"result format must be one of {', '.join(RESULT_FORMATS)}, "
+                         f"got {path.suffix!r} ({path})")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    m = to_meshio(mesh, point_data=point_data, cell_data=cell_data)
+    if fmt == "xdmf":
+        write_xdmf(path, mesh, point_data, cell_data)
+    else:
+        m.write(path)
+    return path
+
+
+def _xml_array(a: np.ndarray) -> str:
+    a = np.asarray(a)
+    a2 = a.reshape(a.shape[0], -1)
+    fmt = "%d" if np.issubdtype(a.dtype, np.integer) else "%.17g"
+    return "\n".join(" ".join(fmt % v for v in row) for row in a2)
+
+
+def _xml_item(a: np.ndarray) -> str:
+    a = np.asarray(a)
+    if np.issubdtype(a.dtype, np.integer):
+        a = a.astype(np.int64)
+        kind, prec = "Int", 8
+    else:
+        a = a.astype(np.float64)
+        kind, prec = "Float", 8
+    dims = " ".join(str(d) for d in a.shape)
+    return (f'<DataItem DataType="{kind}" Dimensions="{dims}" Format="XML" '
+            f'Precision="{prec}">\n{_xml_array(a)}\n</DataItem>')
+
+
+def write_xdmf(path, mesh: MeshTet, point_data: dict, cell_data: dict) -> Path:
+    """Write an XDMF 3 file with all data inline (XML), so no HDF5 library is needed.
+
+    ParaView opens it with its XDMF reader; meshio reads it when ``h5py`` is
+    installed (meshio's XDMF module imports h5py unconditionally).
+    """
+    path = Path(path)
+    parts = ['<?xml version="1.0"?>', '<Xdmf Version="3.0">', "<Domain>",
+             '<Grid Name="nlfem" GridType="Uniform">',
+             f'<Topology TopologyType="Tetrahedron" NumberOfElements="{mesh.t.shape[1]}">',
+             _xml_item(mesh.t.T), "</Topology>", '<Geometry GeometryType="XYZ">',
+             _xml_item(mesh.p.T), "</Geometry>"]
+    for center, data in (("Node", point_data), ("Cell", cell_data)):
+        for name, arr in data.items():
+            arr = np.asarray(arr)
+            atype = "Vector" if arr.ndim == 2 and arr.shape[1] == 3 else "Scalar"
+            parts += [f'<Attribute Name="{name}" AttributeType="{atype}" Center="{center}">',
+                      _xml_item(arr), "</Attribute>"]
+    parts += ["</Grid>", "</Domain>", "</Xdmf>"]
+    path.write_text("\n".join(parts) + "\n")
+    return path
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def write_summary(path, summary: dict) -> Path:
+    """Write ``summary`` as indented JSON (numpy values converted, NaN → null)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
+    return path
+
+
+def cost_estimate(mesh: MeshTet, delta: float, element: str = "P1", dilatation: bool = True,
+                  sample: int = 2000) -> dict:
+    """Cost of the nonlocal matrix before anything is assembled.
+
+    Two dofs couple when their basis functions come within δ of a common
+    quadrature point: for the shear form their nodes lie within about
+    ``δ + 1.5 h``, with the dilatation form (λ ≠ μ) within ``2δ + 1.5 h``.
+    The nodes within that reach are counted with a k-d tree for a sample of
+    nodes (so the truncation at the mesh boundary is accounted for).
+
+    Parameters
+    ----------
+    mesh
+        The mesh.
+    delta
+        The horizon.
+    element
+        ``"P1"`` or ``"P2"`` (P2 adds the edge midpoints as nodes).
+    dilatation
+        Whether the dilatation form is assembled (False when λ = μ everywhere).
+    sample
+        How many nodes to sample.
+
+    Returns
+    -------
+    dict
+        ``delta``, ``delta_over_h``, ``ndofs``, ``nnz_per_row``,
+        ``nnz_estimate``, ``memory_mib`` (CSR storage of K: 12 bytes per
+        nonzero) and ``nnz_local`` (the local stiffness matrix, for comparison).
+    """
+    from scipy.spatial import cKDTree
+
+    if not (isinstance(delta, (int, float)) and math.isfinite(delta) and delta > 0):
+        raise ValueError(f"delta must be a positive number, got {delta!r}")
+    h = mesh_size(mesh)
+    nodes = mesh.p
+    if element == "P2":
+        nodes = np.hstack([nodes, 0.5 * (mesh.p[:, mesh.edges[0]] + mesh.p[:, mesh.edges[1]])])
+    nnodes = nodes.shape[1]
+    ndofs = 3 * nnodes
+    tree = cKDTree(nodes.T)
+    rng = np.random.default_rng(0)
+    pick = rng.choice(nnodes, size=min(sample, nnodes), replace=False)
+    reach = (2.0 if dilatation else 1.0) * delta + 1.5 * h
+    per_row = 3.0 * tree.query_ball_point(nodes[:, pick].T, reach, return_length=True).mean()
+    nnz = ndofs * per_row
+    return {
+        "delta": float(delta),
+        "delta_over_h": float(delta / h),
+        "ndofs": int(ndofs),
+        "nnz_per_row": float(per_row),
+        "nnz_estimate": float(nnz),
+        "memory_mib": float(nnz * 12 / 2 ** 20),
+        "nnz_local": float(local_nnz(mesh, element)),
+    }
+
+
+def local_nnz(mesh: MeshTet, element: str = "P1") -> int:
+    """nnz of the local stiffness pattern: 9 per node pair sharing an element.
+
+    An upper bound of ``local_stiffness(...).nnz``: scikit-fem drops entries that
+    vanish exactly (e.g. on axis-aligned elements).
+    """
+    import scipy.sparse as sp
+
+    conn = mesh.t
+    nnodes = mesh.p.shape[1]
+    if element == "P2":
+        conn = np.vstack([mesh.t, nnodes + mesh.t2e])
+        nnodes += mesh.edges.shape[1]
+    ne = conn.shape[1]
+    B = sp.csr_matrix((np.ones(conn.size), (conn.ravel(), np.tile(np.arange(ne), conn.shape[0]))),
+                      shape=(nnodes, ne))
+    return int(9 * (B @ B.T).nnz)
+
+
+def mesh_info(mesh: MeshTet) -> dict:
+    """Size, quality and subdomains of a mesh.
+
+    Returns
+    -------
+    dict
+        ``nverts``, ``nelems``, ``h`` (:func:`nlfem.meshes.mesh_size`),
+        ``edge_min``/``edge_max``, ``volume``, ``bbox``, quality statistics
+        (radius ratio 3 r_in / r_circ: ``quality_min``, ``quality_mean``) and
+        ``subdomains`` / ``boundaries`` ({name: count}).
+    """
+    e = edge_lengths(mesh)
+    q = radius_ratio(mesh)
+    return {
+        "nverts": int(mesh.p.shape[1]),
+        "nelems": int(mesh.t.shape[1]),
+        "h": mesh_size(mesh),
+        "edge_min": float(e.min()),
+        "edge_max": float(e.max()),
+        "volume": float(element_volumes(mesh).sum()),
+        "bbox": [mesh.p.min(axis=1).tolist(), mesh.p.max(axis=1).tolist()],
+        "quality_min": float(q.min()),
+        "quality_mean": float(q.mean()),
+        "subdomains": {k: int(len(v)) for k, v in (mesh.subdomains or {}).items()},
+        "boundaries": {k: int(len(v)) for k, v in (mesh.boundaries or {}).items()},
+    }

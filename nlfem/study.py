@@ -1,0 +1,635 @@
+"""Running scenes and convergence studies.
+
+:func:`run` turns a :class:`~nlfem.scene.Scene` into a nonlocal solution and
+the local (scikit-fem) solution on the same mesh, with errors, timings and
+result files.  :func:`study` repeats it over a list of horizons and writes a
+table (Markdown and CSV) and a plot (PNG).
+
+The pipeline (each step a small function with plain inputs and outputs)::
+
+    build_mesh → material_fields → make_basis → constrained_dofs / prescribed_values
+      → nlfem.assemble + nlfem.solve.solve      (nonlocal)
+      → nlfem.solve.local_stiffness + solve     (local)
+      → l2_norm errors → write_results / write_summary
+"""
+from __future__ import annotations
+
+import csv
+import math
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from . import meshes
+from .io import read_mesh, vertex_values, write_results, write_summary
+from .scene import MANUFACTURED, Scene, SceneError, scene_to_dict
+
+__all__ = ["build_mesh", "material_fields", "make_basis", "constrained_dofs",
+           "prescribed_values", "load_function", "l2_norm", "run", "RunResult", "study",
+           "StudyResult", "write_study", "rates", "Progress", "scene_for_delta"]
+
+
+# --------------------------------------------------------------------------- progress
+class Progress:
+    """Timed steps printed to stderr (silent when ``enabled`` is False).
+
+    Use :meth:`step` as a context manager; the elapsed seconds are recorded in
+    :attr:`times` under the step's key.
+    """
+
+    def __init__(self, enabled: bool = True, stream=None):
+        self.enabled = enabled
+        self.stream = stream if stream is not None else sys.stderr
+        self.times: dict[str, float] = {}
+
+    @contextmanager
+    def step(self, key: str, text: str):
+        """Time a step; print ``text ... 1.23 s`` when enabled."""
+        if self.enabled:
+            print(f"nlfem: {text} ...", file=self.stream, flush=True)
+        t0 = time.perf_counter()
+        yield
+        dt = time.perf_counter() - t0
+        self.times[key] = self.times.get(key, 0.0) + dt
+        if self.enabled:
+            print(f"nlfem: {text}: {dt:.2f} s", file=self.stream, flush=True)
+
+
+def _core():
+    """The core library pieces (nlfem.assemble and nlfem.solve), imported late."""
+    try:
+        from .assembly import assemble
+        from . import solve as solve_mod
+        fns = (solve_mod.layer_dofs, solve_mod.body_force, solve_mod.local_stiffness,
+               solve_mod.solve)
+    except (ImportError, AttributeError) as err:
+        raise RuntimeError("this nlfem build lacks the nonlocal assembler or solver "
+                           f"(nlfem.assembly / nlfem.solve): {err}") from None
+    return (assemble,) + fns
+
+
+# --------------------------------------------------------------------------- set-up
+def build_mesh(scene: Scene):
+    """The mesh of a scene: a built-in generator, or a mesh file read with meshio."""
+    spec = scene.mesh
+    if spec.file is not None:
+        return read_mesh(spec.file)
+    gen = {"box": meshes.box, "box_interface": meshes.box_interface,
+           "sphere_inclusion": meshes.sphere_inclusion}[spec.generator]
+    kwargs = spec.kwargs
+    if kwargs.get("pad") == "auto":
+        kwargs["pad"] = auto_pad(scene)
+    try:
+        return gen(**kwargs)
+    except ValueError as err:
+        raise SceneError(f"mesh ({spec.generator}): {err}") from None
+
+
+def auto_pad(scene: Scene) -> int:
+    """Cells of padding that hold the constraint layer of a ``box`` scene outside the body.
+
+    A dof is free when its hat function stays out of the layer, so the padding
+    is the layer width ``layer · δ`` rounded up to cells, plus one cell.
+    """
+    spec = scene.mesh
+    size = np.asarray(spec.kwargs.get("size", 1.0), dtype=float) * np.ones(3)
+    n = spec.kwargs.get("n", 8)
+    h = float(np.min(size / np.asarray(n))) if isinstance(n, tuple) else float(size.min() / n)
+    delta = scene.horizon.value(h)
+    extra = 2 if spec.kwargs.get("jitter", 0.0) > 0 else 1   # jittered vertices move inwards
+    return int(math.ceil(scene.constraints.layer * delta / h - 1e-9)) + extra
+
+
+def material_fields(scene: Scene, mesh):
+    """Per-element material ids and Lamé coefficients from the scene's materials.
+
+    Returns
+    -------
+    material_id : ndarray of int, shape (nelems,)
+        Index into ``scene.materials``.
+    lam, mu : float or ndarray
+        Floats for a homogeneous scene, otherwise per-element arrays.
+
+    Raises
+    ------
+    SceneError
+        When a material names no subdomain of the mesh, or elements are left
+        without a material.
+    """
+    ne = mesh.t.shape[1]
+    subs = mesh.subdomains or {}
+    mid = np.full(ne, -1, dtype=np.int64)
+    for i, mat in enumerate(scene.materials):
+        if mat.name == "all":
+            mid[:] = i
+            continue
+        if mat.name not in subs:
+            have = ", ".join(sorted(subs)) or "none"
+            raise SceneError(f"materials.{mat.name}: the mesh has no subdomain {mat.name!r}; "
+                             f"its subdomains: {have}"
+                             + ("; use [materials.all] for a mesh without subdomains"
+                                if not subs else ""))
+        mid[subs[mat.name]] = i
+    if np.any(mid < 0):
+        missing = [k for k, v in subs.items() if np.any(mid[v] < 0)]
+        raise SceneError(f"materials: {np.count_nonzero(mid < 0)} elements have no material"
+                         + (f" (subdomains without a material: {', '.join(missing)})"
+                            if missing else "") + "; add a table per subdomain or "
+                         "[materials.all]")
+    lam_v = np.array([m.lam for m in scene.materials])
+    mu_v = np.array([m.mu for m in scene.materials])
+    if scene.homogeneous:
+        return mid, float(lam_v[0]), float(mu_v[0])
+    return mid, lam_v[mid], mu_v[mid]
+
+
+def make_basis(mesh, element: str = "P1", intorder: int | None = None):
+    """``skfem.Basis(mesh, ElementVector(ElementTetP1() | ElementTetP2()))``."""
+    from skfem import Basis, ElementTetP1, ElementTetP2, ElementVector
+
+    e = {"P1": ElementTetP1, "P2": ElementTetP2}[element]()
+    if intorder is None:
+        return Basis(mesh, ElementVector(e))
+    return Basis(mesh, ElementVector(e), intorder=intorder)
+
+
+def dof_components(basis) -> np.ndarray:
+    """The displacement component (0, 1, 2) of every dof of a vector Lagrange basis."""
+    comp = np.empty(basis.N, dtype=np.int64)
+    for k in range(basis.element_dofs.shape[0]):
+        comp[basis.element_dofs[k]] = k % 3
+    return comp
+
+
+def constrained_dofs(scene: Scene, basis, delta: float) -> dict[str, np.ndarray]:
+    """The prescribed dofs: ``{group: dofs}`` with group "boundary", a face, or a subdomain.
+
+    A dof is prescribed when its basis function reaches into the layer, so
+    each remaining equation involves only points whose neighbourhood lies in
+    the meshed region (issue 2, patch test).
+    """
+    c = scene.constraints
+    mesh = basis.mesh
+    width = c.layer * delta
+    if c.subdomain is not None:
+        subs = mesh.subdomains or {}
+        if c.subdomain not in subs:
+            raise SceneError(f"constraints.subdomain: the mesh has no subdomain "
+                             f"{c.subdomain!r}; its subdomains: {', '.join(sorted(subs)) or 'none'}")
+        return {c.subdomain: np.unique(basis.element_dofs[:, subs[c.subdomain]])}
+    if c.where == "boundary":
+        layer_dofs = _core()[1]
+        return {"boundary": np.unique(np.asarray(layer_dofs(basis, width)))}
+    out = {}
+    for face in c.where:
+        elems = meshes.box_face_elements(mesh, face, width)
+        out[face] = np.unique(basis.element_dofs[:, elems])
+    return out
+
+
+def prescribed_values(scene: Scene, basis, groups: dict[str, np.ndarray]) -> np.ndarray:
+    """The full-length vector ``x`` holding the constraint data on the prescribed dofs."""
+    x = np.zeros(basis.N)
+    value = scene.constraints.value
+    comp = dof_components(basis)
+    if value == "zero":
+        return x
+    if value == "exact":
+        sol = scene.load.manufactured
+        dofs = np.unique(np.concatenate(list(groups.values())))
+        vals = sol.u(basis.doflocs[:, dofs])
+        x[dofs] = vals[comp[dofs], np.arange(dofs.size)]
+        return x
+    if isinstance(value[0], tuple):  # per face
+        for face, vec in value:
+            dofs = groups[face]
+            x[dofs] = np.asarray(vec)[comp[dofs]]
+        return x
+    dofs = np.unique(np.concatenate(list(groups.values())))
+    x[dofs] = np.asarray(value)[comp[dofs]]
+    return x
+
+
+def load_function(scene: Scene) -> Callable | None:
+    """The body force ``b(x)`` of a scene (``x`` of shape (3, ...)), or None for no load."""
+    if scene.load.solution:
+        m = scene.materials[0]
+        return MANUFACTURED[scene.load.solution].body_force(m.lam, m.mu)
+    if scene.load.body_force is not None:
+        vec = np.asarray(scene.load.body_force, dtype=float)
+        return lambda x: np.broadcast_to(
+            vec.reshape((3,) + (1,) * (np.ndim(x) - 1)), np.shape(x)).copy()
+    return None
+
+
+def l2_norm(basis, u: np.ndarray | None = None, exact: Callable | None = None,
+            elements: np.ndarray | None = None) -> float:
+    """``‖u_h − u_exact‖_{L²}`` over the mesh or some ``elements`` (either part may be omitted).
+
+    ``basis`` should carry a quadrature of sufficient order (see
+    :func:`make_basis` with ``intorder``).
+    """
+    x = np.asarray(basis.global_coordinates())
+    val = np.zeros_like(x)
+    if u is not None:
+        val = val + np.asarray(basis.interpolate(u))
+    if exact is not None:
+        val = val - exact(x)
+    e2 = np.sum(val ** 2, axis=0) * basis.dx
+    if elements is not None:
+        e2 = e2[elements]
+    return float(np.sqrt(np.sum(e2)))
+
+
+# --------------------------------------------------------------------------- run
+@dataclass
+class RunResult:
+    """Everything :func:`run` computed: the fields, numbers and files."""
+
+    scene: Scene
+    mesh: object
+    basis: object
+    delta: float
+    h: float
+    u_nonlocal: np.ndarray
+    u_local: np.ndarray
+    material_id: np.ndarray
+    gamma_delta: np.ndarray | None
+    constrained: np.ndarray
+    summary: dict
+    files: list = field(default_factory=list)
+
+
+def _nnz(A) -> int:
+    return int(A.nnz)
+
+
+def _info_dict(info) -> dict:
+    out = {}
+    for k, v in dict(info or {}).items():
+        if isinstance(v, (int, float, str, bool, np.integer, np.floating)) or v is None:
+            out[k] = v
+    return out
+
+
+def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
+        mesh=None) -> RunResult:
+    """Solve a scene: nonlocal (LPS) and local elasticity on the same mesh and constraints.
+
+    Parameters
+    ----------
+    scene
+        The validated scene.
+    out_dir
+        Output folder (default ``scene.output.directory``).
+    progress
+        Print the steps and show the assembler's progress bar.
+    write
+        Write the result files (``scene.output.formats``) and the JSON summary.
+    mesh
+        Use this mesh instead of building it from the scene.
+
+    Returns
+    -------
+    RunResult
+        With ``summary`` holding errors (L² against the exact solution where
+        there is one, and nonlocal − local), nnz, dofs, iterations and times.
+    """
+    assemble, _, body_force, local_stiffness, solve = _core()
+    prog = Progress(progress)
+    if mesh is None:
+        with prog.step("mesh", "building the mesh"):
+            mesh = build_mesh(scene)
+    h = meshes.mesh_size(mesh)
+    delta = scene.horizon.value(h)
+    mid, lam, mu = material_fields(scene, mesh)
+    basis = make_basis(mesh, scene.mesh.element)
+    with prog.step("setup", "constraints and load"):
+        groups = constrained_dofs(scene, basis, delta)
+        D = np.unique(np.concatenate(list(groups.values())))
+        if D.size == 0:
+            raise SceneError("constraints: no dof is constrained (the layer is empty); "
+                             "increase constraints.layer or check constraints.where")
+        if D.size >= basis.N:
+            raise SceneError(f"constraints: the constraint layer (width {scene.constraints.layer:g}"
+                             f" x delta = {scene.constraints.layer * delta:.4g}) covers every dof;"
+                             " refine the mesh, make delta smaller, or reduce constraints.layer")
+        x = prescribed_values(scene, basis, groups)
+        bfun = load_function(scene)
+        f = np.zeros(basis.N) if bfun is None else np.asarray(body_force(basis, bfun))
+    from .model import LPS
+
+    model = LPS(delta, lam, mu)
+    options = dict(scene.quadrature.options)
+    if scene.model.variant != "plain":
+        options["variant"] = scene.model.variant
+    with prog.step("assemble", f"assembling the nonlocal matrix (delta = {delta:.4g}, "
+                   f"{scene.quadrature.strategy})"):
+        K = assemble(basis, model, strategy=scene.quadrature.strategy, progress=progress,
+                     **options)
+    with prog.step("solve", "solving the nonlocal system"):
+        u_nl, info_nl = solve(K, f, D=D, x=x, method=scene.solver.method, basis=basis)
+    with prog.step("assemble_local", "assembling the local stiffness"):
+        K_loc = local_stiffness(basis, lam, mu)
+    with prog.step("solve_local", "solving the local system"):
+        u_loc, info_loc = solve(K_loc, f, D=D, x=x, method=scene.solver.method,
+                              basis=basis)
+
+    sol = scene.load.manufactured
+    eb = make_basis(mesh, scene.mesh.element, intorder=6 if scene.mesh.element == "P2" else 4)
+    errors = {
+        "l2_nonlocal_minus_local": l2_norm(eb, u_nl - u_loc),
+        "l2_local": l2_norm(eb, u_loc),
+        "l2_nonlocal": l2_norm(eb, u_nl),
+    }
+    errors["relative_nonlocal_minus_local"] = (errors["l2_nonlocal_minus_local"]
+                                               / max(errors["l2_local"], 1e-300))
+    constrained_v = np.zeros(basis.N, dtype=bool)
+    constrained_v[D] = True
+    free_elems = np.nonzero(~constrained_v[basis.element_dofs].any(axis=0))[0]
+    if sol is not None:
+        errors["l2_nonlocal_vs_exact"] = l2_norm(eb, u_nl, sol.u)
+        errors["l2_local_vs_exact"] = l2_norm(eb, u_loc, sol.u)
+        errors["l2_exact"] = l2_norm(eb, None, lambda xx: -sol.u(xx))
+        # on the elements away from the layer (all their dofs free)
+        errors["l2_nonlocal_vs_exact_free"] = l2_norm(eb, u_nl, sol.u, free_elems)
+        errors["l2_local_vs_exact_free"] = l2_norm(eb, u_loc, sol.u, free_elems)
+    n_mat = len(np.unique(mid))
+    gamma = meshes.interface_band(mesh, mid, delta) if n_mat > 1 else None
+    summary = {
+        "scene": scene_to_dict(scene),
+        "mesh": {"nverts": int(mesh.p.shape[1]), "nelems": int(mesh.t.shape[1]), "h": h,
+                 "subdomains": {k: int(len(v)) for k, v in (mesh.subdomains or {}).items()}},
+        "delta": delta,
+        "delta_over_h": delta / h,
+        "element": scene.mesh.element,
+        "ndofs": int(basis.N),
+        "nconstrained": int(D.size),
+        "free_elements": int(free_elems.size),
+        "nnz": _nnz(K),
+        "nnz_local": _nnz(K_loc),
+        "solver": {"nonlocal": _info_dict(info_nl), "local": _info_dict(info_loc)},
+        "errors": errors,
+        "gamma_delta_elements": int(gamma.sum()) if gamma is not None else 0,
+        "times": dict(prog.times),
+        "files": [],
+    }
+    result = RunResult(scene=scene, mesh=mesh, basis=basis, delta=delta, h=h, u_nonlocal=u_nl,
+                       u_local=u_loc, material_id=mid, gamma_delta=gamma,
+                       constrained=constrained_v, summary=summary)
+    if write:
+        out = Path(out_dir if out_dir is not None else scene.output.directory)
+        with prog.step("write", "writing results"):
+            result.files = write_run(result, out)
+        summary["files"] = [str(p) for p in result.files]
+        if scene.output.summary:
+            p = write_summary(out / f"{scene.output.name}.json", summary)
+            result.files.append(p)
+    return result
+
+
+def result_fields(result: RunResult) -> tuple[dict, dict]:
+    """Point data and cell data of a run, as written to VTU/XDMF."""
+    b, mesh = result.basis, result.mesh
+    pdata = {
+        "u_nonlocal": vertex_values(b, result.u_nonlocal),
+        "u_local": vertex_values(b, result.u_local),
+        "u_difference": vertex_values(b, result.u_nonlocal - result.u_local),
+        "constrained": result.constrained[b.nodal_dofs].any(axis=0).astype(np.int32),
+    }
+    sol = result.scene.load.manufactured
+    if sol is not None:
+        pdata["u_exact"] = sol.u(mesh.p).T.copy()
+    cdata = {"material_id": result.material_id.astype(np.int32)}
+    if result.gamma_delta is not None:
+        cdata["gamma_delta"] = result.gamma_delta.astype(np.int32)
+    return pdata, cdata
+
+
+def write_run(result: RunResult, out_dir) -> list[Path]:
+    """Write the result files of a run (one per format in ``scene.output.formats``)."""
+    out = Path(out_dir)
+    pdata, cdata = result_fields(result)
+    files = []
+    for fmt in result.scene.output.formats:
+        path = out / f"{result.scene.output.name}.{fmt}"
+        files.append(write_results(path, result.mesh, pdata, cdata))
+    return files
+
+
+# --------------------------------------------------------------------------- studies
+def scene_for_delta(scene: Scene, delta: float, refine: bool) -> Scene:
+    """The scene of one study point.
+
+    With ``refine`` (``horizon.delta_over_h = r`` on a built-in mesh) the mesh
+    is refined so that ``h = δ / r`` (δ and h shrink together); otherwise the
+    mesh is kept and only δ changes.
+    """
+    if not (isinstance(delta, (int, float)) and math.isfinite(delta) and delta > 0):
+        raise SceneError(f"--delta: every horizon must be > 0, got {delta!r}")
+    if refine:
+        r = scene.horizon.delta_over_h
+        h = delta / r
+        spec = scene.mesh
+        if spec.generator == "sphere_inclusion":
+            spec = spec.with_params(h=h)
+        else:
+            size = np.asarray(spec.kwargs.get("size", 1.0 if spec.generator == "box"
+                                              else (2.0, 1.0, 1.0)), dtype=float)
+            spec = spec.with_params(n=max(1, int(round(float(np.min(size)) / h))))
+        return replace(scene, mesh=spec)
+    return replace(scene, horizon=replace(scene.horizon, delta=float(delta), delta_over_h=None))
+
+
+def rates(x: Sequence[float], e: Sequence[float], floor: float = 0.0) -> list[float | None]:
+    """Observed orders ``log(e_i/e_{i−1}) / log(x_i/x_{i−1})``.
+
+    None for the first row and where either value is at most ``floor`` (e.g.
+    differences at round-off level, whose "rate" means nothing).
+    """
+    out: list[float | None] = [None]
+    for i in range(1, len(e)):
+        if e[i] > floor and e[i - 1] > floor and e[i] > 0 and e[i - 1] > 0 and x[i] != x[i - 1]:
+            out.append(math.log(e[i] / e[i - 1]) / math.log(x[i] / x[i - 1]))
+        else:
+            out.append(None)
+    return out
+
+
+@dataclass
+class StudyResult:
+    """The rows of a convergence study and the files written."""
+
+    scene: Scene
+    mode: str
+    rows: list
+    files: list = field(default_factory=list)
+
+
+COLUMNS = ("delta", "h", "delta_over_h", "nelems", "ndofs", "nnz", "err_nonlocal", "rate",
+           "err_local", "rate_local", "diff_nonlocal_local", "rate_diff", "t_assemble",
+           "t_solve", "iterations")
+
+
+def study(scene: Scene, deltas: Sequence[float], out_dir=None, progress: bool = True,
+          refine: bool | None = None, write: bool = True) -> StudyResult:
+    """A convergence study over horizons ``deltas``.
+
+    Parameters
+    ----------
+    scene
+        The scene (its horizon sets how δ and h are tied, see
+        :func:`scene_for_delta`).
+    deltas
+        The horizons, typically decreasing (``--delta 0.2 0.1 0.05``).
+    out_dir
+        Output folder (default ``scene.output.directory``).
+    progress
+        Show a progress bar over the study points and the steps of each.
+    refine
+        Refine the mesh with δ (default: when the scene gives
+        ``delta_over_h`` and a built-in mesh).
+    write
+        Write ``NAME_study.md``, ``NAME_study.csv`` and ``NAME_study.png``.
+
+    Returns
+    -------
+    StudyResult
+        ``rows`` holds one dict per δ with the keys of :data:`COLUMNS`;
+        ``err_nonlocal`` is measured against the exact solution where the
+        scene has one and against the local solution otherwise.
+    """
+    from tqdm.auto import tqdm
+
+    if not deltas:
+        raise SceneError("--delta: give at least one horizon")
+    for d in deltas:
+        if not (isinstance(d, (int, float)) and math.isfinite(d) and d > 0):
+            raise SceneError(f"--delta: every horizon must be > 0, got {d!r}")
+    can_refine = scene.horizon.delta_over_h is not None and scene.mesh.generator is not None
+    if refine is None:
+        refine = can_refine
+    if refine and not can_refine:
+        raise SceneError("study: refining the mesh with delta needs horizon.delta_over_h and a "
+                         "built-in mesh generator")
+    rows = []
+    bar = tqdm(list(deltas), desc="study", disable=not progress, file=sys.stderr)
+    for d in bar:
+        bar.set_postfix_str(f"delta={d:g}")
+        sc = scene_for_delta(scene, d, refine)
+        res = run(sc, progress=False, write=False)
+        s = res.summary
+        e = s["errors"]
+        exact = "l2_nonlocal_vs_exact" in e
+        rows.append({
+            "delta": res.delta, "h": res.h, "delta_over_h": res.delta / res.h,
+            "nelems": s["mesh"]["nelems"], "ndofs": s["ndofs"], "nnz": s["nnz"],
+            "err_nonlocal": (e["l2_nonlocal_vs_exact_free"] if exact
+                             else e["l2_nonlocal_minus_local"]),
+            "err_local": e["l2_local_vs_exact_free"] if exact else None,
+            "diff_nonlocal_local": e["l2_nonlocal_minus_local"],
+            "t_assemble": s["times"].get("assemble"), "t_solve": s["times"].get("solve"),
+            "iterations": s["solver"]["nonlocal"].get("iterations"),
+            "_norm": e["l2_local"],
+        })
+    x = [r["delta"] for r in rows]
+    floor = 1e-10 * max(r.pop("_norm") for r in rows)   # round-off level
+    for key, rkey in (("err_nonlocal", "rate"), ("err_local", "rate_local"),
+                      ("diff_nonlocal_local", "rate_diff")):
+        vals = [r[key] for r in rows]
+        rr = rates(x, vals, floor) if all(v is not None for v in vals) else [None] * len(rows)
+        for r, v in zip(rows, rr):
+            r[rkey] = v
+    mode = "h proportional to delta" if refine else "fixed mesh"
+    result = StudyResult(scene=scene, mode=mode, rows=rows)
+    if write:
+        out = Path(out_dir if out_dir is not None else scene.output.directory)
+        result.files = write_study(result, out)
+    return result
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, float):
+        if v == 0 or 1e-3 <= abs(v) < 1e4:
+            return f"{v:.4g}"
+        return f"{v:.3e}"
+    return str(v)
+
+
+def study_markdown(result: StudyResult) -> str:
+    """The study table as Markdown."""
+    exact = result.scene.load.solution is not None
+    title = result.scene.title or result.scene.output.name
+    lines = [f"# Convergence study: {title}", "",
+             f"Mode: {result.mode}; element {result.scene.mesh.element}; strategy "
+             f"{result.scene.quadrature.strategy}; err_nonlocal is the L2 error against "
+             + ("the exact solution on the elements away from the constraint layer"
+                if exact else "the local FE solution") + ".", "",
+             "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    for r in result.rows:
+        lines.append("| " + " | ".join(_fmt(r.get(c)) for c in COLUMNS) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_study(result: StudyResult, out_dir) -> list[Path]:
+    """Write ``NAME_study.md``, ``NAME_study.csv`` and ``NAME_study.png``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"{result.scene.output.name}_study"
+    md = out / f"{stem}.md"
+    md.write_text(study_markdown(result))
+    cs = out / f"{stem}.csv"
+    with open(cs, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(COLUMNS)
+        for r in result.rows:
+            w.writerow(["" if r.get(c) is None else r.get(c) for c in COLUMNS])
+    png = out / f"{stem}.png"
+    plot_study(result, png)
+    return [md, cs, png]
+
+
+def plot_study(result: StudyResult, path) -> Path:
+    """Errors against δ (log-log) and assembly time against δ, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = result.rows
+    d = [r["delta"] for r in rows]
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.6))
+    exact = result.scene.load.solution is not None
+    ax1.loglog(d, [r["err_nonlocal"] for r in rows], "o-",
+               label="nonlocal vs exact" if exact else "nonlocal vs local")
+    if exact:
+        ax1.loglog(d, [r["err_local"] for r in rows], "s--", label="local vs exact")
+    if len(d) > 1 and rows[0]["err_nonlocal"] > 0:
+        ref = [rows[0]["err_nonlocal"] * (x / d[0]) ** 2 for x in d]
+        ax1.loglog(d, ref, ":", color="gray", label="slope 2")
+    ax1.set_xlabel("horizon δ")
+    ax1.set_ylabel("L² error")
+    ax1.set_title(f"errors ({result.mode})", fontsize=9)
+    ax1.legend(fontsize=8)
+    ax1.grid(True, which="both", alpha=0.3)
+    ta = [r["t_assemble"] or 0.0 for r in rows]
+    ts = [r["t_solve"] or 0.0 for r in rows]
+    ax2.loglog(d, [max(t, 1e-4) for t in ta], "o-", label="assembly")
+    ax2.loglog(d, [max(t, 1e-4) for t in ts], "s--", label="solve")
+    ax2.set_xlabel("horizon δ")
+    ax2.set_ylabel("time [s]")
+    ax2.legend(fontsize=8)
+    ax2.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
