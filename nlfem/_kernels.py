@@ -286,7 +286,7 @@ def _scatter_rows(T, nloc, n, l0, lsets, edofs, indptr, indices, data, Krow):
 
 
 @njit(cache=True)
-def _scatter_dilatation(G, n, l0, mcols, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, lsets,
+def _scatter_dilatation(G, n, l0, mcols, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, pp, lsets,
                         indptr, indices, data):
     """``K_d += Dᵀ diag(W (λ−μ)) D`` over a group's reach set, formed on the fly while scattering."""
     for cc in range(mcols):
@@ -295,11 +295,17 @@ def _scatter_dilatation(G, n, l0, mcols, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, ls
     for i in range(3 * n):
         for cc in range(mcols):
             Dw[i, cc] = wc[cc] * Dloc[i, cc]
+    # symmetric: form the blocks j >= i once; pp[j] walks row j for the mirror
+    for j in range(n):
+        pp[j] = indptr[lsets[l0 + j]]
+    blk = np.empty((3, 3))
     for i in range(n):
         gi = lsets[l0 + i]
         p = indptr[gi]
         s0 = 3 * i
-        for j in range(n):
+        while indices[p] < gi:
+            p += 1
+        for j in range(i, n):
             gj = lsets[l0 + j]
             while indices[p] < gj:
                 p += 1
@@ -309,7 +315,18 @@ def _scatter_dilatation(G, n, l0, mcols, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, ls
                     acc = 0.0
                     for cc in range(mcols):
                         acc += Dw[s0 + u, cc] * Dloc[t0 + v, cc]
-                    data[p, u, v] += acc
+                    blk[u, v] = acc
+            for u in range(3):
+                for v in range(3):
+                    data[p, u, v] += blk[u, v]
+            if j != i:
+                q = pp[j]
+                while indices[q] < gi:
+                    q += 1
+                pp[j] = q
+                for u in range(3):
+                    for v in range(3):
+                        data[q, v, u] += blk[u, v]
 
 
 @njit(cache=True, nogil=True)
@@ -369,6 +386,7 @@ def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, d
     Dloc = np.zeros((3 * maxl, ncol))
     Dw = np.zeros((3 * maxl, ncol))
     wc = np.zeros(ncol)
+    pp = np.zeros(maxl, np.int64)
     ownloc = np.empty(nloc, np.int64)
     fails = 0
     for G in range(g0, g1):
@@ -468,7 +486,7 @@ def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, d
                               col0 + q, cdil, tx)
             _scatter_rows(T, nloc, n, l0, lsets, edofs, indptr, indices, data, Krow)
         if with_dil:
-            _scatter_dilatation(G, n, l0, mcols, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, lsets,
+            _scatter_dilatation(G, n, l0, mcols, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, pp, lsets,
                                 indptr, indices, data)
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
@@ -626,6 +644,7 @@ def assemble_pairs(g0, g1, gptr, gel, edofs, deg, lamq, X, Wq, cq, muv, cptr, ca
     Dloc = np.zeros((3 * maxl, nq))
     Dw = np.zeros((3 * maxl, nq))
     wc = np.zeros(nq)
+    pp = np.zeros(maxl, np.int64)
     ownloc = np.empty(nloc, np.int64)
     d2 = delta * delta
     for G in range(g0, g1):
@@ -699,7 +718,7 @@ def assemble_pairs(g0, g1, gptr, gel, edofs, deg, lamq, X, Wq, cq, muv, cptr, ca
             _finish_point(nloc, n, ownloc, phix, Ws, Mxx, C, Krow, with_dil, Dloc, q, cdil, tx)
         _scatter_rows(T, nloc, n, l0, lsets, edofs, indptr, indices, data, Krow)
         if with_dil:
-            _scatter_dilatation(G, n, l0, nq, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, lsets,
+            _scatter_dilatation(G, n, l0, nq, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, pp, lsets,
                                 indptr, indices, data)
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
