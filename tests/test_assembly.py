@@ -212,3 +212,17 @@ def test_unsupported_mesh_and_element():
                        nlfem.LPS(0.3, 1.0, 1.0))
     with pytest.raises(ValueError, match="strategy"):
         nlfem.assemble(vector_basis(tet), nlfem.LPS(0.3, 1.0, 1.0), strategy="magic")
+
+
+def test_local_limit_smooth_heterogeneous_material():
+    """‖u_δ − u_local‖ → 0 as δ → 0 with h ∝ δ (smooth λ(x), μ(x), smooth load)."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from local_limit import case
+
+    _, d1, e1, _ = case(4, 2.0)
+    _, d2, e2, _ = case(6, 2.0)
+    rate = np.log(e1 / e2) / np.log(d1 / d2)
+    assert e2 < e1
+    assert rate >= 1.0
