@@ -163,6 +163,70 @@ def plot(rows, path):
     fig.savefig(path, dpi=120)
 
 
+ACCURACY = [("rays", 2, (4, 8)), ("rays", 2, (8, 16)), ("rays", 4, (8, 16)), ("rays", 3, (4, 8)),
+            ("rays", 2, (3, 6)), ("rays", 2, (2, 8)), ("rays", 1, (4, 8)), ("indicator", 2, (4, 8))]
+
+
+def accuracy_table(n=6, ratio=2.0):
+    """Quadrature sensitivity: the padded patch test (body n cells, 2δ layer outside), jittered."""
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests"))
+    from test_assembly import _patch
+    lines = [f"| strategy | outer order | directions | L² error (body) | max nodal error (free dofs) |",
+             "|---|---|---|---|---|"]
+    for strategy, order, dirs in ACCURACY:
+        r = _patch(n, ratio, jitter=0.2, strategy=strategy, outer_order=order, directions=dirs)
+        lines.append(f"| {strategy} | {order} | {dirs[0]}×{dirs[1]} | {r['err']:.4e} | {r['nodal']:.3e} |")
+        print(lines[-1], flush=True)
+    r = _patch(n, ratio, jitter=0.2)
+    lines.append(f"| local P1 (scikit-fem) | – | – | {r['local']:.4e} | – |")
+    return "\n".join(lines)
+
+
+PAGE = """# Speed against error of the assembly strategies
+
+Produced by `python benchmarks/bench_assembly.py --write` (this page is generated; rerun it to
+refresh the numbers). Machine: {machine}. Every nonlocal assembly runs in a fresh process
+(JIT compiled beforehand and cached), next to the scikit-fem local elasticity assembly on the
+same mesh in the same process, so the ratio column is meaningful even on a busy machine.
+
+Setup: the unit cube meshed with `MeshTet.init_tensor` at N cells per side (6 N³ tetrahedra),
+P1, λ = 1.5, μ = 1; δ = 2h or 3h. "peak RSS" is the resident-set high-water mark of the
+process that assembled (it includes Python, numpy, scikit-fem and numba themselves, about
+200 MiB). The patch-test columns: cubic manufactured solution, b = −N u, u prescribed on every
+dof whose basis function reaches into the layer of width 2δ at the boundary, L² error on the
+elements whose vertices are all free ("–": the layer leaves none), on the structured mesh and
+on the same mesh with interior vertices moved randomly by up to 0.2 h.
+
+## Speed, memory, nnz
+
+{table}
+
+![error against time](img/performance.png)
+
+## Quadrature sensitivity (which rule is accurate)
+
+Padded patch test (body: unit cube with {n} cells per side, a 2δ constraint layer outside it,
+δ = 2h, interior vertices jittered by 0.2 h). If a rule's quadrature error were negligible, its
+numbers would not move when the rule is refined; the default (outer degree 2, 4×8 rays) is the
+cheapest rule for which that holds (refining directions to 8×16 or the outer rule to degree 3–4
+changes the errors only in the third digit), while fewer directions (2×8, 3×6) or the 1-point
+outer rule carry visible quadrature error.
+
+{accuracy}
+
+## Reading the numbers
+
+* The accurate default ("rays", outer degree 2, 4×8 directions) treats the horizon exactly:
+  rays stop at δ or at the mesh boundary and are split where they cross element faces, so the
+  radial integrals are exact for P1/P2 fields; the only approximations are the outer rule and
+  the 32 directions.
+* The crude "indicator" rule keeps the quadrature-point pairs with |x − y| < δ; its ball
+  moments have an O(h/δ) error, which does not vanish when δ ∝ h.
+* Cost is dominated by the dilatation form (every pair of dofs two balls apart couples):
+  nnz(K) grows like (2δ + 2h)³ per row. With λ = μ the dilatation is skipped entirely.
+"""
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--single", nargs=5, help=argparse.SUPPRESS)
@@ -192,11 +256,15 @@ def main(argv=None):
     print()
     print(table(rows))
     if a.write:
+        import platform
         here = os.path.dirname(os.path.abspath(__file__))
         docs = os.path.join(here, "..", "docs")
-        with open(os.path.join(docs, "performance.table.md"), "w") as f:
-            f.write(table(rows) + "\n")
-        with open(os.path.join(docs, "performance.json"), "w") as f:
+        acc = accuracy_table()
+        machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, " \
+                  f"Python {platform.python_version()}"
+        with open(os.path.join(docs, "performance.md"), "w") as f:
+            f.write(PAGE.format(machine=machine, table=table(rows), accuracy=acc, n=6))
+        with open(os.path.join(here, "bench_assembly.json"), "w") as f:
             json.dump(rows, f, indent=1)
         plot(rows, os.path.join(docs, "img", "performance.png"))
 
