@@ -226,3 +226,17 @@ def test_local_limit_smooth_heterogeneous_material():
     rate = np.log(e1 / e2) / np.log(d1 / d2)
     assert e2 < e1
     assert rate >= 1.0
+
+
+def test_amg_cg_matches_direct_and_reports_iterations():
+    mesh = box_mesh(6, 2, jitter=0.2)
+    basis = vector_basis(mesh)
+    K = nlfem.assemble(basis, nlfem.LPS(1 / 6, 1.2, 1.0))
+    u = cubic_field(2)
+    F = body_force(basis, lambda x: -u.navier(1.2, 1.0)(x))
+    D = layer_dofs(basis, 1 / 3)
+    x = interpolate(basis, u)
+    ud, infod = solve(K, F, D, x, method="direct")
+    uc, infoc = solve(K, F, D, x, method="cg", basis=basis, tol=1e-12)
+    assert infoc["iterations"] > 0 and infoc["residual"] < 1e-10
+    assert np.abs(ud - uc).max() < 1e-8 * np.abs(ud).max()
