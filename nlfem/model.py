@@ -197,8 +197,11 @@ def coefficient_at_vertices(spec: Coefficient, mesh, name: str) -> np.ndarray:
     """Coefficient values at the 4 vertices of every element, shape ``(nelems, 4)``.
 
     Floats are constant, per-element arrays are constant on each element, and
-    callables are evaluated at the mesh vertices (so they enter the inner
-    integrals as their P1 interpolant, an O(h²) approximation).
+    callables are evaluated at the vertices *as seen from inside each element*
+    (each vertex moved by 1e-9 of the way to the centroid), so they enter the
+    inner integrals as their element-wise P1 interpolant (O(h²) for smooth
+    coefficients) and a coefficient that jumps across element faces (a material
+    interface resolved by the mesh) keeps its one-sided values.
     """
     ne = mesh.t.shape[1]
     if isinstance(spec, float):
@@ -206,8 +209,10 @@ def coefficient_at_vertices(spec: Coefficient, mesh, name: str) -> np.ndarray:
     arr = coefficient_per_element(spec, ne, name)
     if arr is not None:
         return np.repeat(arr[:, None], 4, axis=1)
-    vals = coefficient_at_points(spec, mesh.p, name)
-    return vals[mesh.t].T.copy()
+    pv = mesh.p[:, mesh.t]                                  # (3, 4, ne)
+    pts = pv + 1e-9 * (pv.mean(axis=1, keepdims=True) - pv)
+    vals = coefficient_at_points(spec, pts, name)           # (4, ne)
+    return vals.T.copy()
 
 
 def validate_on_mesh(model: LPS, lam_values, mu_values) -> None:

@@ -33,21 +33,25 @@ def boundary_distance(mesh, x: np.ndarray) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     bf = mesh.boundary_facets()
     tri = mesh.p[:, mesh.facets[:, bf]]                # (3, 3 verts, nf)
-    # exact distance to each triangle, vectorised over a shortlist per point
     cent = tri.mean(axis=1).T
-    rad = np.sqrt(((tri - tri.mean(axis=1, keepdims=True)) ** 2).sum(axis=0)).max(axis=0)
+    rad = float(np.sqrt(((tri - tri.mean(axis=1, keepdims=True)) ** 2).sum(axis=0)).max())
     tree = cKDTree(cent)
-    k = min(len(cent), 24)
-    _, idx = tree.query(x.T, k=k)
-    idx = np.atleast_2d(idx)
+    nf = len(cent)
     best = np.full(x.shape[1], np.inf)
-    for j in range(idx.shape[1]):
-        f = idx[:, j]
-        d = _point_triangle_distance(x, tri[:, 0, f], tri[:, 1, f], tri[:, 2, f])
-        best = np.minimum(best, d)
-    # safety net: the k nearest centroids always contain the nearest facet when
-    # facets are of similar size; verify with the radius bound
-    _ = rad
+    todo = np.arange(x.shape[1])
+    k = min(nf, 24)
+    while todo.size:
+        dc, idx = tree.query(x[:, todo].T, k=k)
+        dc, idx = dc.reshape(todo.size, -1), idx.reshape(todo.size, -1)
+        for j in range(idx.shape[1]):
+            f = idx[:, j]
+            d = _point_triangle_distance(x[:, todo], tri[:, 0, f], tri[:, 1, f], tri[:, 2, f])
+            best[todo] = np.minimum(best[todo], d)
+        if k == nf:
+            break
+        # a facet not yet looked at is at least (centroid distance − radius) away
+        todo = todo[dc[:, -1] - rad < best[todo]]
+        k = min(nf, 4 * k)
     return best
 
 
