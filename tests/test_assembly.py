@@ -240,3 +240,20 @@ def test_amg_cg_matches_direct_and_reports_iterations():
     uc, infoc = solve(K, F, D, x, method="cg", basis=basis, tol=1e-12)
     assert infoc["iterations"] > 0 and infoc["residual"] < 1e-10
     assert np.abs(ud - uc).max() < 1e-8 * np.abs(ud).max()
+
+
+def test_discontinuous_callable_is_one_sided_on_a_conforming_mesh():
+    """A material that jumps across element faces: callable and per-element array give the same K."""
+    mesh = box_mesh(4, jitter=0.0)                      # faces on x = 0.5
+    basis = vector_basis(mesh)
+    c = mesh.p[:, mesh.t].mean(axis=1)
+
+    def mu(x):
+        return np.where(x[0] >= 0.5, 3.0, 1.0)
+
+    def lam(x):
+        return np.where(x[0] >= 0.5, 5.0, 0.5)
+
+    K1 = nlfem.assemble(basis, nlfem.LPS(0.4, lam, mu))
+    K2 = nlfem.assemble(basis, nlfem.LPS(0.4, lam(c), mu(c)))
+    assert abs(K1 - K2).max() < 1e-12 * abs(K2).max()
