@@ -1,4 +1,4 @@
-"""Interface geometry: planes (and, later, level sets and facet interfaces).
+"""Interface geometry: planes, level sets (and spheres), and facets between mesh subdomains.
 
 Every interface answers the same three questions for points ``x`` of shape
 ``(3, N)``: the signed distance to Γ (positive on the "+" side), the unit
@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Plane"]
+__all__ = ["Plane", "LevelSet", "Sphere", "FacetInterface"]
 
 
 @dataclass(frozen=True)
@@ -28,6 +28,8 @@ class Plane:
 
     normal: tuple
     point: tuple = (0.0, 0.0, 0.0)
+    #: the normal is the same at every point (a class attribute, not a field)
+    constant_normal = True
 
     def __post_init__(self):
         n = np.asarray(self.normal, dtype=float).reshape(-1)
@@ -73,3 +75,328 @@ class Plane:
         if not (np.isfinite(halfwidth) and halfwidth > 0):
             raise ValueError(f"band half-width must be > 0, got {halfwidth!r}")
         return np.abs(self.signed_distance(x)) < halfwidth
+
+
+# --------------------------------------------------------------------------- shared checks
+def _points(x) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.ndim < 1 or x.shape[0] != 3:
+        raise ValueError(f"points must have shape (3, ...), got shape {x.shape}")
+    return x
+
+
+def _check_halfwidth(halfwidth) -> float:
+    if isinstance(halfwidth, bool) or not (np.isfinite(halfwidth) and halfwidth > 0):
+        raise ValueError(f"band half-width must be > 0, got {halfwidth!r}")
+    return float(halfwidth)
+
+
+class _Interface:
+    """Common methods: ``side`` and ``in_band`` from ``signed_distance``."""
+
+    #: True when the normal is the same at every point (planes)
+    constant_normal = False
+
+    def side(self, x: np.ndarray) -> np.ndarray:
+        """Boolean mask of the "+" side, ``d(x) ≥ 0`` (Γ belongs to +)."""
+        return self.signed_distance(x) >= 0.0
+
+    def in_band(self, x: np.ndarray, halfwidth: float) -> np.ndarray:
+        """Membership of ``Γ_w = {x : dist(x, Γ) < w}``."""
+        w = _check_halfwidth(halfwidth)
+        return np.abs(self.signed_distance(x)) < w
+
+
+# --------------------------------------------------------------------------- level sets
+class LevelSet(_Interface):
+    r"""The interface ``Γ = {φ = 0}`` of a level-set function; "+" is ``φ ≥ 0``.
+
+    Signed distance ``d(x) ≈ φ(x)/|∇φ(x)|`` (first order in the distance; exact
+    for affine φ and for the distance function of a surface) and normal
+    ``n = ∇φ/|∇φ|`` (pointing from − to +).
+
+    Parameters
+    ----------
+    phi
+        Vectorised callable, points ``(3, ...)`` → values ``(...)``.
+    grad
+        Optional vectorised gradient, ``(3, ...)`` → ``(3, ...)``; by default central
+        differences with step ``step``.
+    step
+        Finite-difference step (absolute length) for the default gradient.
+    """
+
+    def __init__(self, phi, grad=None, step: float = 1e-6):
+        if not callable(phi):
+            raise ValueError(f"level set phi must be a vectorised callable, got {type(phi).__name__}")
+        if grad is not None and not callable(grad):
+            raise ValueError("grad must be a vectorised callable or None")
+        if not (np.isfinite(step) and step > 0):
+            raise ValueError(f"finite-difference step must be > 0, got {step!r}")
+        self.phi, self._grad, self.step = phi, grad, float(step)
+
+    def _phi(self, x):
+        val = np.asarray(self.phi(x), dtype=float)
+        if val.shape != x.shape[1:]:
+            raise ValueError(f"level set returned shape {val.shape}, expected {x.shape[1:]}")
+        return val
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        """``∇φ`` at points ``(3, ...)``."""
+        x = _points(x)
+        if self._grad is not None:
+            g = np.asarray(self._grad(x), dtype=float)
+            if g.shape != x.shape:
+                raise ValueError(f"level-set gradient returned shape {g.shape}, expected {x.shape}")
+            return g
+        g = np.empty_like(x)
+        for k in range(3):
+            dx = np.zeros((3,) + (1,) * (x.ndim - 1))
+            dx[k] = self.step
+            g[k] = (self._phi(x + dx) - self._phi(x - dx)) / (2 * self.step)
+        return g
+
+    def _norm_grad(self, x):
+        g = self.gradient(x)
+        ng = np.sqrt((g ** 2).sum(axis=0))
+        if np.any(~np.isfinite(ng)) or np.any(ng <= 1e-300):
+            raise ValueError("the level-set gradient vanishes (or is not finite) at "
+                             f"{int(np.sum(~(ng > 1e-300)))} point(s): no normal is defined there")
+        return g, ng
+
+    def signed_distance(self, x: np.ndarray) -> np.ndarray:
+        """``φ(x)/|∇φ(x)|``."""
+        x = _points(x)
+        _, ng = self._norm_grad(x)
+        return self._phi(x) / ng
+
+    def normal_at(self, x: np.ndarray) -> np.ndarray:
+        """``∇φ/|∇φ|`` (the normal of the level set through x; on Γ the normal of Γ)."""
+        x = _points(x)
+        g, ng = self._norm_grad(x)
+        return g / ng
+
+
+class Sphere(_Interface):
+    """The sphere ``|x − c| = R``; "+" is the outside unless ``inside="plus"``.
+
+    Exact signed distance ``±(|x − c| − R)`` and closest-point normal
+    ``±(x − c)/|x − c|`` (pointing from − to +).
+    """
+
+    def __init__(self, center, radius: float, inside: str = "minus"):
+        c = np.asarray(center, dtype=float).reshape(-1)
+        if c.shape != (3,) or not np.all(np.isfinite(c)):
+            raise ValueError(f"sphere center must be 3 finite numbers, got {center!r}")
+        if isinstance(radius, bool) or not (np.isfinite(radius) and radius > 0):
+            raise ValueError(f"sphere radius must be > 0, got {radius!r}")
+        if inside not in ("minus", "plus"):
+            raise ValueError(f"inside must be 'minus' or 'plus', got {inside!r}")
+        self.center, self.radius, self.inside = c, float(radius), inside
+        self._s = 1.0 if inside == "minus" else -1.0
+
+    def signed_distance(self, x: np.ndarray) -> np.ndarray:
+        """``±(|x − c| − R)``."""
+        x = _points(x)
+        r = np.sqrt(((x - self.center.reshape((3,) + (1,) * (x.ndim - 1))) ** 2).sum(axis=0))
+        return self._s * (r - self.radius)
+
+    def normal_at(self, x: np.ndarray) -> np.ndarray:
+        """``±(x − c)/|x − c|`` (at the centre itself: e₃)."""
+        x = _points(x)
+        v = x - self.center.reshape((3,) + (1,) * (x.ndim - 1))
+        r = np.sqrt((v ** 2).sum(axis=0))
+        safe = np.where(r > 0, r, 1.0)
+        n = np.where(r > 0, v / safe, np.array([0.0, 0.0, 1.0]).reshape((3,) + (1,) * (x.ndim - 1)))
+        return self._s * n
+
+
+# --------------------------------------------------------------------------- facets of a mesh
+class FacetInterface(_Interface):
+    r"""Γ = the facets between two groups of subdomains of a ``MeshTet``.
+
+    Parameters
+    ----------
+    mesh
+        ``skfem.MeshTet`` with ``mesh.subdomains`` (name → element indices).
+    minus, plus
+        A subdomain name or a sequence of names (the paper's Ω₋ and Ω₊); by
+        default, with exactly two subdomains, the first is − and the second +.
+
+    Notes
+    -----
+    Signed distance: exact point–triangle distances to the facets shortlisted by a
+    KD-tree on facet centroids (the shortlist is verified with the largest facet
+    radius, so the result is exact); the sign is that of ``n_f·(x − c)`` for the
+    closest point ``c`` on the closest facet ``f`` (among ties the facet with the
+    largest ``|n_f·(x − c)|``), with the facet normals ``n_f`` oriented from the −
+    element to the + element.  Normal of the closest point: ``±(x − c)/|x − c|``
+    off Γ; on Γ the P1 interpolant over the closest facet of area-weighted vertex
+    normals (a continuous normal field on Γ).
+    """
+
+    def __init__(self, mesh, minus=None, plus=None):
+        subs = getattr(mesh, "subdomains", None)
+        if not subs:
+            raise ValueError("FacetInterface needs a mesh with subdomains (mesh.subdomains), "
+                             "e.g. nlfem.meshes.box_interface or sphere_inclusion")
+        names = list(subs)
+        if minus is None and plus is None:
+            if len(names) != 2:
+                raise ValueError(f"the mesh has {len(names)} subdomains {names}; name the "
+                                 "minus and plus groups")
+            minus, plus = names[0], names[1]
+        minus = [minus] if isinstance(minus, str) else list(minus or [])
+        plus = [plus] if isinstance(plus, str) else list(plus or [])
+        for nm in minus + plus:
+            if nm not in subs:
+                raise ValueError(f"unknown subdomain {nm!r}; the mesh has {names}")
+        if not minus or not plus or set(minus) & set(plus):
+            raise ValueError("minus and plus must be non-empty, disjoint groups of subdomains")
+        ne = mesh.t.shape[1]
+        label = np.zeros(ne, dtype=np.int8)          # 0 neither, −1 minus, +1 plus
+        for nm in minus:
+            label[np.asarray(subs[nm], dtype=np.int64)] = -1
+        for nm in plus:
+            idx = np.asarray(subs[nm], dtype=np.int64)
+            if np.any(label[idx] == -1):
+                raise ValueError("an element belongs to both the minus and the plus subdomains")
+            label[idx] = 1
+        f2t = mesh.f2t
+        inner = f2t[1] >= 0
+        a, b = f2t[0], np.where(inner, f2t[1], 0)
+        gam = inner & (label[a] * label[b] == -1)
+        facets = np.flatnonzero(gam)
+        if facets.size == 0:
+            raise ValueError(f"the interface between {minus} and {plus} misses the mesh: no "
+                             "facet separates the two groups")
+        self.mesh, self.minus, self.plus, self.labels = mesh, tuple(minus), tuple(plus), label
+        self.facets = facets
+        tri = mesh.p[:, mesh.facets[:, facets]]          # (3, 3, nf)
+        nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0], axis=0)
+        area2 = np.sqrt((nrm ** 2).sum(axis=0))
+        nrm = nrm / area2
+        # orient from − to +: towards the centroid of the + element
+        ta, tb = f2t[0, facets], f2t[1, facets]
+        tplus = np.where(label[ta] == 1, ta, tb)
+        cplus = mesh.p[:, mesh.t[:, tplus]].mean(axis=1)
+        sgn = np.sign(((cplus - tri.mean(axis=1)) * nrm).sum(axis=0))
+        nrm = nrm * np.where(sgn == 0, 1.0, sgn)
+        self._tri = np.ascontiguousarray(np.transpose(tri, (2, 1, 0)))   # (nf, 3 verts, 3)
+        self._nrm = np.ascontiguousarray(nrm.T)                           # (nf, 3)
+        self._cent = self._tri.mean(axis=1)
+        self._rad = float(np.sqrt(((self._tri - self._cent[:, None]) ** 2).sum(-1)).max())
+        # area-weighted vertex normals on Γ
+        fv = mesh.facets[:, facets]
+        vn = np.zeros((3, mesh.p.shape[1]))
+        for k in range(3):
+            np.add.at(vn.T, fv[k], (nrm * area2).T)
+        ln = np.sqrt((vn ** 2).sum(axis=0))
+        self._vnorm = np.where(ln > 0, vn / np.where(ln > 0, ln, 1), 0.0)
+        self._fv = fv
+        from scipy.spatial import cKDTree
+        self._tree = cKDTree(self._cent)
+
+    def element_side(self) -> np.ndarray:
+        """Per element: +1 (plus group), −1 (minus group), 0 (neither)."""
+        return self.labels.astype(int)
+
+    def _closest(self, x):
+        """Closest facet index, closest point (N, 3) and distance for points x (N, 3)."""
+        N = x.shape[0]
+        k = min(16, self._cent.shape[0])
+        dc, idx = self._tree.query(x, k=k)
+        dc, idx = dc.reshape(N, k), idx.reshape(N, k)
+        best = np.full(N, np.inf)
+        bidx = np.zeros(N, np.int64)
+        bcp = np.zeros((N, 3))
+        bdot = np.zeros(N)
+
+        def consider(rows, fac):
+            tri = self._tri[fac]
+            cp = _closest_on_triangles(x[rows], tri[:, 0], tri[:, 1], tri[:, 2])
+            d = np.sqrt(((x[rows] - cp) ** 2).sum(-1))
+            dot = np.abs(((x[rows] - cp) * self._nrm[fac]).sum(-1))
+            tol = 1e-12 * max(self._rad, 1e-300)
+            better = (d < best[rows] - tol) | ((np.abs(d - best[rows]) <= tol) & (dot > bdot[rows]))
+            r = rows[better]
+            best[r], bidx[r], bcp[r], bdot[r] = d[better], fac[better], cp[better], dot[better]
+
+        for j in range(k):
+            consider(np.arange(N), idx[:, j])
+        # verify the shortlist: any facet outside it is at least dc[:, -1] − radius away
+        unsure = np.flatnonzero(best > dc[:, -1] - self._rad) if k < self._cent.shape[0] else []
+        for i in unsure:
+            cand = np.asarray(self._tree.query_ball_point(x[i], best[i] + self._rad), np.int64)
+            if cand.size:
+                consider(np.full(cand.size, i), cand)
+        return bidx, bcp, best
+
+    def signed_distance(self, x: np.ndarray) -> np.ndarray:
+        """Exact signed distance to the facets of Γ (positive on the + side)."""
+        x = _points(x)
+        flat = x.reshape(3, -1).T
+        f, cp, d = self._closest(flat)
+        s = np.sign(((flat - cp) * self._nrm[f]).sum(-1))
+        return (np.where(s < 0, -d, d)).reshape(x.shape[1:])
+
+    def normal_at(self, x: np.ndarray) -> np.ndarray:
+        """Unit normal of the closest point of Γ (− to +), shape like ``x``."""
+        x = _points(x)
+        flat = x.reshape(3, -1).T
+        f, cp, d = self._closest(flat)
+        v = flat - cp
+        s = np.sign((v * self._nrm[f]).sum(-1))
+        scale = max(self._rad, 1e-300)
+        on = d <= 1e-9 * scale
+        with np.errstate(invalid="ignore", divide="ignore"):
+            n_off = np.where(s[:, None] < 0, -1.0, 1.0) * v / np.where(d > 0, d, 1.0)[:, None]
+        # on Γ: interpolate vertex normals over the closest facet
+        tri = self._tri[f]
+        lam = _barycentric_on_triangle(cp, tri[:, 0], tri[:, 1], tri[:, 2])
+        vn = self._vnorm[:, self._fv[:, f]]                     # (3, 3 verts, N)
+        n_on = np.einsum("kvn,nv->nk", vn, lam)
+        n_on /= np.maximum(np.sqrt((n_on ** 2).sum(-1, keepdims=True)), 1e-300)
+        n = np.where(on[:, None], n_on, n_off)
+        return n.T.reshape(x.shape)
+
+
+def _closest_on_triangles(p, a, b, c):
+    """Closest points on triangles (a, b, c) to points p, all (N, 3) (Ericson 5.1.5)."""
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = (ab * ap).sum(-1), (ac * ap).sum(-1)
+    bp = p - b
+    d3, d4 = (ab * bp).sum(-1), (ac * bp).sum(-1)
+    cp_ = p - c
+    d5, d6 = (ab * cp_).sum(-1), (ac * cp_).sum(-1)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        den = va + vb + vc
+        v = vb / den
+        w = vc / den
+    out = a + v[:, None] * ab + w[:, None] * ac
+    inside = (va >= 0) & (vb >= 0) & (vc >= 0) & (den > 0)
+    if not np.all(inside):
+        o = ~inside
+
+        def seg(s0, s1, q):
+            e = s1 - s0
+            t = np.clip(((q - s0) * e).sum(-1) / np.maximum((e * e).sum(-1), 1e-300), 0, 1)
+            return s0 + t[:, None] * e
+        cands = np.stack([seg(a[o], b[o], p[o]), seg(b[o], c[o], p[o]), seg(a[o], c[o], p[o])])
+        dist = ((cands - p[o][None]) ** 2).sum(-1)
+        out[o] = cands[np.argmin(dist, axis=0), np.arange(o.sum())]
+    return out
+
+
+def _barycentric_on_triangle(q, a, b, c):
+    """Barycentric coordinates (N, 3) of points q in the planes of triangles (a, b, c)."""
+    v0, v1, v2 = b - a, c - a, q - a
+    d00, d01, d11 = (v0 * v0).sum(-1), (v0 * v1).sum(-1), (v1 * v1).sum(-1)
+    d20, d21 = (v2 * v0).sum(-1), (v2 * v1).sum(-1)
+    den = d00 * d11 - d01 * d01
+    v = (d11 * d20 - d01 * d21) / den
+    w = (d00 * d21 - d01 * d20) / den
+    return np.clip(np.stack([1 - v - w, v, w], axis=-1), 0.0, 1.0)
