@@ -391,6 +391,11 @@ def _closest_on_triangles(p, a, b, c):
     return out
 
 
+def point_triangle_distance(p, a, b, c):
+    """Exact distances from points ``p`` to triangles ``(a, b, c)``, all shape ``(N, 3)``."""
+    return np.sqrt(((p - _closest_on_triangles(p, a, b, c)) ** 2).sum(-1))
+
+
 def _barycentric_on_triangle(q, a, b, c):
     """Barycentric coordinates (N, 3) of points q in the planes of triangles (a, b, c)."""
     v0, v1, v2 = b - a, c - a, q - a

@@ -28,6 +28,9 @@ from typing import Sequence
 import numpy as np
 from skfem import MeshTet
 
+from .geometry import point_triangle_distance
+from .neighbours import element_volumes
+
 __all__ = ["box", "box_with_layer", "perturbed", "box_interface", "sphere_inclusion", "from_meshio", "to_meshio",
            "mesh_size", "edge_lengths", "element_volumes", "radius_ratio",
            "interface_facets", "distance_to_facets", "interface_band",
@@ -480,13 +483,6 @@ def to_meshio(mesh: MeshTet, point_data=None, cell_data=None, field_data=None):
 
 
 # --------------------------------------------------------------------------- measures
-def element_volumes(mesh: MeshTet) -> np.ndarray:
-    """Absolute volumes of the tetrahedra, shape ``(nelems,)``."""
-    x = mesh.p[:, mesh.t]
-    a, b, c = x[:, 1] - x[:, 0], x[:, 2] - x[:, 0], x[:, 3] - x[:, 0]
-    return np.abs(np.einsum("ij,ij->j", a, np.cross(b, c, axis=0))) / 6.0
-
-
 def edge_lengths(mesh: MeshTet) -> np.ndarray:
     """Lengths of the unique edges of the mesh."""
     e = mesh.edges
@@ -532,36 +528,6 @@ def interface_facets(mesh: MeshTet, material_id: np.ndarray) -> np.ndarray:
     return np.nonzero(diff)[0]
 
 
-def _point_triangle_distance(x, a, b, c):
-    """Distance from points ``x`` to triangles ``(a, b, c)``; all shape ``(n, 3)``."""
-    ab, ac, ax = b - a, c - a, x - a
-    d1, d2 = np.einsum("ij,ij->i", ab, ax), np.einsum("ij,ij->i", ac, ax)
-    bx, cx = x - b, x - c
-    d3, d4 = np.einsum("ij,ij->i", ab, bx), np.einsum("ij,ij->i", ac, bx)
-    d5, d6 = np.einsum("ij,ij->i", ab, cx), np.einsum("ij,ij->i", ac, cx)
-    va = d3 * d6 - d5 * d4
-    vb = d5 * d2 - d1 * d6
-    vc = d1 * d4 - d3 * d2
-    denom = va + vb + vc
-    with np.errstate(divide="ignore", invalid="ignore"):
-        v = vb / denom
-        w = vc / denom
-    closest = a + v[:, None] * ab + w[:, None] * ac  # interior case
-    # edges and vertices (Ericson, Real-Time Collision Detection, 5.1.5)
-    def seg(p, q, y):
-        pq = q - p
-        s = np.clip(np.einsum("ij,ij->i", y - p, pq) / np.maximum(np.einsum("ij,ij->i", pq, pq),
-                                                                  1e-300), 0, 1)
-        return p + s[:, None] * pq
-    outside = ~((va >= 0) & (vb >= 0) & (vc >= 0) & (denom > 0))
-    if np.any(outside):
-        o = outside
-        cands = np.stack([seg(a[o], b[o], x[o]), seg(b[o], c[o], x[o]), seg(a[o], c[o], x[o])])
-        dist = np.linalg.norm(cands - x[o][None], axis=2)
-        closest[o] = cands[np.argmin(dist, axis=0), np.arange(o.sum())]
-    return np.linalg.norm(x - closest, axis=1)
-
-
 def distance_to_facets(points: np.ndarray, mesh: MeshTet, facets: np.ndarray,
                        cutoff: float | None = None) -> np.ndarray:
     """Exact distance of ``points`` (shape ``(3, N)``) to the union of ``facets``.
@@ -591,7 +557,7 @@ def distance_to_facets(points: np.ndarray, mesh: MeshTet, facets: np.ndarray,
     cols = np.concatenate([np.asarray(c, dtype=np.int64) for c in cand])
     for start in range(0, rows.size, 200_000):
         r, c = rows[start:start + 200_000], cols[start:start + 200_000]
-        d = _point_triangle_distance(points[:, r].T, tri[:, 0, c].T, tri[:, 1, c].T,
+        d = point_triangle_distance(points[:, r].T, tri[:, 0, c].T, tri[:, 1, c].T,
                                      tri[:, 2, c].T)
         np.minimum.at(out, r, d)
     out[out > cutoff] = np.inf

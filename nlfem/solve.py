@@ -16,6 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .geometry import point_triangle_distance
 from .model import coefficient_at_points, coefficient_per_element
 
 __all__ = ["layer_dofs", "boundary_distance", "body_force", "local_stiffness", "solve",
@@ -45,7 +46,8 @@ def boundary_distance(mesh, x: np.ndarray) -> np.ndarray:
         dc, idx = dc.reshape(todo.size, -1), idx.reshape(todo.size, -1)
         for j in range(idx.shape[1]):
             f = idx[:, j]
-            d = _point_triangle_distance(x[:, todo], tri[:, 0, f], tri[:, 1, f], tri[:, 2, f])
+            d = point_triangle_distance(x[:, todo].T, tri[:, 0, f].T, tri[:, 1, f].T,
+                                        tri[:, 2, f].T)
             best[todo] = np.minimum(best[todo], d)
         if k == nf:
             break
@@ -53,33 +55,6 @@ def boundary_distance(mesh, x: np.ndarray) -> np.ndarray:
         todo = todo[dc[:, -1] - rad < best[todo]]
         k = min(nf, 4 * k)
     return best
-
-
-def _point_triangle_distance(p, a, b, c):
-    """Exact distance from points p to triangles (a, b, c), all (3, N) (Ericson's method)."""
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = (ab * ap).sum(0), (ac * ap).sum(0)
-    bp = p - b
-    d3, d4 = (ab * bp).sum(0), (ac * bp).sum(0)
-    cp = p - c
-    d5, d6 = (ab * cp).sum(0), (ac * cp).sum(0)
-    va = d3 * d6 - d5 * d4
-    vb = d5 * d2 - d1 * d6
-    vc = d1 * d4 - d3 * d2
-    denom = va + vb + vc
-    with np.errstate(divide="ignore", invalid="ignore"):
-        v = vb / denom
-        w = vc / denom
-        q = a + ab * v + ac * w                             # interior projection
-        # edges
-        tab = np.clip(d1 / np.where(d1 - d3 == 0, 1, d1 - d3), 0, 1)
-        tac = np.clip(d2 / np.where(d2 - d6 == 0, 1, d2 - d6), 0, 1)
-        tbc = np.clip((d4 - d3) / np.where((d4 - d3) + (d5 - d6) == 0, 1, (d4 - d3) + (d5 - d6)), 0, 1)
-    cands = [a + ab * tab, a + ac * tac, b + (c - b) * tbc]
-    dist = np.min([np.sqrt(((p - cq) ** 2).sum(0)) for cq in cands], axis=0)
-    inside = (va >= 0) & (vb >= 0) & (vc >= 0) & (denom > 0)
-    dint = np.sqrt(((p - q) ** 2).sum(0))
-    return np.where(inside, np.minimum(dint, dist), dist)
 
 
 def layer_dofs(basis, width: float) -> np.ndarray:
