@@ -82,6 +82,22 @@ def _walk(T0, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta):
     return nseg, r, False
 
 
+@njit(cache=True, inline="always")
+def _mark_element(T, edofs, mark, touched, n, room):
+    """Append element T's unmarked dofs to ``touched[:n]``; −1 (marks undone) if out of room."""
+    for a in range(edofs.shape[1]):
+        g = edofs[T, a]
+        if mark[g] == 0:
+            if n >= room:
+                for i in range(n):
+                    mark[touched[i]] = 0
+                return -1
+            mark[g] = 1
+            touched[n] = g
+            n += 1
+    return n
+
+
 @njit(cache=True, nogil=True)
 def local_sets(g0, g1, gptr, gel, A, nbr, edofs, X, dirs, delta, mark, out_ptr, out_buf, maxseg):
     """Pass 1: for every group of outer elements the sorted set of scalar dofs its rays reach.
@@ -110,17 +126,9 @@ def local_sets(g0, g1, gptr, gel, A, nbr, edofs, X, dirs, delta, mark, out_ptr, 
         n = 0
         for t in range(gptr[G], gptr[G + 1]):
             T = gel[t]
-            for a in range(nloc):
-                g = edofs[T, a]
-                if mark[g] == 0:
-                    mark[g] = 1
-                    if pos + n >= out_buf.shape[0]:
-                        for i in range(n):
-                            mark[touched[i]] = 0
-                        mark[g] = 0
-                        return -(k + 1), fails
-                    touched[n] = g
-                    n += 1
+            n = _mark_element(T, edofs, mark, touched, n, out_buf.shape[0] - pos)
+            if n < 0:
+                return -(k + 1), fails
             for q in range(nq):
                 for c in range(3):
                     x[c] = X[T, q, c]
@@ -133,18 +141,9 @@ def local_sets(g0, g1, gptr, gel, A, nbr, edofs, X, dirs, delta, mark, out_ptr, 
                     for s in range(nseg):
                         if segr1[s] <= segr0[s]:
                             continue
-                        Tp = segT[s]
-                        for a in range(nloc):
-                            g = edofs[Tp, a]
-                            if mark[g] == 0:
-                                mark[g] = 1
-                                if pos + n >= out_buf.shape[0]:
-                                    for i in range(n):
-                                        mark[touched[i]] = 0
-                                    mark[g] = 0
-                                    return -(k + 1), fails
-                                touched[n] = g
-                                n += 1
+                        n = _mark_element(segT[s], edofs, mark, touched, n, out_buf.shape[0] - pos)
+                        if n < 0:
+                            return -(k + 1), fails
         srt = np.sort(touched[:n])
         for i in range(n):
             out_buf[pos + i] = srt[i]
