@@ -257,3 +257,26 @@ def test_discontinuous_callable_is_one_sided_on_a_conforming_mesh():
     K1 = nlfem.assemble(basis, nlfem.LPS(0.4, lam, mu))
     K2 = nlfem.assemble(basis, nlfem.LPS(0.4, lam(c), mu(c)))
     assert abs(K1 - K2).max() < 1e-12 * abs(K2).max()
+
+
+def _consistency_residual(n, ratio, strategy):
+    """‖(K I u − F)_free‖ / ‖F_free‖ for cubic u on the structured padded mesh."""
+    h = 1.0 / n
+    delta = ratio * h
+    mesh = box_mesh(n, int(np.ceil(2 * delta / h - 1e-9)))
+    basis = vector_basis(mesh)
+    u = cubic_field(1)
+    F = body_force(basis, lambda x: -u.navier(1.5, 1.0)(x))
+    free = np.setdiff1d(np.arange(basis.N), layer_dofs(basis, 2 * delta))
+    K = nlfem.assemble(basis, nlfem.LPS(delta, 1.5, 1.0), strategy=strategy)
+    r = (K @ interpolate(basis, u) - F)[free]
+    return np.linalg.norm(r) / np.linalg.norm(F[free])
+
+
+def test_crude_indicator_rule_is_not_asymptotically_compatible():
+    """δ = 2h: the ray rule is consistent to round-off, the indicator rule's defect does not shrink."""
+    rays = [_consistency_residual(n, 2.0, "rays") for n in (4, 6)]
+    ind = [_consistency_residual(n, 2.0, "indicator") for n in (4, 6)]
+    assert max(rays) < 1e-12
+    assert min(ind) > 1e-2
+    assert ind[1] > 0.5 * ind[0]
