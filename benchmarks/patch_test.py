@@ -45,6 +45,16 @@ def rows():
                    f"{r['nodal']:.2e} |")
 
 
+def consistency_rows():
+    from test_assembly import _consistency_residual
+    yield ("| δ/h | body cells | rays: ‖(K I u − F)_free‖/‖F_free‖ | indicator: same |\n"
+           "|---|---|---|---|")
+    for ratio in (1.0, 2.0, 3.0):
+        for n in (4, 6):
+            yield (f"| {ratio:g} | {n} | {_consistency_residual(n, ratio, 'rays'):.2e} | "
+                   f"{_consistency_residual(n, ratio, 'indicator'):.2e} |")
+
+
 HEAD = ("| case | strategy | element | body cells | h | dofs | L² error (body) | rate | "
         "local FE L² error | nonlocal/local | max nodal error |\n"
         "|---|---|---|---|---|---|---|---|---|---|---|")
@@ -57,6 +67,13 @@ def main(argv=None):
     out = [HEAD]
     print(HEAD, flush=True)
     for line in rows():
+        print(line, flush=True)
+        out.append(line)
+    out.append("\n## Consistency on the structured mesh (cubic u, λ = 1.5, μ = 1)\n\n"
+               "On a translation-invariant mesh the ray rule reproduces a(u, φ_i) = a_h(I u, φ_i) "
+               "to round-off; the indicator rule carries an O(1) defect that does not shrink "
+               "when δ ∝ h (it converges to a different local operator).\n")
+    for line in consistency_rows():
         print(line, flush=True)
         out.append(line)
     if a.write:
