@@ -21,6 +21,10 @@ nav:
   - Quick start: quickstart.md
   - Scenes and the command line: scenes.md
   - Theory: theory.md
+  - "Verification: what holds in the paper": verification.md
+  - Material interfaces: interfaces.md
+  - Speed against error: performance.md
+  - Patch-test convergence: patch_test.md
   - Tutorials:
       - Overview: tutorials/index.md
       - 1. Local elasticity with scikit-fem: tutorials/step1_local.md

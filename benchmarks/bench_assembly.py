@@ -209,8 +209,9 @@ Padded patch test (body: unit cube with {n} cells per side, a 2δ constraint lay
 δ = 2h, interior vertices jittered by 0.2 h). If a rule's quadrature error were negligible, its
 numbers would not move when the rule is refined; the default (outer degree 2, 4×8 rays) is the
 cheapest rule for which that holds (refining directions to 8×16 or the outer rule to degree 3–4
-changes the errors only in the third digit), while fewer directions (2×8, 3×6) or the 1-point
-outer rule carry visible quadrature error.
+moves the body L² error in the third digit and the max nodal error by at most 15 %, i.e. the
+remaining error is discretisation, not quadrature), while fewer directions (2×8: 9× the nodal
+error; 3×6: 2×) or the 1-point outer rule (3×) carry visible quadrature error.
 
 {accuracy}
 
@@ -222,6 +223,15 @@ outer rule carry visible quadrature error.
   the 32 directions.
 * The crude "indicator" rule keeps the quadrature-point pairs with |x − y| < δ; its ball
   moments have an O(h/δ) error, which does not vanish when δ ∝ h.
+* On a structured mesh the ray rule is consistent to round-off (K I u = F on the free rows for
+  cubic u, ≈1e-14), the indicator rule is not (relative defect 1e-2 … 2e-1 that does not shrink
+  when δ ∝ h): `benchmarks/patch_test.py` and
+  `tests/test_assembly.py::test_crude_indicator_rule_is_not_asymptotically_compatible`. On these
+  small meshes the L² column is dominated by the interpolation error next to the constraint
+  layer, which hides that defect; the nodal error (table above) and the consistency defect show it.
+* Timings were taken on a 2-core machine that was shared with other jobs (both the local and the
+  nonlocal assembly of a row run in the same process one after the other, so the ratio is the
+  robust number; the N = 24 local time of one row was visibly disturbed).
 * Cost is dominated by the dilatation form (every pair of dofs two balls apart couples):
   nnz(K) grows like (2δ + 2h)³ per row. With λ = μ the dilatation is skipped entirely.
 """
