@@ -13,9 +13,10 @@ import re
 import sys
 from pathlib import Path
 
-MODULES = ["nlfem", "nlfem.model", "nlfem.geometry", "nlfem.assembly", "nlfem.solve",
-           "nlfem.pointwise", "nlfem.scene", "nlfem.meshes", "nlfem.io", "nlfem.study",
-           "nlfem.cli"]
+MODULES = ["nlfem", "nlfem.model", "nlfem.geometry", "nlfem.quadrature", "nlfem.neighbours",
+           "nlfem.assembly", "nlfem.factors", "nlfem.solve", "nlfem.manufactured",
+           "nlfem.interface", "nlfem.pointwise", "nlfem.materials", "nlfem.elasticity",
+           "nlfem.scene", "nlfem.meshes", "nlfem.io", "nlfem.study", "nlfem.cli"]
 LIST_SECTIONS = {"Parameters", "Returns", "Raises", "Attributes", "Yields", "Other Parameters"}
 
 
