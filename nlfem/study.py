@@ -326,14 +326,30 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
 
     model = LPS(delta, lam, mu)
     options = dict(scene.quadrature.options)
+    symmetric = True
+    f_nl = f
     if scene.model.variant != "plain":
-        options["variant"] = scene.model.variant
+        # interface model: Γ = the facets between the mesh's two subdomains
+        from .geometry import FacetInterface
+        from .interface import interface_load
+
+        if len(mesh.subdomains or {}) != 2:
+            raise SceneError(f"model.variant: {scene.model.variant!r} needs a mesh with exactly two "
+                             f"subdomains (the two materials); this mesh has "
+                             f"{len(mesh.subdomains or {})}")
+        gamma_i = FacetInterface(mesh)
+        options.update(variant=scene.model.variant, interface=gamma_i)
+        symmetric = False
+        if bfun is not None:
+            f_nl = np.asarray(interface_load(basis, bfun, gamma_i, delta=delta,
+                                             variant=scene.model.variant))
     with prog.step("assemble", f"assembling the nonlocal matrix (delta = {delta:.4g}, "
                    f"{scene.quadrature.strategy})"):
         K = assemble(basis, model, strategy=scene.quadrature.strategy, progress=progress,
                      **options)
     with prog.step("solve", "solving the nonlocal system"):
-        u_nl, info_nl = solve(K, f, D=D, x=x, method=scene.solver.method, basis=basis)
+        u_nl, info_nl = solve(K, f_nl, D=D, x=x, method=scene.solver.method, basis=basis,
+                              symmetric=symmetric)
     with prog.step("assemble_local", "assembling the local stiffness"):
         K_loc = local_stiffness(basis, lam, mu)
     with prog.step("solve_local", "solving the local system"):

@@ -193,3 +193,32 @@ def test_bad_input():
         side_materials(mesh, nlfem.Plane((1, 1, 0), (0.4, 0.4, 0)), (1, 1), (2, 2))
     with pytest.raises(ValueError):
         check_interface(mesh, object())
+
+
+def test_scene_pipeline_runs_the_interface_variant_on_gmsh_subdomains(tmp_path):
+    """model.variant = "alali-gunzburger" on a two-subdomain Gmsh mesh: solved to round-off."""
+    import copy
+    import sys
+    from pathlib import Path
+
+    pytest.importorskip("gmsh")
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+    from step5_sphere import RADIUS, SCENE
+
+    from nlfem import meshes
+    from nlfem.io import read_mesh
+    from nlfem.scene import parse_scene
+    from nlfem.study import run
+
+    msh = tmp_path / "inclusion.msh"
+    meshes.sphere_inclusion(h=0.25, radius=RADIUS, msh_file=msh)
+    mesh = read_mesh(msh)
+    out = {}
+    for variant in ("plain", "alali-gunzburger"):
+        sc = copy.deepcopy(SCENE)
+        sc["model"] = {"variant": variant}
+        res = run(parse_scene(sc, base_dir=tmp_path), progress=False, write=False, mesh=mesh)
+        assert res.summary["solver"]["nonlocal"]["residual"] < 1e-10
+        out[variant] = res.u_nonlocal
+    diff = np.abs(out["plain"] - out["alali-gunzburger"]).max()
+    assert diff > 1e-6 * np.abs(out["plain"]).max()
