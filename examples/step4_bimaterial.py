@@ -11,9 +11,10 @@ on the extended interface Γ_δ = {x : dist(x, Γ) < δ}.
 
 The paper shows that the *plain* LPS operator has no local limit at a
 material interface; its interface model (eqs. interface_model, L*, L_Gamma)
-fixes that.  Those variants are not in nlfem yet: :data:`VARIANTS` is the
-hook — once :func:`nlfem.assemble` accepts ``variant=``, add ``"interface"``
-there and the same script compares them.
+fixes that.  :data:`VARIANTS` lists the models the script compares: the plain
+LPS operator and the paper's interface model (``"alali-gunzburger"``, Γ = the
+facets between the two subdomains); see ``docs/interfaces.md`` and
+``docs/verification.md`` for why the published model does worse here.
 
 Run ``python examples/step4_bimaterial.py --n 4 6 8``.
 """
@@ -27,8 +28,8 @@ from nlfem.scene import parse_scene
 from nlfem.solve import l2_error
 from nlfem.study import make_basis, run
 
-#: model variants to compare (hook: add "interface" once nlfem.assemble supports it)
-VARIANTS = ("plain",)
+#: model variants to compare
+VARIANTS = ("plain", "alali-gunzburger")
 
 SCENE = {
     "title": "bimaterial bar",

@@ -51,8 +51,12 @@ def check_step3_horizon():
 
 def check_step4_bimaterial():
     out = load("step4_bimaterial").main(ns=(3, 4), verbose=False)
+    plain = {r["n"]: r["rel_diff"] for r in out["rows"] if r["variant"] == "plain"}
     for r in out["rows"]:
-        assert 0 < r["rel_diff"] < 0.1
+        if r["variant"] == "plain":
+            assert 0 < r["rel_diff"] < 0.1
+        else:   # the published interface model is further from local FE (docs/interfaces.md)
+            assert r["rel_diff"] > plain[r["n"]]
         assert r["rel_diff_gamma"] > 0
         assert math.isclose(r["ux_interface_nonlocal"], r["ux_interface_local"], rel_tol=0.15)
         # 1D estimate of the interface displacement: 0.02 * (1/E1) / (1/E1 + 1/E2) = 0.016
