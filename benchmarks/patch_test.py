@@ -33,7 +33,7 @@ def rows():
             ("δ = 3h", "indicator", 1, lambda n: 3.0, (4, 6, 8)),
             ("δ = h/2", "rays", 1, lambda n: 0.5, (4, 8, 12)),
             ("δ = h", "rays", 1, lambda n: 1.0, (4, 8, 12)),
-            ("fixed δ = 0.25, P2", "rays", 2, lambda n: 0.25 * n, (2, 4))]
+            ("fixed δ = 0.25, P2", "rays", 2, lambda n: 0.25 * n, (3, 4))]
     for label, strategy, degree, ratio, ns in plan:
         prev = None
         for n in ns:

@@ -63,10 +63,13 @@ class Quadrature:
         elements, kept iff ``0 < |y − x| < δ``; its ball moments carry an
         O(h/δ) error, so it is not asymptotically compatible (δ ∝ h).
     outer_order
-        Degree of the outer tetrahedron rule (default: 2 for P1 and P2).
+        Degree of the outer tetrahedron rule (default: 2 for P1, 4 for P2).
     directions
-        ``(n_theta, n_phi)`` of the spherical product rule (default (4, 8): 32 rays,
-        exact for spherical polynomials of degree 7).
+        ``(n_theta, n_phi)`` of the spherical product rule (default: (4, 8), 32 rays,
+        exact for spherical polynomials of degree 7, for P1; (8, 16) for P2).
+        The defaults are the cheapest rules whose quadrature error is negligible
+        against the discretisation error (measured in ``docs/performance.md`` and
+        ``docs/patch_test.md``).
     radial_points
         Gauss points per ray segment (default: degree + 1, exact for the
         polynomial pieces of P1/P2 fields).
@@ -74,17 +77,24 @@ class Quadrature:
 
     strategy: str = "rays"
     outer_order: int | None = None
-    directions: tuple = (4, 8)
+    directions: tuple | None = None
     radial_points: int | None = None
+
+    def resolved(self, degree: int) -> tuple:
+        """``(outer_order, directions, radial_points)`` for P``degree``, defaults filled in."""
+        return (self.outer_order or (2 if degree == 1 else 4),
+                self.directions or ((4, 8) if degree == 1 else (8, 16)),
+                self.radial_points or (degree + 1))
 
     def __post_init__(self):
         if self.strategy not in STRATEGIES:
             raise ValueError(f"unknown quadrature strategy {self.strategy!r}; "
                              f"allowed: {', '.join(STRATEGIES)}")
-        d = tuple(self.directions)
-        if len(d) != 2 or any(int(v) != v or v < 1 for v in d):
-            raise ValueError(f"directions must be (n_theta, n_phi) positive integers, got {d!r}")
-        object.__setattr__(self, "directions", (int(d[0]), int(d[1])))
+        if self.directions is not None:
+            d = tuple(self.directions)
+            if len(d) != 2 or any(int(v) != v or v < 1 for v in d):
+                raise ValueError(f"directions must be (n_theta, n_phi) positive integers, got {d!r}")
+            object.__setattr__(self, "directions", (int(d[0]), int(d[1])))
         if self.outer_order is not None and (int(self.outer_order) != self.outer_order
                                              or self.outer_order < 1):
             raise ValueError(f"outer_order must be an integer >= 1, got {self.outer_order!r}")
@@ -348,7 +358,7 @@ def _candidate_dofs(edofs, cptr, cand, gel):
 
 
 def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | None = None,
-             directions=(4, 8), radial_points: int | None = None, quadrature: Quadrature | None = None,
+             directions=None, radial_points: int | None = None, quadrature: Quadrature | None = None,
              threads: int | None = None, progress: bool = False, chunk: int | None = None,
              group_size: int | None = None, interface=None, variant: str = "plain",
              band_halfwidth: float | None = None) -> sp.csr_matrix:
@@ -402,14 +412,13 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
     if delta > md.extent:
         raise ValueError(f"horizon delta={delta:g} is larger than the mesh "
                          f"(largest bounding-box side {md.extent:g})")
-    order = quad.outer_order or 2
-    ng = quad.radial_points or (deg + 1)
+    order, qdirs, ng = quad.resolved(deg)
     X, Wq, lamq = outer_points(mesh, order)
     muv, cq = _coefficients(model, mesh, X)
     with_dil = bool(np.any(cq != 0.0))
     edofs = scalar_dofs(basis)
     nsdofs = basis.N // 3
-    dirs, dw = sphere_rule(*quad.directions)
+    dirs, dw = sphere_rule(*qdirs)
     dirs = np.ascontiguousarray(dirs)
     dw = np.ascontiguousarray(dw)
     gx, gw = gauss_legendre_01(ng)

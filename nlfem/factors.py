@@ -99,12 +99,11 @@ def gradient_map(basis, model: LPS, elements=None, *, quadrature: Quadrature | N
     els = els.astype(np.int64)
     if els.size == 0:
         raise ValueError("gradient_map needs at least one element")
-    order = quad.outer_order or 2
-    ng = quad.radial_points or (deg + 1)
+    order, qdirs, ng = quad.resolved(deg)
     X, Wq, lamq = outer_points(mesh, order)
     edofs = scalar_dofs(basis)
     nsdofs = basis.N // 3
-    dirs, dw = sphere_rule(*quad.directions)
+    dirs, dw = sphere_rule(*qdirs)
     dirs, dw = np.ascontiguousarray(dirs), np.ascontiguousarray(dw)
     gx, gw = gauss_legendre_01(ng)
     gptr = np.arange(els.size + 1, dtype=np.int64)

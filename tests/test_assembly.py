@@ -146,6 +146,8 @@ def test_p2_beats_p1_at_equal_dofs():
     r2 = _patch(4, delta * 4, degree=2, jitter=0.2)
     assert r2["N"] <= r1["N"]
     assert r2["err"] < 0.5 * r1["err"]
+    # with its default (accurate) rule the nonlocal P2 error is that of local P2
+    assert r2["err"] <= 1.5 * r2["local"]
 
 
 # -- bad input -------------------------------------------------------------------
