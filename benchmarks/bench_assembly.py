@@ -217,7 +217,8 @@ error; 3×6: 2×) or the 1-point outer rule (3×) carry visible quadrature error
 
 ## Reading the numbers
 
-* The accurate default ("rays", outer degree 2, 4×8 directions) treats the horizon exactly:
+* The accurate default for P1 ("rays", outer degree 2, 4×8 directions; P2 uses degree 4 and
+  8×16, see `patch_test.md`) treats the horizon exactly:
   rays stop at δ or at the mesh boundary and are split where they cross element faces, so the
   radial integrals are exact for P1/P2 fields; the only approximations are the outer rule and
   the 32 directions.
