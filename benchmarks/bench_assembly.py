@@ -233,6 +233,9 @@ error; 3×6: 2×) or the 1-point outer rule (3×) carry visible quadrature error
 * Timings were taken on a 2-core machine that was shared with other jobs (both the local and the
   nonlocal assembly of a row run in the same process one after the other, so the ratio is the
   robust number; the N = 24 local time of one row was visibly disturbed).
+* On an idle machine (`python benchmarks/bench_threads.py`, 2026-12-12, the same 2-core
+  machine): 16³ cells, δ = 2h: local 0.78 s, nonlocal 12.89 s on 1 thread (16.5×) and 6.99 s on
+  2 threads (8.9×); with λ = μ (no dilatation form) 2.58 s (3.3×).
 * Cost is dominated by the dilatation form (every pair of dofs two balls apart couples):
   nnz(K) grows like (2δ + 2h)³ per row. With λ = μ the dilatation is skipped entirely.
 """
