@@ -377,6 +377,11 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
         Worker threads (default: the CPUs available; env ``NLFEM_NUM_THREADS``).
     progress
         Show tqdm progress bars for the two passes.
+    chunk, group_size
+        Tuning: elements per thread work unit, and outer elements that share one
+        dilatation scatter (default 1; 3–6 saved about 10 % in
+        ``benchmarks/bench_assembly.py``-style runs at the cost of a larger
+        intermediate pattern).
     interface, variant, band_halfwidth
         Material-interface models (see :mod:`nlfem.interface`): ``variant="plain"``
         (default) is the LPS form above; other variants add the interface forms
