@@ -45,6 +45,7 @@ import numpy as np
 
 from ._pointwise_quad import (ball_counts, ball_rule, frame_from_normal, gradient_sum, segment_sum,
                               shift_nodes)
+from .elasticity import _points
 from .geometry import Plane
 from .model import LPS
 
@@ -79,12 +80,7 @@ _CHUNK_OUTER = 100_000
 
 # --------------------------------------------------------------------------- input checks
 def _check_points(x) -> np.ndarray:
-    try:
-        x = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError("points x must be a real array of shape (3, M)") from None
-    if x.ndim != 2 or x.shape[0] != 3:
-        raise ValueError(f"points x must have shape (3, M), got shape {x.shape}")
+    x = _points(x)
     if x.shape[1] == 0:
         raise ValueError("points x must contain at least one point (shape (3, M), M >= 1)")
     if not np.all(np.isfinite(x)):
