@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._kernels import _basis, _walk
+from ._kernels import _basis, _walk, _sym_outer
 
 
 @njit(cache=True, nogil=True)
@@ -78,12 +78,7 @@ def band_weights(els, A, nbr, edofs, deg, lamq, X, Wq, dirs, dw, gx, gw, delta, 
             for d in range(nd):
                 for c in range(3):
                     e[c] = dirs[d, c]
-                ee[0] = e[0] * e[0]
-                ee[1] = e[1] * e[1]
-                ee[2] = e[2] * e[2]
-                ee[3] = e[0] * e[1]
-                ee[4] = e[0] * e[2]
-                ee[5] = e[1] * e[2]
+                _sym_outer(e, ee)
                 om = dw[d]
                 nseg, R, ok = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
                 if not ok:

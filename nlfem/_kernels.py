@@ -39,6 +39,17 @@ def _basis(lam, deg, out):
         out[9] = 4.0 * lam[2] * lam[3]
 
 
+@njit(cache=True, inline="always")
+def _sym_outer(e, ee):
+    """The 6 components (00, 11, 22, 01, 02, 12) of e ⊗ e."""
+    ee[0] = e[0] * e[0]
+    ee[1] = e[1] * e[1]
+    ee[2] = e[2] * e[2]
+    ee[3] = e[0] * e[1]
+    ee[4] = e[0] * e[2]
+    ee[5] = e[1] * e[2]
+
+
 @njit(cache=True)
 def _walk(T0, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta):
     """Walk the ray ``x + r e``, ``0 ≤ r ≤ R``, from element ``T0``.
@@ -421,12 +432,7 @@ def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, d
                 for d in range(nd):
                     for c in range(3):
                         e[c] = dirs[d, c]
-                    ee[0] = e[0] * e[0]
-                    ee[1] = e[1] * e[1]
-                    ee[2] = e[2] * e[2]
-                    ee[3] = e[0] * e[1]
-                    ee[4] = e[0] * e[2]
-                    ee[5] = e[1] * e[2]
+                    _sym_outer(e, ee)
                     om = dw[d]
                     nseg, R, ok = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
                     if not ok:
@@ -682,12 +688,7 @@ def assemble_pairs(g0, g1, gptr, gel, edofs, deg, lamq, X, Wq, cq, muv, cptr, ca
                     r = np.sqrt(r2)
                     for c in range(3):
                         e[c] /= r
-                    ee[0] = e[0] * e[0]
-                    ee[1] = e[1] * e[1]
-                    ee[2] = e[2] * e[2]
-                    ee[3] = e[0] * e[1]
-                    ee[4] = e[0] * e[2]
-                    ee[5] = e[1] * e[2]
+                    _sym_outer(e, ee)
                     for c in range(4):
                         lam[c] = lamq[qq, c]
                     _basis(lam, deg, phi)
