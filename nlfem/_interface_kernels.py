@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._kernels import _basis, _walk, _sym_outer
+from ._kernels import WALK_FULL, WALK_OK, _basis, _sym_outer, _walk
 
 
 @njit(cache=True, nogil=True)
@@ -33,7 +33,7 @@ def band_weights(els, A, nbr, edofs, deg, lamq, X, Wq, dirs, dw, gx, gw, delta, 
     Row ``p = k nq + q`` (element ``els[k]``, point ``q``) owns the entries
     ``optr[p] .. optr[p] + |reach(k)|`` with columns ``ocol`` (scalar dofs) and
     values ``oTW[6 i + s]``, ``oTH[3 i + j]``, ``oTN[18 i + 3 s + j]``.
-    Returns the number of failed ray walks.
+    Returns the numbers of lost walks and of walks that filled the segment buffers.
     """
     nloc = edofs.shape[1]
     nq = lamq.shape[0]
@@ -60,6 +60,7 @@ def band_weights(els, A, nbr, edofs, deg, lamq, X, Wq, dirs, dw, gx, gw, delta, 
     TH = np.zeros((maxl, 3))
     TN = np.zeros((maxl, 6, 3))
     fails = 0
+    full = 0
     w = halfwidth
     for k in range(els.shape[0]):
         T = els[k]
@@ -80,8 +81,10 @@ def band_weights(els, A, nbr, edofs, deg, lamq, X, Wq, dirs, dw, gx, gw, delta, 
                     e[c] = dirs[d, c]
                 _sym_outer(e, ee)
                 om = dw[d]
-                nseg, R, ok = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
-                if not ok:
+                nseg, R, st = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
+                if st == WALK_FULL:
+                    full += 1
+                elif st != WALK_OK:
                     fails += 1
                 for s in range(nseg):
                     Tp = segT[s]
@@ -167,4 +170,4 @@ def band_weights(els, A, nbr, edofs, deg, lamq, X, Wq, dirs, dw, gx, gw, delta, 
                         oTN[18 * (o + i) + 3 * c6 + c] = TN[i, c6, c]
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
-    return fails
+    return fails, full

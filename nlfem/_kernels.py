@@ -50,19 +50,27 @@ def _sym_outer(e, ee):
     ee[5] = e[1] * e[2]
 
 
+WALK_OK, WALK_FULL, WALK_LOST = 0, 1, 2
+
+
 @njit(cache=True)
 def _walk(T0, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta):
     """Walk the ray ``x + r e``, ``0 ≤ r ≤ R``, from element ``T0``.
 
     Fills the segments ``(T', r0, r1)`` and the barycentric data ``λ(r) = α + β r``
     of each, stops at ``r = δ`` or where the ray leaves the mesh.  Returns
-    ``(nseg, R, ok)``.
+    ``(nseg, R, status)``: ``WALK_OK``; ``WALK_FULL`` when the ray needs more than
+    the ``len(segT)`` segments the buffers hold (nothing is written past them; the
+    first ``nseg`` segments are valid and the caller must retry with larger
+    buffers); ``WALK_LOST`` when the walk did not end within ``MAXSTEP`` steps.
     """
     T = T0
     r = 0.0
     nseg = 0
     cap = segT.shape[0]
     for step in range(MAXSTEP):
+        if nseg >= cap:
+            return nseg, r, WALK_FULL
         rexit = delta
         face = -1
         for b in range(4):
@@ -77,20 +85,18 @@ def _walk(T0, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta):
                     face = b
         if rexit < r:
             rexit = r
-        if nseg >= cap:
-            return nseg, r, False
         segT[nseg] = T
         segr0[nseg] = r
         segr1[nseg] = rexit
         nseg += 1
         r = rexit
         if face < 0:
-            return nseg, delta, True
+            return nseg, delta, WALK_OK
         N = nbr[T, face]
         if N < 0:
-            return nseg, r, True
+            return nseg, r, WALK_OK
         T = N
-    return nseg, r, False
+    return nseg, r, WALK_LOST
 
 
 @njit(cache=True, inline="always")
@@ -116,7 +122,9 @@ def local_sets(g0, g1, gptr, gel, A, nbr, edofs, X, dirs, delta, mark, out_ptr, 
     Groups ``g0..g1`` (elements ``gel[gptr[g]:gptr[g+1]]``) are written
     consecutively into ``out_buf`` (``out_ptr[k]`` = start of group ``g0 + k``);
     returns the number of entries used, or −(k+1) when the buffer ran out at
-    group ``g0 + k``, and the number of failed walks.
+    group ``g0 + k``; then the number of lost walks, the number of walks that
+    filled the segment buffers (the sets are then incomplete: retry with larger
+    buffers) and the most segments one walk used.
     """
     nloc = edofs.shape[1]
     nq = X.shape[1]
@@ -131,6 +139,8 @@ def local_sets(g0, g1, gptr, gel, A, nbr, edofs, X, dirs, delta, mark, out_ptr, 
     touched = np.empty(out_buf.shape[0], np.int64)
     pos = 0
     fails = 0
+    full = 0
+    maxn = 0
     for k in range(g1 - g0):
         G = g0 + k
         out_ptr[k] = pos
@@ -139,29 +149,33 @@ def local_sets(g0, g1, gptr, gel, A, nbr, edofs, X, dirs, delta, mark, out_ptr, 
             T = gel[t]
             n = _mark_element(T, edofs, mark, touched, n, out_buf.shape[0] - pos)
             if n < 0:
-                return -(k + 1), fails
+                return -(k + 1), fails, full, maxn
             for q in range(nq):
                 for c in range(3):
                     x[c] = X[T, q, c]
                 for d in range(nd):
                     for c in range(3):
                         e[c] = dirs[d, c]
-                    nseg, R, ok = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
-                    if not ok:
+                    nseg, R, st = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
+                    if st == WALK_FULL:
+                        full += 1
+                    elif st != WALK_OK:
                         fails += 1
+                    if nseg > maxn:
+                        maxn = nseg
                     for s in range(nseg):
                         if segr1[s] <= segr0[s]:
                             continue
                         n = _mark_element(segT[s], edofs, mark, touched, n, out_buf.shape[0] - pos)
                         if n < 0:
-                            return -(k + 1), fails
+                            return -(k + 1), fails, full, maxn
         srt = np.sort(touched[:n])
         for i in range(n):
             out_buf[pos + i] = srt[i]
             mark[srt[i]] = 0
         pos += n
     out_ptr[g1 - g0] = pos
-    return pos, fails
+    return pos, fails, full, maxn
 
 
 @njit(cache=True, nogil=True)
@@ -275,14 +289,23 @@ def _finish_point(nloc, n, ownloc, phix, Ws, Mxx, C, Krow, with_dil, Dloc, col, 
 
 @njit(cache=True)
 def _scatter_rows(T, nloc, n, l0, lsets, edofs, indptr, indices, data, Krow):
-    """Add element T's shear rows (own dofs × reach set) and their mirror blocks."""
+    """Add element T's shear rows (own dofs × reach set) and their mirror blocks.
+
+    Returns the number of blocks missing from the pattern (0 unless the pattern
+    is broken; nothing is written for a missing block).
+    """
+    miss = 0
     for a in range(nloc):
         ga = edofs[T, a]
         p = indptr[ga]
+        end = indptr[ga + 1]
         for j in range(n):
             gj = lsets[l0 + j]
-            while indices[p] < gj:
+            while p < end and indices[p] < gj:
                 p += 1
+            if p == end or indices[p] != gj:
+                miss += 1
+                continue
             for u in range(3):
                 for v in range(3):
                     data[p, u, v] += Krow[3 * a + u, 3 * j + v]
@@ -290,15 +313,23 @@ def _scatter_rows(T, nloc, n, l0, lsets, edofs, indptr, indices, data, Krow):
         gj = lsets[l0 + j]
         for a in range(nloc):
             p = _find(indptr, indices, gj, edofs[T, a])
+            if p < 0:
+                miss += 1
+                continue
             for u in range(3):
                 for v in range(3):
                     data[p, u, v] += Krow[3 * a + v, 3 * j + u]
+    return miss
 
 
 @njit(cache=True)
 def _scatter_dilatation(G, n, l0, mcols, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, pp, lsets,
                         indptr, indices, data):
-    """``K_d += Dᵀ diag(W (λ−μ)) D`` over a group's reach set, formed on the fly while scattering."""
+    """``K_d += Dᵀ diag(W (λ−μ)) D`` over a group's reach set, formed on the fly while scattering.
+
+    Returns the number of blocks missing from the pattern (0 unless it is broken).
+    """
+    miss = 0
     for cc in range(mcols):
         T = gel[gptr[G] + cc // nq]
         wc[cc] = Wq[T, cc % nq] * cq[T, cc % nq]
@@ -312,13 +343,15 @@ def _scatter_dilatation(G, n, l0, mcols, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, pp
     for i in range(n):
         gi = lsets[l0 + i]
         p = indptr[gi]
+        end = indptr[gi + 1]
         s0 = 3 * i
-        while indices[p] < gi:
-            p += 1
         for j in range(i, n):
             gj = lsets[l0 + j]
-            while indices[p] < gj:
+            while p < end and indices[p] < gj:
                 p += 1
+            if p == end or indices[p] != gj:
+                miss += 1
+                continue
             t0 = 3 * j
             for u in range(3):
                 for v in range(3):
@@ -331,12 +364,17 @@ def _scatter_dilatation(G, n, l0, mcols, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, pp
                     data[p, u, v] += blk[u, v]
             if j != i:
                 q = pp[j]
-                while indices[q] < gi:
+                qend = indptr[gj + 1]
+                while q < qend and indices[q] < gi:
                     q += 1
                 pp[j] = q
+                if q == qend or indices[q] != gi:
+                    miss += 1
+                    continue
                 for u in range(3):
                     for v in range(3):
                         data[q, v, u] += blk[u, v]
+    return miss
 
 
 @njit(cache=True, nogil=True)
@@ -399,6 +437,8 @@ def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, d
     pp = np.zeros(maxl, np.int64)
     ownloc = np.empty(nloc, np.int64)
     fails = 0
+    full = 0
+    miss = 0
     for G in range(g0, g1):
         l0 = lptr[G]
         n = lptr[G + 1] - l0
@@ -434,8 +474,10 @@ def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, d
                         e[c] = dirs[d, c]
                     _sym_outer(e, ee)
                     om = dw[d]
-                    nseg, R, ok = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
-                    if not ok:
+                    nseg, R, st = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
+                    if st == WALK_FULL:
+                        full += 1
+                    elif st != WALK_OK:
                         fails += 1
                     S0 = 0.0
                     for s in range(nseg):
@@ -489,18 +531,22 @@ def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, d
                         tx[c] += half * e[c]
                 _finish_point(nloc, n, ownloc, phix, Ws, Mxx, C, Krow, with_dil, Dloc,
                               col0 + q, cdil, tx)
-            _scatter_rows(T, nloc, n, l0, lsets, edofs, indptr, indices, data, Krow)
+            miss += _scatter_rows(T, nloc, n, l0, lsets, edofs, indptr, indices, data, Krow)
         if with_dil:
-            _scatter_dilatation(G, n, l0, mcols, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, pp, lsets,
+            miss += _scatter_dilatation(G, n, l0, mcols, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, pp, lsets,
                                 indptr, indices, data)
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
-    return fails
+    return fails, full, miss
 
 
 @njit(cache=True, nogil=True)
 def scatter_yy(YY, edofs, indptr, indices, data):
-    """Add the per-element y–y blocks ``YY[T, pair(a≤b), 6]`` into the pattern."""
+    """Add the per-element y–y blocks ``YY[T, pair(a≤b), 6]`` into the pattern.
+
+    Returns the number of blocks missing from the pattern (0 unless it is broken).
+    """
+    miss = 0
     ne = edofs.shape[0]
     nloc = edofs.shape[1]
     blk = np.empty((3, 3))
@@ -520,15 +566,24 @@ def scatter_yy(YY, edofs, indptr, indices, data):
                 ga = edofs[T, a]
                 gb = edofs[T, b]
                 p = _find(indptr, indices, ga, gb)
+                if p < 0:
+                    miss += 1
+                    k += 1
+                    continue
                 for u in range(3):
                     for v in range(3):
                         data[p, u, v] += blk[u, v]
                 if a != b:
                     p = _find(indptr, indices, gb, ga)
+                    if p < 0:
+                        miss += 1
+                        k += 1
+                        continue
                     for u in range(3):
                         for v in range(3):
                             data[p, u, v] += blk[v, u]
                 k += 1
+    return miss
 
 
 @njit(cache=True, nogil=True)
@@ -565,6 +620,7 @@ def gradient_weights(els, A, nbr, edofs, deg, lamq, X, dirs, dw, gx, gw, delta, 
             maxl = n
     Wl = np.zeros((maxl, 3))
     fails = 0
+    full = 0
     for k in range(els.shape[0]):
         T = els[k]
         l0 = lptr[k]
@@ -583,8 +639,10 @@ def gradient_weights(els, A, nbr, edofs, deg, lamq, X, dirs, dw, gx, gw, delta, 
                 for c in range(3):
                     e[c] = dirs[d, c]
                 om = dw[d]
-                nseg, R, ok = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
-                if not ok:
+                nseg, R, st = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
+                if st == WALK_FULL:
+                    full += 1
+                elif st != WALK_OK:
                     fails += 1
                 for s in range(nseg):
                     Tp = segT[s]
@@ -616,7 +674,7 @@ def gradient_weights(els, A, nbr, edofs, deg, lamq, X, dirs, dw, gx, gw, delta, 
                     oval[3 * (o + i) + c] = Wl[i, c]
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
-    return fails
+    return fails, full
 
 
 @njit(cache=True, nogil=True)
@@ -652,6 +710,7 @@ def assemble_pairs(g0, g1, gptr, gel, edofs, deg, lamq, X, Wq, cq, muv, cptr, ca
     pp = np.zeros(maxl, np.int64)
     ownloc = np.empty(nloc, np.int64)
     d2 = delta * delta
+    miss = 0
     for G in range(g0, g1):
         T = gel[gptr[G]]
         l0 = lptr[G]
@@ -716,10 +775,10 @@ def assemble_pairs(g0, g1, gptr, gel, edofs, deg, lamq, X, Wq, cq, muv, cptr, ca
                     for c in range(3):
                         tx[c] += Wy / r * e[c]
             _finish_point(nloc, n, ownloc, phix, Ws, Mxx, C, Krow, with_dil, Dloc, q, cdil, tx)
-        _scatter_rows(T, nloc, n, l0, lsets, edofs, indptr, indices, data, Krow)
+        miss += _scatter_rows(T, nloc, n, l0, lsets, edofs, indptr, indices, data, Krow)
         if with_dil:
-            _scatter_dilatation(G, n, l0, nq, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, pp, lsets,
+            miss += _scatter_dilatation(G, n, l0, nq, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, pp, lsets,
                                 indptr, indices, data)
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
-    return 0
+    return 0, 0, miss

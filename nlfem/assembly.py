@@ -266,38 +266,62 @@ def element_groups(mesh, size: int):
 
 def reach(md: MeshData, edofs, X, dirs, delta, nsdofs, gptr, gel, nthreads=None,
           progress=False, chunk=None):
-    """Pass 1: sorted scalar dofs reached by the rays of every element group (CSR ``ptr, sets``)."""
+    """Pass 1: sorted scalar dofs reached by the rays of every element group (CSR ``ptr, sets``).
+
+    Returns ``(ptr, sets, capacity)``: ``capacity`` is the number of segments the
+    longest of these walks needs, so that later passes over the same rays (the
+    assembly, the gradient and band weights) never fill their segment buffers.  A
+    walk that fills the buffers here is retried with doubled buffers.
+    """
     ngroups = gptr.shape[0] - 1
     nthreads = nthreads or _default_threads()
     jobs = _chunks(ngroups, nthreads, chunk)
     marks = [np.zeros(nsdofs, np.int64) for _ in range(nthreads)]
-    maxseg = _maxseg(md, delta)
-    fails = [0]
+    start = segment_capacity(md, delta)
+    lost = [0]
 
     def run(wid, job):
         g0, g1 = job
         cap = int(gptr[g1] - gptr[g0]) * max(64, 4 * edofs.shape[1])
+        maxseg = start
         while True:
             ptr = np.zeros(g1 - g0 + 1, np.int64)
             buf = np.empty(cap, np.int64)
-            used, nf = _kernels.local_sets(g0, g1, gptr, gel, md.A, md.nbr, edofs, X, dirs,
-                                           delta, marks[wid], ptr, buf, maxseg)
-            if used >= 0:
-                fails[0] += nf
-                return ptr[:-1], buf[:used].copy(), used
-            cap *= 2
+            used, nl, nfull, maxn = _kernels.local_sets(g0, g1, gptr, gel, md.A, md.nbr, edofs, X,
+                                                        dirs, delta, marks[wid], ptr, buf, maxseg)
+            if used < 0:
+                cap *= 2
+            elif nfull:
+                maxseg *= 2
+            else:
+                lost[0] += nl
+                return ptr[:-1], buf[:used].copy(), used, maxn
 
     res = _run_threads(jobs, run, nthreads, progress, "nlfem: horizon search")
-    if fails[0]:
-        raise RuntimeError(f"{fails[0]} rays could not be walked through the mesh "
+    if lost[0]:
+        raise RuntimeError(f"{lost[0]} rays could not be walked through the mesh "
                            "(broken connectivity or an extremely thin element)")
-    cnt = np.concatenate([np.diff(np.append(ptr, used)) for ptr, _, used in res])
+    cnt = np.concatenate([np.diff(np.append(ptr, used)) for ptr, _, used, _ in res])
     lptr = np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
     lsets = np.concatenate([r[1] for r in res]).astype(np.int64)
-    return lptr, lsets
+    capacity = max([1] + [r[3] for r in res])
+    return lptr, lsets, capacity
 
 
-def _maxseg(md: MeshData, delta: float) -> int:
+def check_walks(lost: int, full: int, miss: int = 0) -> None:
+    """Raise when a kernel lost a ray walk, filled its segment buffers or missed the pattern."""
+    if lost:
+        raise RuntimeError(f"{lost} rays could not be walked through the mesh "
+                           "(broken connectivity or an extremely thin element)")
+    if full:
+        raise RuntimeError(f"internal error: {full} ray walks needed more segments than the "
+                           "horizon search measured")
+    if miss:
+        raise RuntimeError(f"internal error: {miss} blocks fell outside the sparsity pattern")
+
+
+def segment_capacity(md: MeshData, delta: float) -> int:
+    """First guess of the segments one ray walk needs (``reach`` doubles it when short)."""
     return int(min(200000, 64 + 16 * np.ceil(delta / md.inradius)))
 
 
@@ -438,8 +462,8 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
         lptr, lsets = _candidate_dofs(edofs, cptr, cand, gel)
     else:
         gptr, gel = element_groups(mesh, (group_size or 1) if with_dil else 1)
-        lptr, lsets = reach(md, edofs, X, dirs, delta, nsdofs, gptr, gel, nthreads, progress,
-                            chunk)
+        lptr, lsets, maxseg = reach(md, edofs, X, dirs, delta, nsdofs, gptr, gel, nthreads,
+                                    progress, chunk)
     own = edofs[gel]                                   # own dofs per group (G = 1 here)
     indptr, indices = block_pattern(nsdofs, np.arange(0, own.size + 1, own.shape[1]),
                                     np.ascontiguousarray(own.ravel()), lptr, lsets, with_dil)
@@ -448,7 +472,8 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
     datas = [np.zeros((nb, 3, 3)) for _ in range(nthreads)]
     YYs = [np.zeros((ne, npair, 6)) for _ in range(nthreads)]
     locs = [-np.ones(nsdofs, np.int64) for _ in range(nthreads)]
-    maxseg = _maxseg(md, delta)
+    if quad.strategy == "indicator":
+        maxseg = 1
     jobs = _chunks(gptr.shape[0] - 1, nthreads, chunk)
 
     def run(wid, job):
@@ -462,16 +487,15 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
                                       with_dil, lptr, lsets, indptr, indices, datas[wid],
                                       YYs[wid], locs[wid], maxseg)
 
-    fails = _run_threads(jobs, run, nthreads, progress, "nlfem: assembly")
-    if sum(fails):
-        raise RuntimeError(f"{sum(fails)} rays could not be walked through the mesh")
+    stats = _run_threads(jobs, run, nthreads, progress, "nlfem: assembly")
+    check_walks(*np.sum(stats, axis=0))
     data = datas[0]
     YY = YYs[0]
     for k in range(1, nthreads):
         data += datas[k]
         YY += YYs[k]
     del datas, YYs
-    _kernels.scatter_yy(YY, edofs, indptr, indices, data)
+    check_walks(0, 0, _kernels.scatter_yy(YY, edofs, indptr, indices, data))
     K = sp.bsr_matrix((data, indices, indptr), shape=(3 * nsdofs, 3 * nsdofs)).tocsr()
     K.eliminate_zeros()   # pattern entries no bond reached (e.g. group reach sets)
     if variant != "plain" or interface is not None:

@@ -22,7 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import _kernels
-from .assembly import (Quadrature, _maxseg, element_degree, mesh_data, outer_points, reach,
+from .assembly import (Quadrature, check_walks, element_degree, mesh_data, outer_points, reach,
                        scalar_dofs, _default_threads)
 from .model import LPS, ball_volume
 from .quadrature import gauss_legendre_01, sphere_rule
@@ -107,19 +107,17 @@ def gradient_map(basis, model: LPS, elements=None, *, quadrature: Quadrature | N
     dirs, dw = np.ascontiguousarray(dirs), np.ascontiguousarray(dw)
     gx, gw = gauss_legendre_01(ng)
     gptr = np.arange(els.size + 1, dtype=np.int64)
-    lptr, lsets = reach(md, edofs, X, dirs, delta, nsdofs, gptr, els, _default_threads(),
-                        progress)
+    lptr, lsets, maxseg = reach(md, edofs, X, dirs, delta, nsdofs, gptr, els, _default_threads(),
+                                progress)
     nq = lamq.shape[0]
     sizes = np.repeat(np.diff(lptr), nq)
     optr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     ocol = np.empty(optr[-1], np.int64)
     oval = np.empty(3 * optr[-1])
     loc_of = -np.ones(nsdofs, np.int64)
-    fails = _kernels.gradient_weights(els, md.A, md.nbr, edofs, deg, lamq, X, dirs, dw, gx, gw,
-                                      delta, 3.0 / ball_volume(delta), lptr, lsets, optr, ocol,
-                                      oval, loc_of, _maxseg(md, delta))
-    if fails:
-        raise RuntimeError(f"{fails} rays could not be walked through the mesh")
+    check_walks(*_kernels.gradient_weights(els, md.A, md.nbr, edofs, deg, lamq, X, dirs, dw, gx,
+                                           gw, delta, 3.0 / ball_volume(delta), lptr, lsets, optr,
+                                           ocol, oval, loc_of, maxseg))
     M = els.size * nq
     rows = np.repeat(3 * np.arange(M), sizes)[:, None] + np.arange(3)[None, :]
     W = sp.csr_matrix((oval, (rows.ravel(), np.repeat(ocol, 3))), shape=(3 * M, nsdofs))

@@ -58,7 +58,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import _interface_kernels, _kernels
-from .assembly import (Quadrature, _default_threads, _maxseg, element_degree, mesh_data,
+from .assembly import (Quadrature, _default_threads, check_walks, element_degree, mesh_data,
                        outer_points, reach, scalar_dofs)
 from .model import (LPS, ball_volume, coefficient_at_points, coefficient_at_vertices,
                     coefficient_per_element)
@@ -295,7 +295,6 @@ def interface_matrix(basis, model: LPS, interface, variant: str = "alali-gunzbur
     npair = edofs.shape[1] * (edofs.shape[1] + 1) // 2
     YY = np.zeros((mesh.t.shape[1], npair, 6))
     loc_of = -np.ones(ns, np.int64)
-    maxseg = _maxseg(md, delta)
     constant_n = bool(getattr(interface, "constant_normal", False))
     K2 = sp.csr_matrix((N, N))
     S1 = [sp.csr_matrix((ns, ns)) for _ in range(6)]
@@ -303,25 +302,23 @@ def interface_matrix(basis, model: LPS, interface, variant: str = "alali-gunzbur
     for c0 in range(0, els_all.size, chunk):
         els = np.ascontiguousarray(els_all[c0:c0 + chunk]).astype(np.int64)
         gptr = np.arange(els.size + 1, dtype=np.int64)
-        lptr, lsets = reach(md, edofs, X, dirs, delta, ns, gptr, els, _default_threads())
+        lptr, lsets, maxseg = reach(md, edofs, X, dirs, delta, ns, gptr, els, _default_threads())
         sizes = np.repeat(np.diff(lptr), nq)
         optr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         E = int(optr[-1])
         ocol = np.empty(E, np.int64)
         oval = np.empty(3 * E)
-        fails = _kernels.gradient_weights(els, md.A, md.nbr, edofs, deg, lamq, X, dirs, dw, gx,
-                                          gw, delta, cdil, lptr, lsets, optr, ocol, oval, loc_of,
-                                          maxseg)
+        check_walks(*_kernels.gradient_weights(els, md.A, md.nbr, edofs, deg, lamq, X, dirs, dw,
+                                               gx, gw, delta, cdil, lptr, lsets, optr, ocol, oval,
+                                               loc_of, maxseg))
         oTW = np.empty(6 * E)
         oTH = np.empty(3 * E)
         oTN = np.empty(18 * E)
         ocol2 = np.empty(E, np.int64)
-        fails += _interface_kernels.band_weights(els, md.A, md.nbr, edofs, deg, lamq, X, Wq,
+        check_walks(*_interface_kernels.band_weights(els, md.A, md.nbr, edofs, deg, lamq, X, Wq,
                                                  dirs, dw, gx, gw, delta, w, dv, nv, muv, lptr,
                                                  lsets, optr, ocol2, oTW, oTH, oTN, YY, loc_of,
-                                                 maxseg)
-        if fails:
-            raise RuntimeError(f"{fails} rays could not be walked through the mesh")
+                                                 maxseg))
         M = els.size * nq
         rows = np.repeat(np.arange(M), sizes)
         Wp = Wq[els].ravel()

@@ -16,6 +16,7 @@ def _rel(a, b):
     return float(np.abs(a).max() / np.abs(b).max())
 
 
+@pytest.mark.boundscheck
 @pytest.mark.parametrize("degree", [1, 2])
 @pytest.mark.parametrize("material", ["lam=mu", "homogeneous", "callable", "per-element"])
 def test_symmetric_and_rigid_motions(degree, material):

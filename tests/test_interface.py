@@ -38,6 +38,7 @@ def _cube(nb=4, layer=2):
     return box_mesh(nb, layer_cells=layer)          # body [0, 1]³, h = 1/nb
 
 
+@pytest.mark.boundscheck
 def test_plain_variant_is_core_and_interface_form_is_nonsymmetric():
     mesh = _cube()
     basis = vector_basis(mesh)
