@@ -17,8 +17,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import nlfem  # noqa: E402
-from nlfem.elasticity import bimaterial_gradient  # noqa: E402
-from nlfem.materials import two_phase  # noqa: E402
+from nlfem.pointwise.elasticity import bimaterial_gradient  # noqa: E402
+from nlfem.core.materials import two_phase  # noqa: E402
 from nlfem.pointwise import evaluate  # noqa: E402
 
 

@@ -26,11 +26,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 def main(argv=None):
     from step5_sphere import RADIUS, SCENE
 
-    from nlfem import meshes
-    from nlfem.io import read_mesh
-    from nlfem.scene import parse_scene
+    from nlfem.app import meshes
+    from nlfem.app.io import read_mesh
+    from nlfem.app.scene import parse_scene
     from nlfem.solve import l2_error
-    from nlfem.study import make_basis, run
+    from nlfem.app.study import make_basis, run
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--h", type=float, nargs="+", default=[0.15, 0.1])

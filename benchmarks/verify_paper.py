@@ -22,11 +22,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import nlfem  # noqa: E402
-from nlfem._pointwise_quad import ball_rule, frame_from_normal  # noqa: E402
-from nlfem.elasticity import (bimaterial_gradient, interface_jumps, navier,  # noqa: E402
+from nlfem.pointwise.quadrature import ball_rule, frame_from_normal  # noqa: E402
+from nlfem.pointwise.elasticity import (bimaterial_gradient, interface_jumps, navier,  # noqa: E402
                               navier_parts)
-from nlfem.materials import two_phase  # noqa: E402
-from nlfem.model import ball_volume, lame_from_young  # noqa: E402
+from nlfem.core.materials import two_phase  # noqa: E402
+from nlfem.core.model import ball_volume, lame_from_young  # noqa: E402
 from nlfem.pointwise import GAMMA, evaluate, interface_limits  # noqa: E402
 
 RTOL = 1e-10
@@ -340,7 +340,7 @@ the paper and in `nlfem.pointwise`: whole space, w = 1/|ξ|², m = |B_δ|, c = �
 
 ```python
 import numpy as np, nlfem
-from nlfem.materials import two_phase
+from nlfem.core.materials import two_phase
 from nlfem.pointwise import evaluate, interface_limits
 plane = nlfem.Plane((1, 2, 2))                        # Γ through the origin
 lam, mu = two_phase(plane, 0.5769, 0.3846, 2.7778, 4.1667)

@@ -13,10 +13,13 @@ import re
 import sys
 from pathlib import Path
 
-MODULES = ["nlfem", "nlfem.model", "nlfem.geometry", "nlfem.quadrature", "nlfem.neighbours",
-           "nlfem.assembly", "nlfem.factors", "nlfem.solve", "nlfem.manufactured",
-           "nlfem.interface", "nlfem.pointwise", "nlfem.materials", "nlfem.elasticity",
-           "nlfem.scene", "nlfem.meshes", "nlfem.io", "nlfem.study", "nlfem.cli"]
+MODULES = ["nlfem",
+           "nlfem.core.model", "nlfem.core.materials", "nlfem.core.quadrature", "nlfem.core.mesh",
+           "nlfem.core.threads", "nlfem.core.assembly", "nlfem.core.factors",
+           "nlfem.interface.geometry", "nlfem.interface.forms",
+           "nlfem.pointwise.operators", "nlfem.pointwise.elasticity",
+           "nlfem.solve", "nlfem.manufactured",
+           "nlfem.app.scene", "nlfem.app.meshes", "nlfem.app.io", "nlfem.app.study", "nlfem.app.cli"]
 LIST_SECTIONS = {"Parameters", "Returns", "Raises", "Attributes", "Yields", "Other Parameters"}
 
 

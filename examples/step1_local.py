@@ -2,7 +2,7 @@
 
 The classical problem that every nonlocal result is compared against:
 ``−div σ(u) = b`` on the unit cube with ``u = u_exact`` on the boundary, for
-the cubic manufactured solution of :data:`nlfem.scene.MANUFACTURED`, solved
+the cubic manufactured solution of :data:`nlfem.app.scene.MANUFACTURED`, solved
 with P1 and P2 elements on meshes of ``n`` cells per side.  The script
 prints the L² errors and observed rates, and checks that
 :func:`nlfem.solve.local_stiffness` builds the same matrix as the
@@ -22,7 +22,7 @@ from skfem import (Basis, BilinearForm, ElementTetP1, ElementTetP2, ElementVecto
 from skfem.helpers import ddot, dot, sym_grad, trace
 
 from nlfem import lame_from_young
-from nlfem.scene import MANUFACTURED
+from nlfem.app.scene import MANUFACTURED
 
 LAM, MU = lame_from_young(1.0, 0.3)
 SOLUTION = MANUFACTURED["cubic"]

@@ -11,7 +11,7 @@ Two checks of the nonlocal discretisation (issue 2, "Must show" 2):
    nonlocal P1 solution converges like local P1 FE when δ and h shrink
    together (δ = r·h).
 
-The body is the unit cube; the mesh (:func:`nlfem.meshes.box_with_layer`)
+The body is the unit cube; the mesh (:func:`nlfem.app.meshes.box_with_layer`)
 extends it by the constraint layer, so the errors are measured on the body.
 
 Run ``python examples/step2_patch.py --n 4 8 12 --ratio 1``.
@@ -25,10 +25,10 @@ import time
 import numpy as np
 
 import nlfem
-from nlfem import meshes
-from nlfem.scene import MANUFACTURED
+from nlfem.app import meshes
+from nlfem.app.scene import MANUFACTURED
 from nlfem.solve import body_force, interpolate, l2_error, layer_dofs, local_stiffness, solve
-from nlfem.study import make_basis
+from nlfem.app.study import make_basis
 
 LAM, MU = 1.0, 0.5
 

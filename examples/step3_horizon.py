@@ -16,10 +16,10 @@ import argparse
 import time
 
 import nlfem
-from nlfem import meshes
-from nlfem.scene import MANUFACTURED
+from nlfem.app import meshes
+from nlfem.app.scene import MANUFACTURED
 from nlfem.solve import body_force, interpolate, l2_error, layer_dofs, local_stiffness, solve
-from nlfem.study import make_basis
+from nlfem.app.study import make_basis
 
 LAM, MU = 1.0, 0.5
 STRATEGIES = ("rays", "indicator")

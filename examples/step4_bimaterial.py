@@ -4,7 +4,7 @@ A bar ``[0, 2] × [0, 0.5]²`` made of a soft (x < 1) and a stiff (x > 1)
 material is clamped in a layer at x = 0 and pulled by a prescribed
 displacement in a layer at x = 2; the lateral surfaces are free.  The
 scene is built as a Python dict (the same tables as
-``examples/step4_bimaterial.toml``) and solved with :func:`nlfem.study.run`
+``examples/step4_bimaterial.toml``) and solved with :func:`nlfem.app.study.run`
 for horizons δ = 1.5 h with h shrinking.  The script prints the relative
 difference between the nonlocal and the local solution, on the whole bar and
 on the extended interface Γ_δ = {x : dist(x, Γ) < δ}.
@@ -24,9 +24,9 @@ import argparse
 
 import numpy as np
 
-from nlfem.scene import parse_scene
+from nlfem.app.scene import parse_scene
 from nlfem.solve import l2_error
-from nlfem.study import make_basis, run
+from nlfem.app.study import make_basis, run
 
 #: model variants to compare
 VARIANTS = ("plain", "alali-gunzburger")

@@ -1,9 +1,9 @@
 """Tutorial step 5: a stiff spherical inclusion meshed by Gmsh.
 
 The unit cube with a sphere of radius 0.25 at its centre (ten times stiffer
-than the matrix) is meshed by :func:`nlfem.meshes.sphere_inclusion` (Gmsh,
+than the matrix) is meshed by :func:`nlfem.app.meshes.sphere_inclusion` (Gmsh,
 physical volumes "matrix" and "inclusion"), written to a ``.msh`` file and
-read back with :func:`nlfem.io.read_mesh` — the route any Gmsh model takes.
+read back with :func:`nlfem.app.io.read_mesh` — the route any Gmsh model takes.
 It is compressed between two clamped layers at z = 0 and z = 1 (lateral
 faces free) and solved with plain LPS and with local FE.  With
 ``--figure PATH`` the script draws the displacement magnitude on the slice
@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from nlfem import meshes
-from nlfem.io import read_mesh
-from nlfem.scene import parse_scene
+from nlfem.app import meshes
+from nlfem.app.io import read_mesh
+from nlfem.app.scene import parse_scene
 from nlfem.solve import l2_error
-from nlfem.study import make_basis, run
+from nlfem.app.study import make_basis, run
 
 RADIUS = 0.25
 

@@ -1,6 +1,6 @@
-"""``python -m nlfem`` runs the ``nlfem`` command line (see :mod:`nlfem.cli`)."""
+"""``python -m nlfem`` runs the ``nlfem`` command line (see :mod:`nlfem.app.cli`)."""
 import sys
 
-from .cli import main
+from .app.cli import main
 
 sys.exit(main())

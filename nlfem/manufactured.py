@@ -5,7 +5,7 @@ dictionaries, evaluates them vectorised, and differentiates exactly; it gives
 the Navier operator ``N u = μ Δu + (λ + μ) ∇(div u)`` of a homogeneous medium
 (paper eq. N) in closed form.  For cubic fields the LPS operator equals
 ``N u`` exactly at points whose 2δ-neighbourhood is inside the body (the patch
-test of :mod:`nlfem.assembly`).
+test of :mod:`nlfem.core.assembly`).
 """
 from __future__ import annotations
 

@@ -16,8 +16,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .geometry import point_triangle_distance
-from .model import coefficient_at_points, coefficient_per_element
+from .interface.geometry import point_triangle_distance
+from .core.model import coefficient_at_points, coefficient_per_element
 
 __all__ = ["layer_dofs", "boundary_distance", "body_force", "local_stiffness", "solve",
            "l2_error", "linf_error", "interpolate", "rigid_modes"]

@@ -1,6 +1,6 @@
 """Independent reference values for the pointwise tests (not part of the package).
 
-Everything here is computed without :mod:`nlfem._pointwise_quad`: closed forms, and
+Everything here is computed without :mod:`nlfem.pointwise.quadrature`: closed forms, and
 for piecewise-linear fields across a plane, 2-D integrals in ``(u, r)`` (the azimuth
 integrated analytically) done by adaptive Gauss–Kronrod (``scipy.integrate.quad``).
 """

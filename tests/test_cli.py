@@ -10,7 +10,7 @@ import meshio
 import numpy as np
 import pytest
 
-from nlfem.cli import main
+from nlfem.app.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 BAD = ROOT / "tests" / "bad_scenes"
@@ -211,8 +211,8 @@ def test_demo(capsys, tmp_path, monkeypatch):
 
 def test_run_mesh_file_scene(capsys, tmp_path):
     """A Gmsh file with physical groups, materials named after them, XDMF output."""
-    from nlfem.io import write_mesh
-    from nlfem.meshes import box_interface
+    from nlfem.app.io import write_mesh
+    from nlfem.app.meshes import box_interface
 
     write_mesh(tmp_path / "bar.msh", box_interface(3, size=(2, 1, 1), names=("soft", "stiff")))
     (tmp_path / "bar.toml").write_text("""

@@ -1,11 +1,11 @@
-"""Local elasticity quantities (nlfem.elasticity) against hand-derived formulas."""
+"""Local elasticity quantities (nlfem.pointwise.elasticity) against hand-derived formulas."""
 import numpy as np
 import pytest
 
 import nlfem
-from nlfem.elasticity import (divergence, gradient, interface_jumps, navier, navier_parts,
+from nlfem.pointwise.elasticity import (divergence, gradient, interface_jumps, navier, navier_parts,
                               one_sided_gradient, one_sided_value, sigma, traction_jump)
-from nlfem.materials import TwoPhase, two_phase
+from nlfem.core.materials import TwoPhase, two_phase
 
 X = np.array([[0.3, -1.2, 0.0], [0.7, 0.4, 2.0], [-0.5, 0.9, 1.0]])
 

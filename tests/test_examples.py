@@ -102,7 +102,7 @@ def test_gen_api(tmp_path):
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     text = out.read_text()
-    for name in ("nlfem.LPS", "nlfem.scene.parse_scene", "nlfem.meshes.box", "nlfem.io.read_mesh"):
+    for name in ("nlfem.LPS", "nlfem.app.scene.parse_scene", "nlfem.app.meshes.box", "nlfem.app.io.read_mesh"):
         assert name in text
 
 

@@ -3,7 +3,7 @@ import numpy as np
 import scipy.sparse as sp
 
 import nlfem
-from nlfem.factors import gradient_map
+from nlfem.core.factors import gradient_map
 from nlfem.solve import boundary_distance, interpolate
 
 from core_helpers import box_mesh, vector_basis

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 import nlfem
-from nlfem.geometry import FacetInterface, LevelSet, Sphere
-from nlfem.meshes import box_interface
+from nlfem.interface.geometry import FacetInterface, LevelSet, Sphere
+from nlfem.app.meshes import box_interface
 
 RNG = np.random.default_rng(0)
 
@@ -61,7 +61,7 @@ def test_facet_interface_matches_plane():
 
 def test_facet_interface_sphere_mesh_against_exact_sphere():
     pytest.importorskip("gmsh")
-    from nlfem.meshes import sphere_inclusion
+    from nlfem.app.meshes import sphere_inclusion
     mesh = sphere_inclusion(h=0.12, radius=0.3)
     fi = FacetInterface(mesh, minus="inclusion", plus="matrix")
     x = RNG.uniform(0.2, 0.8, (3, 200))

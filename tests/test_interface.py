@@ -5,7 +5,7 @@ import scipy.sparse as sp
 import skfem
 
 import nlfem
-from nlfem.assembly import Quadrature
+from nlfem.core.assembly import Quadrature
 from nlfem.interface import (band_dofs, check_interface, interface_load, interface_matrix,
                              resolve_halfwidth, side_materials)
 from nlfem.manufactured import cubic_field
@@ -89,7 +89,7 @@ def test_bimaterial_weak_form_against_pointwise():
     L_Γδ u depends on d = x only; its profile comes from nlfem.pointwise at Gauss points
     in d, the cross-section integrals of v from probes.
     """
-    from nlfem.materials import two_phase
+    from nlfem.core.materials import two_phase
     from nlfem.pointwise import evaluate
     delta, h = 0.25, 0.125
     gx = np.arange(-0.75, 0.75 + 1e-9, h)
@@ -206,10 +206,10 @@ def test_scene_pipeline_runs_the_interface_variant_on_gmsh_subdomains(tmp_path):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
     from step5_sphere import RADIUS, SCENE
 
-    from nlfem import meshes
-    from nlfem.io import read_mesh
-    from nlfem.scene import parse_scene
-    from nlfem.study import run
+    from nlfem.app import meshes
+    from nlfem.app.io import read_mesh
+    from nlfem.app.scene import parse_scene
+    from nlfem.app.study import run
 
     msh = tmp_path / "inclusion.msh"
     meshes.sphere_inclusion(h=0.25, radius=RADIUS, msh_file=msh)

@@ -7,8 +7,8 @@ import meshio
 import numpy as np
 import pytest
 
-from nlfem import meshes
-from nlfem.io import (cost_estimate, mesh_info, read_mesh, vertex_values, write_mesh,
+from nlfem.app import meshes
+from nlfem.app.io import (cost_estimate, mesh_info, read_mesh, vertex_values, write_mesh,
                       write_results, write_summary)
 
 BAD = Path(__file__).resolve().parent / "bad_scenes"
@@ -198,7 +198,7 @@ def test_box_face_elements():
 
 def test_cost_estimate_is_close_to_the_assembled_nnz():
     import nlfem
-    from nlfem.study import make_basis
+    from nlfem.app.study import make_basis
 
     m = meshes.box(3, pad=3)
     h = meshes.mesh_size(m)

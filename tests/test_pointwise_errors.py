@@ -1,4 +1,4 @@
-"""Bad input to nlfem.pointwise / nlfem.materials gives clear ValueErrors."""
+"""Bad input to nlfem.pointwise / nlfem.core.materials gives clear ValueErrors."""
 import numpy as np
 import pytest
 
@@ -47,9 +47,9 @@ def test_model_interface_operator_and_rtol_validation():
         evaluate(U, X, nlfem.LPS(0.1, np.ones(4), 1.0))
     with pytest.raises(ValueError, match="Plane"):
         evaluate(U, X, M, interface="z=0")
-    if hasattr(nlfem.geometry, "Sphere"):
+    if hasattr(nlfem.interface.geometry, "Sphere"):
         with pytest.raises(ValueError, match="planes only"):
-            evaluate(U, X, M, interface=nlfem.geometry.Sphere((0, 0, 0), 1.0))
+            evaluate(U, X, M, interface=nlfem.interface.geometry.Sphere((0, 0, 0), 1.0))
     with pytest.raises(ValueError, match="unknown operator"):
         evaluate(U, X, M, operators=("Lx",))
     with pytest.raises(ValueError, match="interface"):

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import nlfem
-from nlfem.elasticity import navier, navier_parts
+from nlfem.pointwise.elasticity import navier, navier_parts
 from nlfem.pointwise import evaluate
 
 X = np.array([[0.1, -0.4], [0.2, 0.3], [-0.3, 0.05]])

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import nlfem
-from nlfem.elasticity import bimaterial_gradient, interface_jumps, traction_jump
-from nlfem.materials import two_phase
+from nlfem.pointwise.elasticity import bimaterial_gradient, interface_jumps, traction_jump
+from nlfem.core.materials import two_phase
 from nlfem.pointwise import GAMMA, evaluate, interface_limits
 
 from _reference import piecewise_linear_limits

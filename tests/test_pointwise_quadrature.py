@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import nlfem
-from nlfem._pointwise_quad import ball_counts, ball_rule, frame_from_normal, segment_sum
-from nlfem.model import ball_volume
+from nlfem.pointwise.quadrature import ball_counts, ball_rule, frame_from_normal, segment_sum
+from nlfem.core.model import ball_volume
 from nlfem.pointwise import GAMMA, nonlocal_gradient, psi
 
 from _reference import one_minus_psi_bruteforce, psi_closed

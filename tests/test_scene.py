@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nlfem.scene import (MANUFACTURED, SceneError, apply_overrides, load_scene, parse_scene,
+from nlfem.app.scene import (MANUFACTURED, SceneError, apply_overrides, load_scene, parse_scene,
                          scene_to_dict)
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"

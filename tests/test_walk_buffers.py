@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import nlfem
-from nlfem import _kernels, assembly
+from nlfem.core import assembly, kernels as _kernels
 
 from core_helpers import box_mesh, vector_basis
 
@@ -51,7 +51,7 @@ def test_tiny_segment_buffer_gives_the_same_matrix(monkeypatch, degree):
 
 @pytest.mark.boundscheck
 def test_tiny_segment_buffer_gradient_map(monkeypatch):
-    from nlfem.factors import gradient_map
+    from nlfem.core.factors import gradient_map
 
     mesh = box_mesh(3, jitter=0.2)
     basis = vector_basis(mesh)

@@ -34,8 +34,8 @@ from ``y`` clipped exactly to the band:
 * ``a_3 = 5/4 ∫ μ(y) 𝒢_u(y) : H_v(y) dy``,
   ``H_v(y) = 3/m ∫_{B_δ(y)} 1_{Γ_w}(x) (v(x)·n(x)) n(x) ⊗ (x−y)/|x−y|² dx``.
 
-``θ_u`` and ``𝒢_u`` are the sparse maps of :mod:`nlfem.factors` (the same ray rule as
-the core form), ``θ̃`` and ``H`` come from :func:`nlfem._interface_kernels.band_weights`,
+``θ_u`` and ``𝒢_u`` are the sparse maps of :mod:`nlfem.core.factors` (the same ray rule as
+the core form), ``θ̃`` and ``H`` come from :func:`nlfem.interface.kernels.band_weights`,
 so ``a_2`` and ``a_3`` are products of sparse factors (``Θ̃ᵀ diag(W c) D`` and
 ``Σ_s kron(T_sᵀ diag(W μ) G, E_s)``) and the band indicator is exact along every
 ray (no ``O(h/δ)`` indicator error on outer points).  The balls are truncated by the
@@ -57,12 +57,14 @@ from numbers import Real
 import numpy as np
 import scipy.sparse as sp
 
-from . import _interface_kernels, _kernels
-from .assembly import (Quadrature, _default_threads, check_walks, element_degree, mesh_data,
+from . import kernels as _interface_kernels
+from ..core import kernels as _kernels
+from ..core.assembly import (Quadrature, check_walks, element_degree, mesh_data, register_variant,
                        outer_points, reach, scalar_dofs)
-from .model import (LPS, ball_volume, coefficient_at_points, coefficient_at_vertices,
+from ..core.model import (LPS, ball_volume, coefficient_at_points, coefficient_at_vertices,
                     coefficient_per_element)
-from .quadrature import gauss_legendre_01, sphere_rule
+from ..core.quadrature import gauss_legendre_01, sphere_rule
+from ..core.threads import default_threads
 
 __all__ = ["VARIANTS", "interface_matrix", "interface_load", "check_interface",
            "resolve_halfwidth", "band_elements", "band_dofs", "side_materials",
@@ -137,7 +139,7 @@ def check_interface(mesh, interface, delta: float | None = None, halfwidth: floa
         if np.any(cut):
             raise ValueError(f"the mesh does not conform to the interface: {int(cut.sum())} "
                              "elements are cut by Γ (their material would be ambiguous); use a "
-                             "mesh whose facets contain Γ (e.g. nlfem.meshes.box_interface)")
+                             "mesh whose facets contain Γ (e.g. nlfem.app.meshes.box_interface)")
     if halfwidth is not None:
         if np.all(np.abs(d) < halfwidth):
             raise ValueError(f"the band Γ_w (half-width {halfwidth:g}) is wider than the body: "
@@ -231,15 +233,15 @@ def interface_matrix(basis, model: LPS, interface, variant: str = "alali-gunzbur
     basis, model
         As for :func:`nlfem.assemble`.
     interface
-        :class:`nlfem.Plane`, :class:`nlfem.geometry.LevelSet`, :class:`nlfem.geometry.Sphere`
-        or :class:`nlfem.geometry.FacetInterface`; the mesh must conform to it.
+        :class:`nlfem.Plane`, :class:`nlfem.interface.geometry.LevelSet`, :class:`nlfem.interface.geometry.Sphere`
+        or :class:`nlfem.interface.geometry.FacetInterface`; the mesh must conform to it.
     variant
         ``"alali-gunzburger"`` (alias ``"interface"``): eq. L_Gamma as published;
         ``"plain"``: the zero matrix.
     halfwidth
         Band half-width ``w`` (:func:`resolve_halfwidth`; default δ).
     quadrature
-        The core :class:`nlfem.assembly.Quadrature` (outer order, directions, radial points).
+        The core :class:`nlfem.core.assembly.Quadrature` (outer order, directions, radial points).
     chunk
         Outer elements per batch (bounds the memory of the factors).
     parts
@@ -302,7 +304,7 @@ def interface_matrix(basis, model: LPS, interface, variant: str = "alali-gunzbur
     for c0 in range(0, els_all.size, chunk):
         els = np.ascontiguousarray(els_all[c0:c0 + chunk]).astype(np.int64)
         gptr = np.arange(els.size + 1, dtype=np.int64)
-        lptr, lsets, maxseg = reach(md, edofs, X, dirs, delta, ns, gptr, els, _default_threads())
+        lptr, lsets, maxseg = reach(md, edofs, X, dirs, delta, ns, gptr, els, default_threads())
         sizes = np.repeat(np.diff(lptr), nq)
         optr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         E = int(optr[-1])
@@ -422,3 +424,7 @@ def interface_load(basis, b, interface=None, halfwidth=None, delta: float | None
         return dot(fb(wf.x), v)
 
     return load.assemble(qb)
+
+
+for _name in VARIANTS[1:]:
+    register_variant(_name, interface_matrix)

@@ -28,8 +28,8 @@ from typing import Sequence
 import numpy as np
 from skfem import MeshTet
 
-from .geometry import point_triangle_distance
-from .neighbours import element_volumes
+from ..interface.geometry import point_triangle_distance
+from ..core.mesh import element_volumes
 
 __all__ = ["box", "box_with_layer", "perturbed", "box_interface", "sphere_inclusion", "from_meshio", "to_meshio",
            "mesh_size", "edge_lengths", "element_volumes", "radius_ratio",

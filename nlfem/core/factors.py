@@ -21,11 +21,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from . import _kernels
+from . import kernels as _kernels
 from .assembly import (Quadrature, check_walks, element_degree, mesh_data, outer_points, reach,
-                       scalar_dofs, _default_threads)
+                       scalar_dofs)
 from .model import LPS, ball_volume
 from .quadrature import gauss_legendre_01, sphere_rule
+from .threads import default_threads
 
 __all__ = ["GradientMap", "gradient_map"]
 
@@ -107,7 +108,7 @@ def gradient_map(basis, model: LPS, elements=None, *, quadrature: Quadrature | N
     dirs, dw = np.ascontiguousarray(dirs), np.ascontiguousarray(dw)
     gx, gw = gauss_legendre_01(ng)
     gptr = np.arange(els.size + 1, dtype=np.int64)
-    lptr, lsets, maxseg = reach(md, edofs, X, dirs, delta, nsdofs, gptr, els, _default_threads(),
+    lptr, lsets, maxseg = reach(md, edofs, X, dirs, delta, nsdofs, gptr, els, default_threads(),
                                 progress)
     nq = lamq.shape[0]
     sizes = np.repeat(np.diff(lptr), nq)

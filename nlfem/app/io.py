@@ -293,7 +293,7 @@ def mesh_info(mesh: MeshTet) -> dict:
     Returns
     -------
     dict
-        ``nverts``, ``nelems``, ``h`` (:func:`nlfem.meshes.mesh_size`),
+        ``nverts``, ``nelems``, ``h`` (:func:`nlfem.app.meshes.mesh_size`),
         ``edge_min``/``edge_max``, ``volume``, ``bbox``, quality statistics
         (radius ratio 3 r_in / r_circ: ``quality_min``, ``quality_mean``) and
         ``subdomains`` / ``boundaries`` ({name: count}).

@@ -1,8 +1,8 @@
 """JIT kernels (numba) for the ray-walking assembly of the LPS forms.
 
-These are the hot loops behind :mod:`nlfem.assembly`; nothing here is public.
+These are the hot loops behind :mod:`nlfem.core.assembly`; nothing here is public.
 Every kernel works on a contiguous range of outer elements ``[e0, e1)`` and
-releases the GIL, so that :mod:`nlfem.assembly` runs chunks on threads (and
+releases the GIL, so that :mod:`nlfem.core.assembly` runs chunks on threads (and
 shows progress between chunks).  Accumulation goes into a precomputed block
 sparsity pattern (3×3 blocks on scalar basis functions), so memory is
 proportional to ``nnz(K)``, never to the number of quadrature-point pairs.

@@ -27,7 +27,7 @@ single integrals of ``𝒢``::
 Quadrature
 ----------
 Every ball is integrated in spherical coordinates about its centre with the polar
-axis along the interface normal ``n`` (see :mod:`nlfem._pointwise_quad`).  When an
+axis along the interface normal ``n`` (see :mod:`nlfem.pointwise.quadrature`).  When an
 interface plane is given, the balls are split *exactly* at it, so that piecewise
 smooth fields and materials are integrated at the Gauss rate; the outer ball of the
 double integrals is also split at the two planes ``d(y) = ±δ`` where ``B_δ(y)`` starts
@@ -43,11 +43,11 @@ from numbers import Real
 
 import numpy as np
 
-from ._pointwise_quad import (ball_counts, ball_rule, frame_from_normal, gradient_sum, segment_sum,
+from .quadrature import (ball_counts, ball_rule, frame_from_normal, gradient_sum, segment_sum,
                               shift_nodes)
-from .elasticity import _points
-from .geometry import Plane
-from .model import LPS
+from .elasticity import as_points
+from ..interface.geometry import Plane
+from ..core.model import LPS
 
 __all__ = ["OPERATORS", "evaluate", "nonlocal_gradient", "dilatation", "interface_limits",
            "GAMMA", "psi"]
@@ -80,7 +80,7 @@ _CHUNK_OUTER = 100_000
 
 # --------------------------------------------------------------------------- input checks
 def _check_points(x) -> np.ndarray:
-    x = _points(x)
+    x = as_points(x)
     if x.shape[1] == 0:
         raise ValueError("points x must contain at least one point (shape (3, M), M >= 1)")
     if not np.all(np.isfinite(x)):
@@ -327,7 +327,7 @@ def evaluate(u, x, model, interface=None, operators=OPERATORS, rtol: float = 1e-
         Evaluation points.
     model : nlfem.LPS
         Horizon δ and Lamé coefficients (floats or callables ``f(x)``; for a two-phase
-        material see :func:`nlfem.materials.two_phase`).
+        material see :func:`nlfem.core.materials.two_phase`).
     interface : nlfem.Plane, optional
         Material interface Γ.  Balls are split exactly at Γ (and the outer balls of
         the double integrals also at ``d = ±δ``).  Needed for ``L2``, ``LGamma`` and
@@ -519,7 +519,7 @@ def interface_limits(grad_plus, grad_minus, lam_plus, mu_plus, lam_minus, mu_min
     ----------
     grad_plus, grad_minus : (3, 3) arrays
         ``∇u(x⁺)``, ``∇u(x⁻)`` with ``(∇u)_ij = ∂u_i/∂x_j`` (e.g. from
-        :func:`nlfem.elasticity.interface_jumps`).
+        :func:`nlfem.pointwise.elasticity.interface_jumps`).
     lam_plus, mu_plus, lam_minus, mu_minus : float
         Phase Lamé coefficients at ``x``.
     normal : 3-vector

@@ -239,7 +239,7 @@ class FacetInterface(_Interface):
         subs = getattr(mesh, "subdomains", None)
         if not subs:
             raise ValueError("FacetInterface needs a mesh with subdomains (mesh.subdomains), "
-                             "e.g. nlfem.meshes.box_interface or sphere_inclusion")
+                             "e.g. nlfem.app.meshes.box_interface or sphere_inclusion")
         names = list(subs)
         if minus is None and plus is None:
             if len(names) != 2:

@@ -26,7 +26,7 @@ from numbers import Real
 
 import numpy as np
 
-from ._pointwise_quad import frame_from_normal
+from .quadrature import frame_from_normal
 
 __all__ = ["gradient", "divergence", "sigma", "navier", "navier_parts", "one_sided_gradient",
            "one_sided_value", "interface_jumps", "traction_jump", "bimaterial_gradient"]
@@ -39,7 +39,7 @@ _FORWARD = np.array([-761 / 280, 8, -14, 56 / 3, -35 / 2, 56 / 5, -14 / 3, 8 / 7
 _EXTRAP = np.array([(-1) ** (k + 1) * comb(8, k) for k in range(1, 9)], dtype=float)
 
 
-def _points(x) -> np.ndarray:
+def as_points(x) -> np.ndarray:
     try:
         x = np.asarray(x, dtype=float)
     except (TypeError, ValueError):
@@ -97,7 +97,7 @@ def _grad_of(fun, x: np.ndarray, h: float) -> np.ndarray:
 
 def gradient(v, x, h: float = 1e-2) -> np.ndarray:
     """``(∇v)_ij = ∂v_i/∂x_j`` at points ``x`` (3, M); returns shape (3, 3, M)."""
-    return _grad_of(_field(v), _points(x), _step(h))
+    return _grad_of(_field(v), as_points(x), _step(h))
 
 
 def divergence(v, x, h: float = 1e-2) -> np.ndarray:
@@ -116,7 +116,7 @@ def _sigma_fun(v, lam, mu, h):
 
 def sigma(v, x, lam, mu, h: float = 1e-2) -> np.ndarray:
     """Cauchy stress ``σ = λ (div v) I + μ (∇v + ∇vᵀ)`` (eq. sigma), shape (3, 3, M)."""
-    return _sigma_fun(_field(v), _coef(lam, "lam"), _coef(mu, "mu"), _step(h))(_points(x))
+    return _sigma_fun(_field(v), _coef(lam, "lam"), _coef(mu, "mu"), _step(h))(as_points(x))
 
 
 def navier(v, x, lam, mu, h: float = 1e-2) -> np.ndarray:
@@ -124,7 +124,7 @@ def navier(v, x, lam, mu, h: float = 1e-2) -> np.ndarray:
 
     ``lam``, ``mu``: floats or callables ``f(x)`` (smooth near ``x``).
     """
-    x = _points(x)
+    x = as_points(x)
     h = _step(h)
     sig = _sigma_fun(_field(v), _coef(lam, "lam"), _coef(mu, "mu"), h)
     D = _grad_of(sig, x, h)                                            # (3, 3, 3, M): ∂_k σ_ij
@@ -165,7 +165,7 @@ def one_sided_value(f, x, plane, side, h: float = 1e-2) -> np.ndarray:
     Polynomial extrapolation from ``f(x ± k h n)``, ``k = 1..8`` (exact for pieces of
     degree ≤ 7); use it for piecewise smooth materials.
     """
-    x = _points(x)
+    x = as_points(x)
     h = _step(h)
     _on_plane(plane, x, h)
     sgn = _side_sign(side)
@@ -185,7 +185,7 @@ def one_sided_gradient(v, x, plane, side, h: float = 1e-2) -> np.ndarray:
     ``x ± k h n``, ``k = 0..8``.  Shape (3, 3, M).
     """
     v = _field(v)
-    x = _points(x)
+    x = as_points(x)
     h = _step(h)
     _on_plane(plane, x, h)
     sgn = _side_sign(side)
@@ -216,7 +216,7 @@ def interface_jumps(v, x, plane, lam, mu, h: float = 1e-2) -> dict:
     ``jump_div`` ``[div v]`` (M,), ``sigma_plus``, ``sigma_minus`` (3, 3, M) and
     ``traction_jump`` ``[σ]n = [λ div v]n + [μ(∇v+∇vᵀ)]n`` (eq. sigma_jump), (3, M).
     """
-    x = _points(x)
+    x = as_points(x)
     n = np.asarray(plane.n, dtype=float)
     Gp = one_sided_gradient(v, x, plane, "+", h)
     Gm = one_sided_gradient(v, x, plane, "-", h)

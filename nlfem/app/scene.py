@@ -471,7 +471,7 @@ def _parse_horizon(tbl: dict) -> Horizon:
 def available_variants() -> tuple:
     """Model variants this installation can assemble (``nlfem.interface.VARIANTS``)."""
     try:
-        from .interface import VARIANTS as iv
+        from ..interface.forms import VARIANTS as iv
     except ImportError:
         return VARIANTS
     return tuple(dict.fromkeys(VARIANTS + tuple(iv)))
@@ -567,7 +567,7 @@ def _option_value(v, f):
 def _strategies() -> tuple:
     """The quadrature strategies the installed assembler offers (``STRATEGIES`` as fallback)."""
     try:
-        from .assembly import STRATEGIES as available
+        from ..core.assembly import STRATEGIES as available
         return tuple(available)
     except ImportError:
         return STRATEGIES

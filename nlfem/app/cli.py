@@ -32,7 +32,7 @@ def _common(p: argparse.ArgumentParser, suppress: bool) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``nlfem`` command."""
-    from . import __version__
+    from .. import __version__
 
     parser = _Parser(prog="nlfem",
                      description="Nonlocal (peridynamic, LPS) against local elasticity on "

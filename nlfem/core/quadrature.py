@@ -1,7 +1,7 @@
 """Quadrature rules: outer rules on tetrahedra, spherical and radial rules for the horizon.
 
 The inner integrals of the LPS forms are taken along rays from every outer
-quadrature point x (the "rays" strategy, see :mod:`nlfem.assembly`):
+quadrature point x (the "rays" strategy, see :mod:`nlfem.core.assembly`):
 
 .. math::
     \\int_{B_\\delta(x)\\cap\\hat\\Omega} f(y)\\,dy

@@ -1,6 +1,6 @@
 """Running scenes and convergence studies.
 
-:func:`run` turns a :class:`~nlfem.scene.Scene` into a nonlocal solution and
+:func:`run` turns a :class:`~nlfem.app.scene.Scene` into a nonlocal solution and
 the local (scikit-fem) solution on the same mesh, with errors, timings and
 result files.  :func:`study` repeats it over a list of horizons and writes a
 table (Markdown and CSV) and a plot (PNG).
@@ -63,13 +63,13 @@ class Progress:
 def _core():
     """The core library pieces (nlfem.assemble and nlfem.solve), imported late."""
     try:
-        from .assembly import assemble
-        from . import solve as solve_mod
+        from ..core.assembly import assemble
+        from .. import solve as solve_mod
         fns = (solve_mod.layer_dofs, solve_mod.body_force, solve_mod.local_stiffness,
                solve_mod.solve)
     except (ImportError, AttributeError) as err:
         raise RuntimeError("this nlfem build lacks the nonlocal assembler or solver "
-                           f"(nlfem.assembly / nlfem.solve): {err}") from None
+                           f"(nlfem.core.assembly / nlfem.solve): {err}") from None
     return (assemble,) + fns
 
 
@@ -322,7 +322,7 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
         x = prescribed_values(scene, basis, groups)
         bfun = load_function(scene)
         f = np.zeros(basis.N) if bfun is None else np.asarray(body_force(basis, bfun))
-    from .model import LPS
+    from ..core.model import LPS
 
     model = LPS(delta, lam, mu)
     options = dict(scene.quadrature.options)
@@ -330,8 +330,8 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
     f_nl = f
     if scene.model.variant != "plain":
         # interface model: Γ = the facets between the mesh's two subdomains
-        from .geometry import FacetInterface
-        from .interface import interface_load
+        from ..interface.geometry import FacetInterface
+        from ..interface.forms import interface_load
 
         if len(mesh.subdomains or {}) != 2:
             raise SceneError(f"model.variant: {scene.model.variant!r} needs a mesh with exactly two "

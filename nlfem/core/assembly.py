@@ -20,33 +20,64 @@ ray); ``|B_δ|`` stays the full-ball volume.
 Where the work happens
 ----------------------
 * outer quadrature points and weights: :func:`outer_points`;
-* horizon neighbourhoods: rays walked through the mesh (:mod:`nlfem.neighbours`,
-  :func:`nlfem._kernels._walk`), computed in pass 1 (:func:`reach`) to get the
+* horizon neighbourhoods: rays walked through the mesh (:mod:`nlfem.core.mesh`,
+  :func:`nlfem.core.kernels._walk`), computed in pass 1 (:func:`reach`) to get the
   exact sparsity pattern, and again in pass 2 while accumulating;
 * the dilatation map θ (rows ``D(x)``) and ``K_d = Dᵀ diag(W (λ−μ)) D`` are formed
-  element by element in :func:`nlfem._kernels.assemble_rays`, never stored;
+  element by element in :func:`nlfem.core.kernels.assemble_rays`, never stored;
 * shear form: bond vectors expanded into x–x, x–y, y–y blocks, same kernel.
 """
 from __future__ import annotations
 
-import os
-import threading
 import weakref
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
-from . import _kernels
+from . import kernels as _kernels
 from .model import LPS, ball_volume, coefficient_at_points, coefficient_at_vertices, \
     coefficient_per_element, validate_on_mesh
-from .neighbours import barycentric_maps, check_mesh, element_volumes, face_neighbours, mesh_size
+from .mesh import barycentric_maps, check_mesh, element_volumes, face_neighbours, mesh_size
 from .quadrature import gauss_legendre_01, outer_rule, sphere_rule
+from .threads import chunks, default_threads, run_threads
 
-__all__ = ["assemble", "Quadrature", "outer_points", "scalar_dofs", "element_degree",
+__all__ = ["assemble", "register_variant", "register_region", "variants", "outer_elements", "Quadrature", "outer_points", "scalar_dofs", "element_degree",
            "MeshData", "mesh_data"]
 
 STRATEGIES = ("rays", "indicator")
+
+#: extra forms that ``assemble(..., variant=name)`` adds; :mod:`nlfem.interface` registers its own
+_VARIANT_FORMS: dict = {}
+
+
+def register_variant(name: str, form) -> None:
+    """Let ``assemble(..., variant=name)`` add ``form(basis, model, interface, variant=name,
+    halfwidth=band_halfwidth, quadrature=Quadrature)`` (a sparse matrix) to the LPS form."""
+    _VARIANT_FORMS[str(name)] = form
+
+
+_REGION_HANDLER: list = [None]
+
+
+def register_region(handler) -> None:
+    """Let ``assemble(..., region=R)`` call ``handler(basis, model, R, **assemble's other keywords)``."""
+    _REGION_HANDLER[0] = handler
+
+
+def variants() -> tuple:
+    """The variant names :func:`assemble` accepts (``"plain"`` first)."""
+    return ("plain",) + tuple(_VARIANT_FORMS)
+
+
+def variant_form(variant: str):
+    """The registered form of ``variant`` (None for ``"plain"``); ValueError naming the choices."""
+    if variant == "plain":
+        return None
+    try:
+        return _VARIANT_FORMS[variant]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown variant {variant!r}; allowed: {', '.join(variants())}") from None
 
 
 @dataclass(frozen=True)
@@ -201,54 +232,31 @@ def _coefficients(model: LPS, mesh, X):
     return np.ascontiguousarray(muv), np.ascontiguousarray(lamq - muq)
 
 
-def _chunks(ne: int, nthreads: int, target: int | None):
-    size = target or max(16, min(2048, ne // (8 * nthreads) + 1))
-    return [(a, min(ne, a + size)) for a in range(0, ne, size)]
+def outer_elements(mesh, elements=None):
+    """Sorted outer element indices from ``None`` (all), an index array or a boolean mask."""
+    ne = mesh.t.shape[1]
+    if elements is None:
+        return None
+    e = np.asarray(elements)
+    if e.dtype == bool:
+        if e.shape != (ne,):
+            raise ValueError(f"elements mask must have shape ({ne},), got {e.shape}")
+        e = np.flatnonzero(e)
+    elif e.size and not np.issubdtype(e.dtype, np.integer):
+        raise ValueError("elements must be element indices or a boolean mask")
+    e = np.unique(e.astype(np.int64).ravel())
+    if e.size == 0:
+        raise ValueError("elements selects no element")
+    if e[0] < 0 or e[-1] >= ne:
+        raise ValueError(f"elements must lie in [0, {ne}), got {e[0]}..{e[-1]}")
+    return e
 
 
-def _run_threads(jobs, fn, nthreads, progress, desc):
-    """Run ``fn(worker_id, job)`` for all jobs on ``nthreads`` threads (numba releases the GIL)."""
-    results = [None] * len(jobs)
-    lock = threading.Lock()
-    nxt = [0]
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-        bar = tqdm(total=len(jobs), desc=desc, leave=False)
-    errors = []
-
-    def worker(wid):
-        while True:
-            with lock:
-                i = nxt[0]
-                nxt[0] += 1
-            if i >= len(jobs) or errors:
-                return
-            try:
-                results[i] = fn(wid, jobs[i])
-            except BaseException as exc:  # pragma: no cover - re-raised below
-                errors.append(exc)
-                return
-            if bar is not None:
-                with lock:
-                    bar.update(1)
-
-    threads = [threading.Thread(target=worker, args=(w,)) for w in range(nthreads)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    if bar is not None:
-        bar.close()
-    if errors:
-        raise errors[0]
-    return results
-
-
-def element_groups(mesh, size: int):
+def element_groups(mesh, size: int, elements=None):
     """Groups of ``size`` neighbouring elements (Morton order of the centroids).
 
     Returns ``(gptr, gel)``: the elements of group ``k`` are ``gel[gptr[k]:gptr[k+1]]``.
+    ``elements`` (sorted indices) restricts the groups to those elements.
     """
     ne = mesh.t.shape[1]
     c = mesh.p[:, mesh.t].mean(axis=1)
@@ -260,7 +268,12 @@ def element_groups(mesh, size: int):
         for d in range(3):
             code |= ((q[d] >> bit) & 1) << (3 * bit + d)
     gel = np.argsort(code, kind="stable").astype(np.int64)
-    gptr = np.append(np.arange(0, ne, size), ne).astype(np.int64)
+    if elements is not None:
+        keep = np.zeros(ne, dtype=bool)
+        keep[elements] = True
+        gel = gel[keep[gel]]
+    n = gel.size
+    gptr = np.append(np.arange(0, n, size), n).astype(np.int64)
     return gptr, gel
 
 
@@ -274,8 +287,8 @@ def reach(md: MeshData, edofs, X, dirs, delta, nsdofs, gptr, gel, nthreads=None,
     walk that fills the buffers here is retried with doubled buffers.
     """
     ngroups = gptr.shape[0] - 1
-    nthreads = nthreads or _default_threads()
-    jobs = _chunks(ngroups, nthreads, chunk)
+    nthreads = nthreads or default_threads()
+    jobs = chunks(ngroups, nthreads, chunk)
     marks = [np.zeros(nsdofs, np.int64) for _ in range(nthreads)]
     start = segment_capacity(md, delta)
     lost = [0]
@@ -297,7 +310,7 @@ def reach(md: MeshData, edofs, X, dirs, delta, nsdofs, gptr, gel, nthreads=None,
                 lost[0] += nl
                 return ptr[:-1], buf[:used].copy(), used, maxn
 
-    res = _run_threads(jobs, run, nthreads, progress, "nlfem: horizon search")
+    res = run_threads(jobs, run, nthreads, progress, "nlfem: horizon search")
     if lost[0]:
         raise RuntimeError(f"{lost[0]} rays could not be walked through the mesh "
                            "(broken connectivity or an extremely thin element)")
@@ -323,16 +336,6 @@ def check_walks(lost: int, full: int, miss: int = 0) -> None:
 def segment_capacity(md: MeshData, delta: float) -> int:
     """First guess of the segments one ray walk needs (``reach`` doubles it when short)."""
     return int(min(200000, 64 + 16 * np.ceil(delta / md.inradius)))
-
-
-def _default_threads() -> int:
-    env = os.environ.get("NLFEM_NUM_THREADS")
-    if env:
-        return max(1, int(env))
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover
-        return max(1, os.cpu_count() or 1)
 
 
 def block_pattern(nsdofs, own_ptr, own_sets, lptr, lsets, full: bool):
@@ -385,7 +388,8 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
              directions=None, radial_points: int | None = None, quadrature: Quadrature | None = None,
              threads: int | None = None, progress: bool = False, chunk: int | None = None,
              group_size: int | None = None, interface=None, variant: str = "plain",
-             band_halfwidth: float | None = None) -> sp.csr_matrix:
+             band_halfwidth: float | None = None, elements=None,
+             region=None) -> sp.csr_matrix:
     r"""Stiffness matrix of the LPS weak form, ``v @ K @ u == a(u, v)``.
 
     Parameters
@@ -411,6 +415,14 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
         (default) is the LPS form above; other variants add the interface forms
         on the elements meeting the band ``Γ_w`` (``w = band_halfwidth``, default δ)
         and return a **non-symmetric** matrix.
+    elements
+        Indices (or a boolean mask) of the outer elements whose outer points
+        contribute (default: all).  The matrices of a partition of the elements
+        sum to the full matrix; each is symmetric and annihilates rigid motions.
+    region
+        Where the nonlocal model is used (local–nonlocal coupling): handled by
+        the coupling layer registered with :func:`register_region` (see
+        :mod:`nlfem.coupling`); ``None`` (default) is nonlocal everywhere.
 
     Returns
     -------
@@ -432,6 +444,16 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
     """
     if not isinstance(model, LPS):
         raise ValueError(f"model must be an nlfem.LPS, got {type(model).__name__}")
+    if region is not None:
+        if _REGION_HANDLER[0] is None:
+            raise ValueError("region= needs the coupling layer (import nlfem.coupling)")
+        return _REGION_HANDLER[0](basis, model, region, strategy=strategy,
+                                  outer_order=outer_order, directions=directions,
+                                  radial_points=radial_points, quadrature=quadrature,
+                                  threads=threads, progress=progress, chunk=chunk,
+                                  group_size=group_size, interface=interface, variant=variant,
+                                  band_halfwidth=band_halfwidth, elements=elements)
+    form = variant_form(variant)
     quad = quadrature or Quadrature(strategy=strategy, outer_order=outer_order,
                                     directions=directions, radial_points=radial_points)
     mesh = basis.mesh
@@ -451,17 +473,18 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
     dirs = np.ascontiguousarray(dirs)
     dw = np.ascontiguousarray(dw)
     gx, gw = gauss_legendre_01(ng)
-    nthreads = threads or _default_threads()
+    nthreads = threads or default_threads()
 
     B = ball_volume(delta)
     cshear, cdil = 15.0 / (2.0 * B), 3.0 / B
     ne, nloc = edofs.shape
+    outer = outer_elements(mesh, elements)
     if quad.strategy == "indicator":
-        gptr, gel = element_groups(mesh, 1)
+        gptr, gel = element_groups(mesh, 1, outer)
         cptr, cand = _candidate_elements(mesh, X, delta)
         lptr, lsets = _candidate_dofs(edofs, cptr, cand, gel)
     else:
-        gptr, gel = element_groups(mesh, (group_size or 1) if with_dil else 1)
+        gptr, gel = element_groups(mesh, (group_size or 1) if with_dil else 1, outer)
         lptr, lsets, maxseg = reach(md, edofs, X, dirs, delta, nsdofs, gptr, gel, nthreads,
                                     progress, chunk)
     own = edofs[gel]                                   # own dofs per group (G = 1 here)
@@ -474,7 +497,7 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
     locs = [-np.ones(nsdofs, np.int64) for _ in range(nthreads)]
     if quad.strategy == "indicator":
         maxseg = 1
-    jobs = _chunks(gptr.shape[0] - 1, nthreads, chunk)
+    jobs = chunks(gptr.shape[0] - 1, nthreads, chunk)
 
     def run(wid, job):
         if quad.strategy == "indicator":
@@ -487,7 +510,7 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
                                       with_dil, lptr, lsets, indptr, indices, datas[wid],
                                       YYs[wid], locs[wid], maxseg)
 
-    stats = _run_threads(jobs, run, nthreads, progress, "nlfem: assembly")
+    stats = run_threads(jobs, run, nthreads, progress, "nlfem: assembly")
     check_walks(*np.sum(stats, axis=0))
     data = datas[0]
     YY = YYs[0]
@@ -498,9 +521,9 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
     check_walks(0, 0, _kernels.scatter_yy(YY, edofs, indptr, indices, data))
     K = sp.bsr_matrix((data, indices, indptr), shape=(3 * nsdofs, 3 * nsdofs)).tocsr()
     K.eliminate_zeros()   # pattern entries no bond reached (e.g. group reach sets)
-    if variant != "plain" or interface is not None:
-        from .interface import interface_matrix
-        if variant != "plain":
-            K = (K + interface_matrix(basis, model, interface, variant=variant,
-                                      halfwidth=band_halfwidth, quadrature=quad)).tocsr()
+    if variant != "plain":
+        if outer is not None:
+            raise ValueError("elements= with an interface variant is not supported")
+        K = (K + form(basis, model, interface, variant=variant, halfwidth=band_halfwidth,
+                      quadrature=quad)).tocsr()
     return K

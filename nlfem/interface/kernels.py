@@ -1,7 +1,7 @@
 """JIT kernels (numba) for the interface forms of :mod:`nlfem.interface`.
 
 Nothing here is public.  The kernel walks the same rays as the core assembly
-(:func:`nlfem._kernels._walk`) from the outer quadrature points ``y`` of the
+(:func:`nlfem.core.kernels._walk`) from the outer quadrature points ``y`` of the
 elements near Γ, clips every ray segment to the band ``Γ_w = {|d| < w}`` (``d``
 is the P1 interpolant of the signed distance on each element, linear along
 the segment, so the clip is exact for planes), and accumulates, per outer
@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._kernels import WALK_FULL, WALK_OK, _basis, _sym_outer, _walk
+from ..core.kernels import WALK_FULL, WALK_OK, _basis, _sym_outer, _walk
 
 
 @njit(cache=True, nogil=True)

@@ -6,7 +6,7 @@ Everything here is computed once per mesh and reused by every form:
 * :func:`face_neighbours` – the element across the face opposite each vertex,
 * :func:`check_mesh` – rejects non-tetrahedral and degenerate meshes.
 
-The rays themselves are walked inside the JIT kernels (:mod:`nlfem._kernels`):
+The rays themselves are walked inside the JIT kernels (:mod:`nlfem.core.kernels`):
 from the element holding an outer point, a ray leaves through the face whose
 barycentric coordinate first reaches zero and enters the face neighbour, so
 locating millions of inner points costs a few flops each (no search tree).

@@ -80,7 +80,7 @@ def two_phase(plane, lam_plus, mu_plus, lam_minus, mu_minus):
     Examples
     --------
     >>> import numpy as np, nlfem
-    >>> from nlfem.materials import two_phase
+    >>> from nlfem.core.materials import two_phase
     >>> lam, mu = two_phase(nlfem.Plane((0, 0, 1)), 2.0, 1.0, 4.0, 3.0)
     >>> mu(np.array([[0, 0], [0, 0], [0.0, -1.0]]))
     array([1., 3.])

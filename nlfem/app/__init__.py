@@ -1,0 +1,2 @@
+"""The application layer: scene files, studies, the ``nlfem`` command line, mesh
+generators and mesh/result files.  It only calls the library (core, interface, solve)."""

@@ -1,0 +1,9 @@
+"""Strong-form LPS operators at points (:func:`evaluate`), their quadrature
+(:mod:`nlfem.pointwise.quadrature`) and the closed-form local limits
+(:mod:`nlfem.pointwise.elasticity`) that the paper's claims are checked against.
+"""
+from .operators import (GAMMA, OPERATORS, dilatation, evaluate, interface_limits,
+                        nonlocal_gradient, psi)
+
+__all__ = ["OPERATORS", "evaluate", "nonlocal_gradient", "dilatation", "interface_limits",
+           "GAMMA", "psi"]
