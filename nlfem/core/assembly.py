@@ -40,12 +40,16 @@ from .model import LPS, ball_volume, coefficient_at_points, coefficient_at_verti
     coefficient_per_element, validate_on_mesh
 from .mesh import barycentric_maps, check_mesh, element_volumes, face_neighbours, mesh_size
 from .quadrature import gauss_legendre_01, outer_rule, sphere_rule
-from .threads import chunks, default_threads, run_threads
+from .threads import chunks, default_threads, run_partitioned, run_threads
 
-__all__ = ["assemble", "register_variant", "register_region", "variants", "outer_elements", "Quadrature", "outer_points", "scalar_dofs", "element_degree",
+__all__ = ["assemble", "Setup", "setup", "register_variant", "register_region", "variants",
+           "outer_elements", "Quadrature", "outer_points", "scalar_dofs", "element_degree",
            "MeshData", "mesh_data"]
 
 STRATEGIES = ("rays", "indicator")
+
+#: outer elements that share one dilatation block when λ ≠ μ (``assemble(group_size=)``)
+DEFAULT_GROUP_SIZE = 1
 
 #: extra forms that ``assemble(..., variant=name)`` adds; :mod:`nlfem.interface` registers its own
 _VARIANT_FORMS: dict = {}
@@ -363,6 +367,97 @@ def block_pattern(nsdofs, own_ptr, own_sets, lptr, lsets, full: bool):
     return indptr, indices
 
 
+def worker_parts(groups, nworkers: int):
+    """Split the groups (Morton order) into ``nworkers`` contiguous parts of about equal work.
+
+    The work of a group is estimated by (elements × reach) + reach², the ray work and the
+    dilatation block.  Returns the group boundaries ``[0, b1, ..., ngroups]``.
+    """
+    ng = groups.gptr.shape[0] - 1
+    nreach = np.diff(groups.lptr).astype(float)
+    work = np.diff(groups.gptr) * nreach + nreach ** 2 / 8.0
+    cum = np.concatenate([[0.0], np.cumsum(work)])
+    cuts = np.searchsorted(cum, cum[-1] * np.arange(1, nworkers) / nworkers)
+    return np.unique(np.concatenate([[0], np.clip(cuts, 0, ng), [ng]])).astype(np.int64)
+
+
+def _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chunk, pairs):
+    """Pass 2 on threads, straight into one CSR matrix (block order, reordered in place).
+
+    Every worker owns a contiguous part of the groups (:func:`worker_parts`).  Worker 0
+    adds into the result itself; every other worker adds the block rows that only its
+    reach sets touch into the result too, and the rows it shares with another worker
+    into a private buffer of just those rows, added into the result at the end.  So no
+    thread holds a copy of the matrix and no two threads write the same entry.
+    """
+    nsdofs = basis.N // 3
+    ne, nloc = rays.edofs.shape
+    npair = nloc * (nloc + 1) // 2
+    nnz = 9 * int(bptr[-1])
+    itype = np.int32 if nnz < 2 ** 31 - 1 else np.int64
+    data = np.zeros(nnz)
+    cuts = worker_parts(groups, nthreads)
+    nworkers = cuts.shape[0] - 1
+    # rows each worker's reach sets touch; rows touched by several workers are shared
+    touched = []
+    count = np.zeros(nsdofs, np.int32)
+    for w in range(nworkers):
+        rows = np.unique(groups.lsets[groups.lptr[cuts[w]]:groups.lptr[cuts[w + 1]]])
+        touched.append(rows)
+        count[rows] += 1
+    targets = []
+    empty = np.zeros(0)
+    for w in range(nworkers):
+        boff = np.full(nsdofs, -1, np.int64)
+        rows = touched[w]
+        if w == 0:
+            boff[rows] = bptr[rows]
+            targets.append(_kernels.Target(bptr, bind, boff, data, empty))
+            continue
+        mine = rows[count[rows] == 1]
+        boff[mine] = bptr[mine]
+        both = rows[count[rows] > 1]
+        lens = bptr[both + 1] - bptr[both]
+        boff[both] = -2 - np.concatenate([[0], np.cumsum(lens)[:-1]]).astype(np.int64)
+        targets.append(_kernels.Target(bptr, bind, boff, data, np.zeros(9 * int(lens.sum()))))
+    del touched, count
+    YYs = [np.zeros((ne, npair, 6)) for _ in range(nworkers)]
+    locs = [-np.ones(nsdofs, np.int64) for _ in range(nworkers)]
+    jobs = [[(g0, min(g0 + size, cuts[w + 1])) for g0 in range(cuts[w], cuts[w + 1], size)]
+            for w in range(nworkers)
+            for size in [chunk or max(8, min(512, (cuts[w + 1] - cuts[w]) // 16 + 1))]]
+
+    def run(wid, job):
+        if pairs is None:
+            return _kernels.assemble_rays(job[0], job[1], rays, forms, groups, targets[wid],
+                                          YYs[wid], locs[wid])
+        return _kernels.assemble_pairs(job[0], job[1], rays, forms, groups, pairs[0], pairs[1],
+                                       targets[wid], YYs[wid], locs[wid])
+
+    stats = run_partitioned(jobs, run, progress, "nlfem: assembly")
+    check_walks(*np.sum(stats, axis=0))
+    YY = YYs[0]
+    for w in range(1, nworkers):
+        _kernels.add_private(targets[w])
+        targets[w] = None
+        YY += YYs[w]
+        YYs[w] = None
+    full = _kernels.Target(bptr, bind, bptr[:-1], data, np.zeros(0))
+    check_walks(0, 0, _kernels.scatter_yy(YY, rays.edofs, full))
+    YYs.clear()
+    del YY
+    _kernels.blocks_to_csr(data, bptr)
+    indptr = np.empty(3 * nsdofs + 1, itype)
+    indices = np.empty(nnz, itype)
+    _kernels.csr_structure(bptr, bind, indptr, indices)
+    n = 3 * nsdofs
+    K = sp.csr_matrix((n, n))
+    K.data, K.indices, K.indptr = data, indices, indptr   # no copy, no re-check of sortedness
+    K.has_sorted_indices = True
+    K.eliminate_zeros()     # pattern entries no bond reached (group reach sets)
+    return K
+
+
 def _candidate_elements(mesh, X, delta):
     """Elements that may hold a quadrature point within δ of one of T's (KD-tree, CSR)."""
     from scipy.spatial import cKDTree
@@ -382,6 +477,76 @@ def _candidate_dofs(edofs, cptr, cand, gel):
     sets = [np.unique(edofs[cand[cptr[T]:cptr[T + 1]]]) for T in gel]
     lptr = np.concatenate([[0], np.cumsum([len(v) for v in sets])]).astype(np.int64)
     return lptr, np.concatenate(sets).astype(np.int64)
+
+
+@dataclass(frozen=True)
+class Setup:
+    """Everything the passes over one mesh and quadrature read, built once per assembly.
+
+    :func:`setup` makes it (mesh topology, outer points, directions, radial rule,
+    element groups, their reach sets from pass 1 and the segment capacity the walks
+    need); :func:`assemble`, :func:`nlfem.core.factors.gradient_map` and the interface
+    forms read it instead of rebuilding any of it.
+    """
+
+    mesh_data: MeshData
+    degree: int
+    edofs: np.ndarray        # (ne, nloc) scalar dofs per element
+    nsdofs: int              # scalar dofs (basis.N // 3)
+    X: np.ndarray            # (ne, nq, 3) outer points
+    W: np.ndarray            # (ne, nq) outer weights
+    bary: np.ndarray         # (nq, 4) barycentric coordinates of the outer rule
+    dirs: np.ndarray         # (nd, 3) ray directions
+    dir_weights: np.ndarray  # (nd,)
+    radial: tuple            # (nodes, weights) of the Gauss rule on [0, 1] per segment
+    delta: float
+    groups: _kernels.Groups  # element groups (gptr, gel) and reach sets (lptr, lsets)
+    capacity: int            # segments the longest walk needs
+
+    def rays(self) -> _kernels.Rays:
+        """The bundle of arrays the ray kernels read."""
+        md = self.mesh_data
+        return _kernels.Rays(md.A, md.nbr, self.edofs, self.degree, self.bary, self.X, self.dirs,
+                             self.dir_weights, self.radial[0], self.radial[1], float(self.delta),
+                             int(self.capacity))
+
+
+def setup(basis, delta: float, quadrature: Quadrature | None = None, elements=None,
+          group_size: int = 1, threads: int | None = None, progress: bool = False,
+          chunk: int | None = None, morton: bool = True, points=None) -> Setup:
+    """Build the :class:`Setup` of a ray assembly (runs pass 1, the horizon search).
+
+    ``elements`` restricts the outer elements; ``group_size`` neighbouring elements
+    (Morton order of the centroids, or the given order with ``morton=False`` and
+    groups of one) share one reach set.  ``points``: the ``outer_points`` of the
+    quadrature's outer rule when the caller has them already.
+    """
+    quad = quadrature or Quadrature()
+    mesh = basis.mesh
+    md = mesh_data(mesh)
+    deg = element_degree(basis)
+    if not (np.isfinite(delta) and delta > 0):
+        raise ValueError(f"horizon delta must be a positive number, got {delta!r}")
+    if delta > md.extent:
+        raise ValueError(f"horizon delta={delta:g} is larger than the mesh "
+                         f"(largest bounding-box side {md.extent:g})")
+    order, qdirs, ng = quad.resolved(deg)
+    X, Wq, lamq = points if points is not None else outer_points(mesh, order)
+    edofs = scalar_dofs(basis)
+    nsdofs = basis.N // 3
+    dirs, dw = sphere_rule(*qdirs)
+    dirs, dw = np.ascontiguousarray(dirs), np.ascontiguousarray(dw)
+    gx, gw = gauss_legendre_01(ng)
+    outer = outer_elements(mesh, elements)
+    if morton:
+        gptr, gel = element_groups(mesh, group_size, outer)
+    else:
+        gel = np.arange(mesh.t.shape[1], dtype=np.int64) if outer is None else outer
+        gptr = np.arange(gel.size + 1, dtype=np.int64)
+    lptr, lsets, cap = reach(md, edofs, X, dirs, delta, nsdofs, gptr, gel,
+                             threads or default_threads(), progress, chunk)
+    return Setup(md, deg, edofs, nsdofs, X, Wq, lamq, dirs, dw, (gx, gw), float(delta),
+                 _kernels.Groups(gptr, gel, lptr, lsets), int(cap))
 
 
 def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | None = None,
@@ -457,72 +622,66 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
     quad = quadrature or Quadrature(strategy=strategy, outer_order=outer_order,
                                     directions=directions, radial_points=radial_points)
     mesh = basis.mesh
+    nthreads = threads or default_threads()
+    B = ball_volume(model.horizon)
+    cshear, cdil = 15.0 / (2.0 * B), 3.0 / B
+    if quad.strategy == "indicator":
+        return _assemble_indicator(basis, model, quad, elements, nthreads, progress, chunk,
+                                   form, interface, variant, band_halfwidth)
+    mesh_data(mesh)                                    # mesh checks first
+    pts = outer_points(mesh, quad.resolved(element_degree(basis))[0])
+    muv, cq = _coefficients(model, mesh, pts[0])
+    with_dil = bool(np.any(cq != 0.0))
+    if group_size is None:
+        group_size = DEFAULT_GROUP_SIZE
+    su = setup(basis, model.horizon, quad, elements, group_size if with_dil else 1, nthreads,
+               progress, chunk, points=pts)
+    forms = _kernels.Forms(su.W, cq, muv, cshear, cdil, with_dil)
+    K = _finish(basis, su.rays(), forms, su.groups, with_dil, nthreads, progress, chunk, None)
+    if variant != "plain":
+        if elements is not None:
+            raise ValueError("elements= with an interface variant is not supported")
+        K = (K + form(basis, model, interface, variant=variant, halfwidth=band_halfwidth,
+                      quadrature=quad)).tocsr()
+    return K
+
+
+def _finish(basis, rays, forms, groups, with_dil, nthreads, progress, chunk, pairs):
+    """Block pattern of the groups' reach sets, then pass 2 into it (:func:`_accumulate`)."""
+    own = rays.edofs[groups.gel]                       # own dofs per group (groups of one)
+    bptr, bind = block_pattern(basis.N // 3, np.arange(0, own.size + 1, own.shape[1]),
+                               np.ascontiguousarray(own.ravel()), groups.lptr, groups.lsets,
+                               with_dil)
+    return _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chunk, pairs)
+
+
+def _assemble_indicator(basis, model, quad, elements, nthreads, progress, chunk, form, interface,
+                        variant, band_halfwidth):
+    """The crude point-pair rule (``strategy="indicator"``), for comparison."""
+    mesh = basis.mesh
     md = mesh_data(mesh)
     deg = element_degree(basis)
     delta = model.horizon
     if delta > md.extent:
         raise ValueError(f"horizon delta={delta:g} is larger than the mesh "
                          f"(largest bounding-box side {md.extent:g})")
-    order, qdirs, ng = quad.resolved(deg)
+    order = quad.resolved(deg)[0]
     X, Wq, lamq = outer_points(mesh, order)
     muv, cq = _coefficients(model, mesh, X)
     with_dil = bool(np.any(cq != 0.0))
     edofs = scalar_dofs(basis)
-    nsdofs = basis.N // 3
-    dirs, dw = sphere_rule(*qdirs)
-    dirs = np.ascontiguousarray(dirs)
-    dw = np.ascontiguousarray(dw)
-    gx, gw = gauss_legendre_01(ng)
-    nthreads = threads or default_threads()
-
     B = ball_volume(delta)
-    cshear, cdil = 15.0 / (2.0 * B), 3.0 / B
-    ne, nloc = edofs.shape
-    outer = outer_elements(mesh, elements)
-    if quad.strategy == "indicator":
-        gptr, gel = element_groups(mesh, 1, outer)
-        cptr, cand = _candidate_elements(mesh, X, delta)
-        lptr, lsets = _candidate_dofs(edofs, cptr, cand, gel)
-    else:
-        gptr, gel = element_groups(mesh, (group_size or 1) if with_dil else 1, outer)
-        lptr, lsets, maxseg = reach(md, edofs, X, dirs, delta, nsdofs, gptr, gel, nthreads,
-                                    progress, chunk)
-    own = edofs[gel]                                   # own dofs per group (G = 1 here)
-    indptr, indices = block_pattern(nsdofs, np.arange(0, own.size + 1, own.shape[1]),
-                                    np.ascontiguousarray(own.ravel()), lptr, lsets, with_dil)
-    npair = nloc * (nloc + 1) // 2
-    nb = indices.shape[0]
-    datas = [np.zeros((nb, 3, 3)) for _ in range(nthreads)]
-    YYs = [np.zeros((ne, npair, 6)) for _ in range(nthreads)]
-    locs = [-np.ones(nsdofs, np.int64) for _ in range(nthreads)]
-    if quad.strategy == "indicator":
-        maxseg = 1
-    jobs = chunks(gptr.shape[0] - 1, nthreads, chunk)
-
-    def run(wid, job):
-        if quad.strategy == "indicator":
-            return _kernels.assemble_pairs(job[0], job[1], gptr, gel, edofs, deg, lamq, X, Wq,
-                                           cq, muv, cptr, cand, delta, cshear, cdil, with_dil,
-                                           lptr, lsets, indptr, indices, datas[wid], YYs[wid],
-                                           locs[wid])
-        return _kernels.assemble_rays(job[0], job[1], gptr, gel, md.A, md.nbr, edofs, deg, lamq,
-                                      X, Wq, cq, muv, dirs, dw, gx, gw, delta, cshear, cdil,
-                                      with_dil, lptr, lsets, indptr, indices, datas[wid],
-                                      YYs[wid], locs[wid], maxseg)
-
-    stats = run_threads(jobs, run, nthreads, progress, "nlfem: assembly")
-    check_walks(*np.sum(stats, axis=0))
-    data = datas[0]
-    YY = YYs[0]
-    for k in range(1, nthreads):
-        data += datas[k]
-        YY += YYs[k]
-    del datas, YYs
-    check_walks(0, 0, _kernels.scatter_yy(YY, edofs, indptr, indices, data))
-    K = sp.bsr_matrix((data, indices, indptr), shape=(3 * nsdofs, 3 * nsdofs)).tocsr()
-    K.eliminate_zeros()   # pattern entries no bond reached (e.g. group reach sets)
+    gptr, gel = element_groups(mesh, 1, outer_elements(mesh, elements))
+    cptr, cand = _candidate_elements(mesh, X, delta)
+    lptr, lsets = _candidate_dofs(edofs, cptr, cand, gel)
+    empty = np.zeros((0, 3))
+    rays = _kernels.Rays(md.A, md.nbr, edofs, deg, lamq, X, empty, np.zeros(0), np.zeros(0),
+                         np.zeros(0), float(delta), 1)
+    forms = _kernels.Forms(Wq, cq, muv, 15.0 / (2.0 * B), 3.0 / B, with_dil)
+    K = _finish(basis, rays, forms, _kernels.Groups(gptr, gel, lptr, lsets), with_dil, nthreads,
+                progress, chunk, (cptr, cand))
     if variant != "plain":
-        if outer is not None:
+        if elements is not None:
             raise ValueError("elements= with an interface variant is not supported")
         K = (K + form(basis, model, interface, variant=variant, halfwidth=band_halfwidth,
                       quadrature=quad)).tocsr()

@@ -22,10 +22,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import kernels as _kernels
-from .assembly import (Quadrature, check_walks, element_degree, mesh_data, outer_points, reach,
-                       scalar_dofs)
+from .assembly import Quadrature, check_walks, setup
 from .model import LPS, ball_volume
-from .quadrature import gauss_legendre_01, sphere_rule
 from .threads import default_threads
 
 __all__ = ["GradientMap", "gradient_map"]
@@ -91,34 +89,25 @@ def gradient_map(basis, model: LPS, elements=None, *, quadrature: Quadrature | N
     ``Dᵀ diag(W (λ−μ)) D`` with ``D = gradient_map(...).theta_matrix()`` over
     all elements reproduces the dilatation part of the assembled matrix.
     """
-    quad = quadrature or Quadrature()
     mesh = basis.mesh
-    md = mesh_data(mesh)
-    deg = element_degree(basis)
-    delta = model.horizon
     els = np.arange(mesh.t.shape[1]) if elements is None else np.unique(np.asarray(elements))
     els = els.astype(np.int64)
     if els.size == 0:
         raise ValueError("gradient_map needs at least one element")
-    order, qdirs, ng = quad.resolved(deg)
-    X, Wq, lamq = outer_points(mesh, order)
-    edofs = scalar_dofs(basis)
-    nsdofs = basis.N // 3
-    dirs, dw = sphere_rule(*qdirs)
-    dirs, dw = np.ascontiguousarray(dirs), np.ascontiguousarray(dw)
-    gx, gw = gauss_legendre_01(ng)
-    gptr = np.arange(els.size + 1, dtype=np.int64)
-    lptr, lsets, maxseg = reach(md, edofs, X, dirs, delta, nsdofs, gptr, els, default_threads(),
-                                progress)
-    nq = lamq.shape[0]
+    su = setup(basis, model.horizon, quadrature, els, threads=default_threads(),
+               progress=progress, morton=False)
+    r, (lptr, lsets) = su.rays(), (su.groups.lptr, su.groups.lsets)
+    nq = su.bary.shape[0]
     sizes = np.repeat(np.diff(lptr), nq)
     optr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     ocol = np.empty(optr[-1], np.int64)
     oval = np.empty(3 * optr[-1])
-    loc_of = -np.ones(nsdofs, np.int64)
-    check_walks(*_kernels.gradient_weights(els, md.A, md.nbr, edofs, deg, lamq, X, dirs, dw, gx,
-                                           gw, delta, 3.0 / ball_volume(delta), lptr, lsets, optr,
-                                           ocol, oval, loc_of, maxseg))
+    loc_of = -np.ones(su.nsdofs, np.int64)
+    check_walks(*_kernels.gradient_weights(els, r.A, r.nbr, r.edofs, r.deg, r.lamq, r.X, r.dirs,
+                                           r.dw, r.gx, r.gw, r.delta,
+                                           3.0 / ball_volume(r.delta), lptr, lsets, optr, ocol,
+                                           oval, loc_of, r.maxseg))
+    X, Wq, nsdofs = su.X, su.W, su.nsdofs
     M = els.size * nq
     rows = np.repeat(3 * np.arange(M), sizes)[:, None] + np.arange(3)[None, :]
     W = sp.csr_matrix((oval, (rows.ravel(), np.repeat(ocol, 3))), shape=(3 * M, nsdofs))

@@ -15,8 +15,24 @@ point in ``T'``; scalar basis functions ``φ`` (P1: ``λ_b``; P2: vertex
 """
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
+
+#: what the ray kernels read about the mesh and the quadrature (built by nlfem.core.assembly)
+Rays = namedtuple("Rays", ["A", "nbr", "edofs", "deg", "lamq", "X", "dirs", "dw", "gx", "gw",
+                           "delta", "maxseg"])
+#: the coefficients of the two forms at the outer points / element vertices
+Forms = namedtuple("Forms", ["Wq", "cq", "muv", "cshear", "cdil", "with_dil"])
+#: element groups and their reach sets (pass 1)
+Groups = namedtuple("Groups", ["gptr", "gel", "lptr", "lsets"])
+#: where a worker adds its blocks: the block pattern ``bptr, bind`` (3×3 blocks on scalar dofs)
+#: and the block data (row-major 3×3 each): block row g starts at ``9 boff[g]`` in ``out``
+#: (the shared result, ``boff[g] = bptr[g]``) when ``boff[g] ≥ 0``, at ``9 (−2 − boff[g])``
+#: in the worker's private buffer ``priv`` when ``boff[g] ≤ −2`` (rows another worker also
+#: writes); ``boff[g] = −1``: not this worker's row.  :func:`blocks_to_csr` reorders in place.
+Target = namedtuple("Target", ["bptr", "bind", "boff", "out", "priv"])
 
 _EA = np.array([0, 1, 0, 0, 1, 2], dtype=np.int64)
 _EB = np.array([1, 2, 2, 3, 3, 3], dtype=np.int64)
@@ -126,7 +142,6 @@ def local_sets(g0, g1, gptr, gel, A, nbr, edofs, X, dirs, delta, mark, out_ptr, 
     filled the segment buffers (the sets are then incomplete: retry with larger
     buffers) and the most segments one walk used.
     """
-    nloc = edofs.shape[1]
     nq = X.shape[1]
     nd = dirs.shape[0]
     segT = np.empty(maxseg, np.int64)
@@ -242,13 +257,56 @@ def _find(indptr, indices, g, c):
     return -1
 
 
+
+@njit(cache=True, inline="always")
+def _lower_bound(bind, lo, hi, c):
+    """First position in ``bind[lo:hi]`` (sorted) whose value is ≥ c."""
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if bind[mid] < c:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True, inline="always")
+def _row_data(tg, g):
+    """The array holding block row g and the offset that maps pattern position p to ``9 p + off``."""
+    b = tg.boff[g]
+    if b >= 0:
+        return tg.out, 9 * (b - tg.bptr[g])
+    return tg.priv, 9 * (-2 - b - tg.bptr[g])
+
+
+@njit(cache=True, inline="always")
+def _add_block(tg, g, p, M, r0, c0):
+    """``K[3g:3g+3, 3c:3c+3] += M[r0:r0+3, c0:c0+3]`` for the block at pattern position p of row g."""
+    arr, off = _row_data(tg, g)
+    o = 9 * p + off
+    for u in range(3):
+        for v in range(3):
+            arr[o + 3 * u + v] += M[r0 + u, c0 + v]
+
+
+@njit(cache=True, inline="always")
+def _add_block_t(tg, g, p, M, r0, c0):
+    """``K[3g:3g+3, 3c:3c+3] += M[r0:r0+3, c0:c0+3]ᵀ`` (the mirrored block)."""
+    arr, off = _row_data(tg, g)
+    o = 9 * p + off
+    for u in range(3):
+        for v in range(3):
+            arr[o + 3 * u + v] += M[r0 + v, c0 + u]
+
+
 @njit(cache=True)
-def _finish_point(nloc, n, ownloc, phix, Ws, Mxx, C, Krow, with_dil, Dloc, col, cdil, tx):
+def _finish_point(nloc, n, ownloc, phix, Ws, Mxx, C, Krow, with_dil, DT, col, cdil, tx):
     """Close the bonds of one outer point x: x–x and x–y shear blocks, θ's x part.
 
     ``Mxx = Σ s e⊗e`` and ``C_j = Σ s φ_j(y) e⊗e`` (6 symmetric components) were
     summed over the inner points; ``Ws = cshear W``.  Writes the element rows
     ``Krow`` (own dof a × reach j); the mirrored blocks are added at the scatter.
+    ``DT[col, 3 j + c]`` is the θ row of this point (reach dof j, component c).
     """
     for a in range(nloc):
         for b in range(nloc):
@@ -284,103 +342,107 @@ def _finish_point(nloc, n, ownloc, phix, Ws, Mxx, C, Krow, with_dil, Dloc, col, 
         for a in range(nloc):
             ia = ownloc[a]
             for c in range(3):
-                Dloc[3 * ia + c, col] -= cdil * tx[c] * phix[a]
+                DT[col, 3 * ia + c] -= cdil * tx[c] * phix[a]
 
 
 @njit(cache=True)
-def _scatter_rows(T, nloc, n, l0, lsets, edofs, indptr, indices, data, Krow):
+def _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow):
     """Add element T's shear rows (own dofs × reach set) and their mirror blocks.
 
-    Returns the number of blocks missing from the pattern (0 unless the pattern
-    is broken; nothing is written for a missing block).
+    Returns the number of blocks missing from the pattern or from this worker's
+    rows (0 unless something is broken; nothing is written for a missing block).
     """
     miss = 0
+    bptr, bind = tg.bptr, tg.bind
     for a in range(nloc):
         ga = edofs[T, a]
-        p = indptr[ga]
-        end = indptr[ga + 1]
+        if tg.boff[ga] == -1:
+            miss += 1
+            continue
+        end = bptr[ga + 1]
+        p = _lower_bound(bind, bptr[ga], end, lsets[l0])
         for j in range(n):
             gj = lsets[l0 + j]
-            while p < end and indices[p] < gj:
+            while p < end and bind[p] < gj:
                 p += 1
-            if p == end or indices[p] != gj:
+            if p == end or bind[p] != gj:
                 miss += 1
                 continue
-            for u in range(3):
-                for v in range(3):
-                    data[p, u, v] += Krow[3 * a + u, 3 * j + v]
+            _add_block(tg, ga, p, Krow, 3 * a, 3 * j)
     for j in range(n):
         gj = lsets[l0 + j]
+        if tg.boff[gj] == -1:
+            miss += 1
+            continue
         for a in range(nloc):
-            p = _find(indptr, indices, gj, edofs[T, a])
+            p = _find(bptr, bind, gj, edofs[T, a])
             if p < 0:
                 miss += 1
                 continue
-            for u in range(3):
-                for v in range(3):
-                    data[p, u, v] += Krow[3 * a + v, 3 * j + u]
+            _add_block_t(tg, gj, p, Krow, 3 * a, 3 * j)
     return miss
 
 
 @njit(cache=True)
-def _scatter_dilatation(G, n, l0, mcols, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, pp, lsets,
-                        indptr, indices, data):
-    """``K_d += Dᵀ diag(W (λ−μ)) D`` over a group's reach set, formed on the fly while scattering.
+def _scatter_dilatation(n, l0, m, wc, DT, lsets, tg, R, pp):
+    """``K_d += Dᵀ diag(w) D`` over a group's reach set (``m`` outer points, rows ``DT[:m]``).
 
-    Returns the number of blocks missing from the pattern (0 unless it is broken).
+    Block row by block row: the three scalar rows of reach dof i are formed as
+    contiguous AXPYs over the outer points (``R[u] = Σ_p w_p D_p[3i+u] D_p``,
+    vectorised) and added along that row of the pattern, so the writes of one row
+    stay together in memory (no scattered mirror writes).  Returns the number of
+    blocks missing from the pattern (0 unless it is broken).
     """
     miss = 0
-    for cc in range(mcols):
-        T = gel[gptr[G] + cc // nq]
-        wc[cc] = Wq[T, cc % nq] * cq[T, cc % nq]
-    for i in range(3 * n):
-        for cc in range(mcols):
-            Dw[i, cc] = wc[cc] * Dloc[i, cc]
-    # symmetric: form the blocks j >= i once; pp[j] walks row j for the mirror
-    for j in range(n):
-        pp[j] = indptr[lsets[l0 + j]]
-    blk = np.empty((3, 3))
+    bptr, bind = tg.bptr, tg.bind
+    lo = lsets[l0]
+    n3 = 3 * n
     for i in range(n):
         gi = lsets[l0 + i]
-        p = indptr[gi]
-        end = indptr[gi + 1]
+        if tg.boff[gi] == -1:
+            miss += 1
+            continue
         s0 = 3 * i
-        for j in range(i, n):
+        for u in range(3):
+            for t in range(n3):
+                R[u, t] = 0.0
+        nz = False
+        for cc in range(m):
+            w = wc[cc]
+            a0 = w * DT[cc, s0]
+            a1 = w * DT[cc, s0 + 1]
+            a2 = w * DT[cc, s0 + 2]
+            if a0 == 0.0 and a1 == 0.0 and a2 == 0.0:
+                continue
+            nz = True
+            for t in range(n3):
+                d = DT[cc, t]
+                R[0, t] += a0 * d
+                R[1, t] += a1 * d
+                R[2, t] += a2 * d
+        if not nz:
+            continue
+        end = bptr[gi + 1]
+        p = _lower_bound(bind, bptr[gi], end, lo)
+        out, o0 = _row_data(tg, gi)
+        for j in range(n):
             gj = lsets[l0 + j]
-            while p < end and indices[p] < gj:
+            while p < end and bind[p] < gj:
                 p += 1
-            if p == end or indices[p] != gj:
+            if p == end or bind[p] != gj:
                 miss += 1
                 continue
+            o = o0 + 9 * p
             t0 = 3 * j
             for u in range(3):
-                for v in range(3):
-                    acc = 0.0
-                    for cc in range(mcols):
-                        acc += Dw[s0 + u, cc] * Dloc[t0 + v, cc]
-                    blk[u, v] = acc
-            for u in range(3):
-                for v in range(3):
-                    data[p, u, v] += blk[u, v]
-            if j != i:
-                q = pp[j]
-                qend = indptr[gj + 1]
-                while q < qend and indices[q] < gi:
-                    q += 1
-                pp[j] = q
-                if q == qend or indices[q] != gi:
-                    miss += 1
-                    continue
-                for u in range(3):
-                    for v in range(3):
-                        data[q, v, u] += blk[u, v]
+                out[o + 3 * u] += R[u, t0]
+                out[o + 3 * u + 1] += R[u, t0 + 1]
+                out[o + 3 * u + 2] += R[u, t0 + 2]
     return miss
 
 
 @njit(cache=True, nogil=True)
-def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, dirs, dw,
-                  gx, gw, delta, cshear, cdil, with_dil,
-                  lptr, lsets, indptr, indices, data, YY, loc_of, maxseg):
+def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of):
     """Pass 2: accumulate the shear and dilatation forms of element groups ``g0..g1``.
 
     For outer point x (weight W) of element T and ray direction e (weight ω):
@@ -391,13 +453,18 @@ def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, d
       x–x, x–y (scattered per element) and y–y blocks (collected per element in ``YY``);
     * dilatation (eq. Ldel_d_2 in weak form): the row of the θ map,
       ``D(x) = cdil Σ ω [Σ_g g r φ(y) − R²/2 φ(x)] ⊗ e`` (``cdil = 3/|B_δ|``);
-      the rows of all outer points of a group are kept densely over the
-      group's reach set and ``K_d += Dᵀ diag(W (λ−μ)) D`` is one BLAS product
-      per group, scattered once (groups of neighbouring elements share most of
-      their reach, so this cuts the scatter work by the group size).
+      the rows of all outer points of a group are kept densely over the group's
+      reach set and ``K_d += Dᵀ diag(W (λ−μ)) D`` is formed and scattered once
+      per group (:func:`_scatter_dilatation`).
 
-    Returns the number of failed ray walks (0 unless the mesh is broken).
+    Returns the numbers of lost walks, of walks that filled the segment buffers
+    and of blocks outside the pattern (all 0 unless something is broken).
     """
+    A, nbr, edofs, deg, lamq, X = rays.A, rays.nbr, rays.edofs, rays.deg, rays.lamq, rays.X
+    dirs, dw, gx, gw, delta, maxseg = rays.dirs, rays.dw, rays.gx, rays.gw, rays.delta, rays.maxseg
+    Wq, cq, muv, cshear, cdil, with_dil = (forms.Wq, forms.cq, forms.muv, forms.cshear,
+                                           forms.cdil, forms.with_dil)
+    gptr, gel, lptr, lsets = groups.gptr, groups.gel, groups.lptr, groups.lsets
     nloc = edofs.shape[1]
     nq = lamq.shape[0]
     nd = dirs.shape[0]
@@ -413,12 +480,8 @@ def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, d
     ee = np.empty(6)
     lam = np.empty(4)
     phi = np.empty(nloc)
-    phix = np.empty(nloc)
     Cb = np.empty(nloc)
     Db = np.empty(nloc)
-    P = np.empty(npair)
-    Mxx = np.empty(6)
-    tx = np.empty(3)
     maxl = 0
     maxg = 0
     for G in range(g0, g1):
@@ -429,13 +492,22 @@ def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, d
         if m > maxg:
             maxg = m
     Krow = np.zeros((3 * nloc, 3 * maxl))
-    C = np.zeros((maxl, 6))
+    C = np.zeros((nq, maxl, 6))
+    Mxx = np.zeros((nq, 6))
+    tx = np.zeros((nq, 3))
+    phix = np.zeros((nq, nloc))
+    mux = np.zeros(nq)
     ncol = maxg * nq if with_dil else 1
-    Dloc = np.zeros((3 * maxl, ncol))
-    Dw = np.zeros((3 * maxl, ncol))
+    DT = np.zeros((ncol, 3 * maxl))
+    R = np.zeros((3, 3 * maxl))
     wc = np.zeros(ncol)
     pp = np.zeros(maxl, np.int64)
     ownloc = np.empty(nloc, np.int64)
+    # y–y pair sums of one direction, per element the rays of that direction cross
+    ne = edofs.shape[0]
+    el_loc = -np.ones(ne, np.int64)
+    el_list = np.empty(nq * maxseg, np.int64)
+    Pd = np.zeros((nq * maxseg, npair))
     fails = 0
     full = 0
     miss = 0
@@ -446,35 +518,39 @@ def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, d
             loc_of[lsets[l0 + i]] = i
         mcols = (gptr[G + 1] - gptr[G]) * nq
         if with_dil:
-            Dloc[:3 * n, :mcols] = 0.0
+            DT[:mcols, :3 * n] = 0.0
         for t in range(gptr[G], gptr[G + 1]):
             T = gel[t]
             col0 = (t - gptr[G]) * nq
             for a in range(nloc):
                 ownloc[a] = loc_of[edofs[T, a]]
             Krow[:, :3 * n] = 0.0
+            C[:, :n, :] = 0.0
+            Mxx[:, :] = 0.0
+            tx[:, :] = 0.0
             for q in range(nq):
-                W = Wq[T, q]
-                for c in range(3):
-                    x[c] = X[T, q, c]
+                if with_dil:
+                    wc[col0 + q] = Wq[T, q] * cq[T, q]
                 for c in range(4):
                     lam[c] = lamq[q, c]
-                _basis(lam, deg, phix)
-                mux = 0.0
+                _basis(lam, deg, phi)
+                for a in range(nloc):
+                    phix[q, a] = phi[a]
+                mx = 0.0
                 for c in range(4):
-                    mux += lam[c] * muv[T, c]
-                for c in range(6):
-                    Mxx[c] = 0.0
+                    mx += lam[c] * muv[T, c]
+                mux[q] = mx
+            for d in range(nd):
                 for c in range(3):
-                    tx[c] = 0.0
-                C[:n, :] = 0.0
-                Ws = cshear * W
-                for d in range(nd):
+                    e[c] = dirs[d, c]
+                _sym_outer(e, ee)
+                om = dw[d]
+                nel = 0
+                for q in range(nq):
+                    Ws = cshear * Wq[T, q]
                     for c in range(3):
-                        e[c] = dirs[d, c]
-                    _sym_outer(e, ee)
-                    om = dw[d]
-                    nseg, R, st = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
+                        x[c] = X[T, q, c]
+                    nseg, Rr, st = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
                     if st == WALK_FULL:
                         full += 1
                     elif st != WALK_OK:
@@ -486,11 +562,17 @@ def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, d
                         L = segr1[s] - r0
                         if L <= 0.0:
                             continue
+                        le = el_loc[Tp]
+                        if le < 0:
+                            le = nel
+                            el_loc[Tp] = le
+                            el_list[le] = Tp
+                            for k in range(npair):
+                                Pd[le, k] = 0.0
+                            nel += 1
                         for a in range(nloc):
                             Cb[a] = 0.0
                             Db[a] = 0.0
-                        for a in range(npair):
-                            P[a] = 0.0
                         for g in range(ng):
                             rg = r0 + L * gx[g]
                             wg = L * gw[g] * om
@@ -500,48 +582,49 @@ def assemble_rays(g0, g1, gptr, gel, A, nbr, edofs, deg, lamq, X, Wq, cq, muv, d
                             muy = 0.0
                             for c in range(4):
                                 muy += lam[c] * muv[Tp, c]
-                            sw = wg * (mux + muy)
+                            sw = wg * (mux[q] + muy)
                             S0 += sw
                             k = 0
                             for a in range(nloc):
                                 Cb[a] += sw * phi[a]
                                 Db[a] += wg * rg * phi[a]
-                                sa = sw * phi[a]
+                                sa = Ws * sw * phi[a]
                                 for b in range(a, nloc):
-                                    P[k] += sa * phi[b]
+                                    Pd[le, k] += sa * phi[b]
                                     k += 1
                         for a in range(nloc):
                             j = loc_of[edofs[Tp, a]]
                             for c in range(6):
-                                C[j, c] += Cb[a] * ee[c]
+                                C[q, j, c] += Cb[a] * ee[c]
                             if with_dil:
+                                f = cdil * Db[a]
                                 for c in range(3):
-                                    Dloc[3 * j + c, col0 + q] += cdil * Db[a] * e[c]
-                        k = 0
-                        for a in range(nloc):
-                            for b in range(a, nloc):
-                                f = Ws * P[k]
-                                for c in range(6):
-                                    YY[Tp, k, c] += f * ee[c]
-                                k += 1
+                                    DT[col0 + q, 3 * j + c] += f * e[c]
                     for c in range(6):
-                        Mxx[c] += S0 * ee[c]
-                    half = 0.5 * om * R * R
+                        Mxx[q, c] += S0 * ee[c]
+                    half = 0.5 * om * Rr * Rr
                     for c in range(3):
-                        tx[c] += half * e[c]
-                _finish_point(nloc, n, ownloc, phix, Ws, Mxx, C, Krow, with_dil, Dloc,
-                              col0 + q, cdil, tx)
-            miss += _scatter_rows(T, nloc, n, l0, lsets, edofs, indptr, indices, data, Krow)
+                        tx[q, c] += half * e[c]
+                for i in range(nel):
+                    Tp = el_list[i]
+                    el_loc[Tp] = -1
+                    for k in range(npair):
+                        f = Pd[i, k]
+                        for c in range(6):
+                            YY[Tp, k, c] += f * ee[c]
+            for q in range(nq):
+                _finish_point(nloc, n, ownloc, phix[q], cshear * Wq[T, q], Mxx[q], C[q], Krow,
+                              with_dil, DT, col0 + q, cdil, tx[q])
+            miss += _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow)
         if with_dil:
-            miss += _scatter_dilatation(G, n, l0, mcols, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, pp, lsets,
-                                indptr, indices, data)
+            miss += _scatter_dilatation(n, l0, mcols, wc, DT, lsets, tg, R, pp)
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
     return fails, full, miss
 
 
 @njit(cache=True, nogil=True)
-def scatter_yy(YY, edofs, indptr, indices, data):
+def scatter_yy(YY, edofs, tg):
     """Add the per-element y–y blocks ``YY[T, pair(a≤b), 6]`` into the pattern.
 
     Returns the number of blocks missing from the pattern (0 unless it is broken).
@@ -563,27 +646,74 @@ def scatter_yy(YY, edofs, indptr, indices, data):
                 blk[2, 0] = YY[T, k, 4]
                 blk[1, 2] = YY[T, k, 5]
                 blk[2, 1] = YY[T, k, 5]
+                k += 1
                 ga = edofs[T, a]
                 gb = edofs[T, b]
-                p = _find(indptr, indices, ga, gb)
+                p = _find(tg.bptr, tg.bind, ga, gb)
                 if p < 0:
                     miss += 1
-                    k += 1
                     continue
-                for u in range(3):
-                    for v in range(3):
-                        data[p, u, v] += blk[u, v]
+                _add_block(tg, ga, p, blk, 0, 0)
                 if a != b:
-                    p = _find(indptr, indices, gb, ga)
+                    p = _find(tg.bptr, tg.bind, gb, ga)
                     if p < 0:
                         miss += 1
-                        k += 1
                         continue
-                    for u in range(3):
-                        for v in range(3):
-                            data[p, u, v] += blk[v, u]
-                k += 1
+                    _add_block_t(tg, gb, p, blk, 0, 0)
     return miss
+
+
+@njit(cache=True, nogil=True)
+def add_private(tg):
+    """Add a worker's private rows (``boff ≤ −2``) into the shared result ``tg.out``."""
+    bptr, boff = tg.bptr, tg.boff
+    for g in range(boff.shape[0]):
+        if boff[g] <= -2:
+            a = 9 * bptr[g]
+            b = 9 * (-2 - boff[g])
+            for i in range(9 * (bptr[g + 1] - bptr[g])):
+                tg.out[a + i] += tg.priv[b + i]
+
+
+@njit(cache=True)
+def csr_structure(bptr, bind, indptr, indices):
+    """Fill the scalar CSR ``indptr, indices`` of the 3×3 block pattern ``bptr, bind``.
+
+    Row ``3 g + u`` holds the columns ``3 c + v`` of the blocks c of block row g;
+    :func:`blocks_to_csr` puts the block data in this order.
+    """
+    nb = bptr.shape[0] - 1
+    nnz = 9 * bptr[nb]
+    for g in range(nb):
+        L = bptr[g + 1] - bptr[g]
+        for u in range(3):
+            start = 9 * bptr[g] + 3 * L * u
+            indptr[3 * g + u] = start
+            for k in range(L):
+                c = bind[bptr[g] + k]
+                for v in range(3):
+                    indices[start + 3 * k + v] = 3 * c + v
+    indptr[3 * nb] = nnz
+
+
+@njit(cache=True, nogil=True)
+def blocks_to_csr(out, bptr):
+    """Reorder block data ``[block k][u][v]`` to CSR ``[u][block k][v]`` in place, row by row."""
+    nb = bptr.shape[0] - 1
+    maxl = 0
+    for g in range(nb):
+        if bptr[g + 1] - bptr[g] > maxl:
+            maxl = bptr[g + 1] - bptr[g]
+    tmp = np.empty(9 * maxl)
+    for g in range(nb):
+        L = bptr[g + 1] - bptr[g]
+        b0 = 9 * bptr[g]
+        for i in range(9 * L):
+            tmp[i] = out[b0 + i]
+        for k in range(L):
+            for u in range(3):
+                for v in range(3):
+                    out[b0 + 3 * L * u + 3 * k + v] = tmp[9 * k + 3 * u + v]
 
 
 @njit(cache=True, nogil=True)
@@ -677,19 +807,23 @@ def gradient_weights(els, A, nbr, edofs, deg, lamq, X, dirs, dw, gx, gw, delta, 
     return fails, full
 
 
+
 @njit(cache=True, nogil=True)
-def assemble_pairs(g0, g1, gptr, gel, edofs, deg, lamq, X, Wq, cq, muv, cptr, cand, delta,
-                   cshear, cdil, with_dil, lptr, lsets, indptr, indices, data, YY, loc_of):
+def assemble_pairs(g0, g1, rays, forms, groups, cptr, cand, tg, YY, loc_of):
     """The crude "indicator" rule: inner points are the outer quadrature points.
 
     A pair (x, y) of quadrature points counts iff ``0 < |y − x| < δ``, with
     weight ``W_x W_y``: the ball is approximated by the quadrature points
     that fall inside it, an O(h/δ) error in the ball's moments.  Same forms
-    as :func:`assemble_rays` (bond ``b = ξ ⊗ (φ(y) − φ(x)) / |ξ|²``).
+    as :func:`assemble_rays` (bond ``b = ξ ⊗ (φ(y) − φ(x)) / |ξ|²``); groups
+    of one element (``cptr, cand``: candidate elements of each).
     """
+    edofs, deg, lamq, X, delta = rays.edofs, rays.deg, rays.lamq, rays.X, rays.delta
+    Wq, cq, muv, cshear, cdil, with_dil = (forms.Wq, forms.cq, forms.muv, forms.cshear,
+                                           forms.cdil, forms.with_dil)
+    gptr, gel, lptr, lsets = groups.gptr, groups.gel, groups.lptr, groups.lsets
     nloc = edofs.shape[1]
     nq = lamq.shape[0]
-    npair = nloc * (nloc + 1) // 2
     e = np.empty(3)
     ee = np.empty(6)
     lam = np.empty(4)
@@ -704,8 +838,8 @@ def assemble_pairs(g0, g1, gptr, gel, edofs, deg, lamq, X, Wq, cq, muv, cptr, ca
             maxl = n
     Krow = np.zeros((3 * nloc, 3 * maxl))
     C = np.zeros((maxl, 6))
-    Dloc = np.zeros((3 * maxl, nq))
-    Dw = np.zeros((3 * maxl, nq))
+    DT = np.zeros((nq, 3 * maxl))
+    R = np.zeros((3, 3 * maxl))
     wc = np.zeros(nq)
     pp = np.zeros(maxl, np.int64)
     ownloc = np.empty(nloc, np.int64)
@@ -721,9 +855,10 @@ def assemble_pairs(g0, g1, gptr, gel, edofs, deg, lamq, X, Wq, cq, muv, cptr, ca
             ownloc[a] = loc_of[edofs[T, a]]
         Krow[:, :3 * n] = 0.0
         if with_dil:
-            Dloc[:3 * n, :] = 0.0
+            DT[:, :3 * n] = 0.0
         for q in range(nq):
             Ws = cshear * Wq[T, q]
+            wc[q] = Wq[T, q] * cq[T, q]
             for c in range(4):
                 lam[c] = lamq[q, c]
             _basis(lam, deg, phix)
@@ -766,7 +901,7 @@ def assemble_pairs(g0, g1, gptr, gel, edofs, deg, lamq, X, Wq, cq, muv, cptr, ca
                             C[j, c] += f * ee[c]
                         if with_dil:
                             for c in range(3):
-                                Dloc[3 * j + c, q] += cdil * Wy / r * phi[a] * e[c]
+                                DT[q, 3 * j + c] += cdil * Wy / r * phi[a] * e[c]
                         for b in range(a, nloc):
                             g = Ws * f * phi[b]
                             for c in range(6):
@@ -774,11 +909,10 @@ def assemble_pairs(g0, g1, gptr, gel, edofs, deg, lamq, X, Wq, cq, muv, cptr, ca
                             k += 1
                     for c in range(3):
                         tx[c] += Wy / r * e[c]
-            _finish_point(nloc, n, ownloc, phix, Ws, Mxx, C, Krow, with_dil, Dloc, q, cdil, tx)
-        miss += _scatter_rows(T, nloc, n, l0, lsets, edofs, indptr, indices, data, Krow)
+            _finish_point(nloc, n, ownloc, phix, Ws, Mxx, C, Krow, with_dil, DT, q, cdil, tx)
+        miss += _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow)
         if with_dil:
-            miss += _scatter_dilatation(G, n, l0, nq, nq, gptr, gel, Wq, cq, Dloc, Dw, wc, pp, lsets,
-                                indptr, indices, data)
+            miss += _scatter_dilatation(n, l0, nq, wc, DT, lsets, tg, R, pp)
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
     return 0, 0, miss

@@ -8,7 +8,7 @@ from __future__ import annotations
 import os
 import threading
 
-__all__ = ["chunks", "run_threads", "default_threads"]
+__all__ = ["chunks", "run_threads", "run_partitioned", "default_threads"]
 
 
 def chunks(ne: int, nthreads: int, target: int | None):
@@ -53,6 +53,46 @@ def run_threads(jobs, fn, nthreads, progress, desc):
     if errors:
         raise errors[0]
     return results
+
+
+def run_partitioned(jobs_per_worker, fn, progress, desc):
+    """Run ``fn(w, job)`` for the jobs of worker ``w`` on thread ``w`` (one thread per list).
+
+    For work whose writes are partitioned by worker (each worker owns its output),
+    so the jobs cannot migrate between threads.  Returns the results of all jobs.
+    """
+    n = len(jobs_per_worker)
+    results = [[None] * len(j) for j in jobs_per_worker]
+    lock = threading.Lock()
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=sum(len(j) for j in jobs_per_worker), desc=desc, leave=False)
+    errors = []
+
+    def worker(w):
+        for i, job in enumerate(jobs_per_worker[w]):
+            if errors:
+                return
+            try:
+                results[w][i] = fn(w, job)
+            except BaseException as exc:  # pragma: no cover - re-raised below
+                errors.append(exc)
+                return
+            if bar is not None:
+                with lock:
+                    bar.update(1)
+
+    threads = [threading.Thread(target=worker, args=(w,)) for w in range(n)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    if bar is not None:
+        bar.close()
+    if errors:
+        raise errors[0]
+    return [r for rs in results for r in rs]
 
 
 def default_threads() -> int:
