@@ -23,7 +23,7 @@ def _walk_once(cap):
            np.full((cap + 1, 4), -7.0), np.full((cap + 1, 4), -7.0)]
     # the views hold `cap` rows; row `cap` is a sentinel that must stay untouched
     views = [a[:cap] for a in seg]
-    nseg, R, st = _kernels._walk(0, x, e, 0.9, md.A, md.nbr, *views)
+    nseg, R, st = _kernels.walk_ray(0, x, e, 0.9, md.A, md.nbr, *views)
     return nseg, st, seg
 
 

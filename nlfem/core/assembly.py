@@ -19,13 +19,16 @@ ray); ``|B_δ|`` stays the full-ball volume.
 
 Where the work happens
 ----------------------
-* outer quadrature points and weights: :func:`outer_points`;
-* horizon neighbourhoods: rays walked through the mesh (:mod:`nlfem.core.mesh`,
-  :func:`nlfem.core.kernels._walk`), computed in pass 1 (:func:`reach`) to get the
-  exact sparsity pattern, and again in pass 2 while accumulating;
-* the dilatation map θ (rows ``D(x)``) and ``K_d = Dᵀ diag(W (λ−μ)) D`` are formed
-  element by element in :func:`nlfem.core.kernels.assemble_rays`, never stored;
-* shear form: bond vectors expanded into x–x, x–y, y–y blocks, same kernel.
+* the set-up of one assembly (outer points and weights, directions, radial rule,
+  element groups, reach sets, segment capacity): :class:`Setup`, built by
+  :func:`setup`, which runs pass 1 (:func:`reach`: every ray walked through the mesh
+  by :func:`nlfem.core.kernels.walk_ray`, giving the exact reach sets);
+* the block sparsity pattern from the reach sets: :func:`block_pattern`;
+* pass 2, :func:`nlfem.core.kernels.assemble_rays`: the shear form (bond vectors
+  expanded into x–x, x–y and y–y blocks) and the dilatation form (the θ rows ``D(x)``
+  of a group's outer points kept densely over its reach set, ``K_d = Dᵀ diag(W (λ−μ)) D``
+  formed row by row and added, never stored), on threads that own contiguous parts of
+  the groups (:func:`_accumulate`), straight into the CSR arrays of the result.
 """
 from __future__ import annotations
 
@@ -571,10 +574,11 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
     progress
         Show tqdm progress bars for the two passes.
     chunk, group_size
-        Tuning: elements per thread work unit, and outer elements that share one
-        dilatation scatter (default 1; 3–6 saved about 10 % in
-        ``benchmarks/bench_assembly.py``-style runs at the cost of a larger
-        intermediate pattern).
+        Tuning: groups per work unit (progress granularity), and neighbouring outer
+        elements that share one reach set and one dilatation block (default
+        ``DEFAULT_GROUP_SIZE`` = 1: larger groups trade fewer scattered writes for
+        more flops and a looser intermediate pattern, about 14 % more entries at 1
+        and 80 % at 8, see ``docs/performance.md``).
     interface, variant, band_halfwidth
         Material-interface models (see :mod:`nlfem.interface`): ``variant="plain"``
         (default) is the LPS form above; other variants add the interface forms
@@ -592,9 +596,10 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
     Returns
     -------
     scipy.sparse.csr_matrix
-        Symmetric, in scikit-fem's dof numbering (``skfem.condense`` /
-        ``skfem.solve`` work unchanged).  ``K r = 0`` for the six rigid motions
-        (every bond contribution is a rank-one ``b bᵀ`` with ``b·r = 0``).
+        In scikit-fem's dof numbering (``skfem.condense`` / ``skfem.solve`` work
+        unchanged).  Symmetric for ``variant="plain"`` (the interface variants are
+        not); ``K r = 0`` for the six rigid motions (every bond contribution is a
+        rank-one ``b bᵀ`` with ``b·r = 0``).
 
     Notes
     -----

@@ -34,13 +34,13 @@ Groups = namedtuple("Groups", ["gptr", "gel", "lptr", "lsets"])
 #: writes); ``boff[g] = −1``: not this worker's row.  :func:`blocks_to_csr` reorders in place.
 Target = namedtuple("Target", ["bptr", "bind", "boff", "out", "priv"])
 
-_EA = np.array([0, 1, 0, 0, 1, 2], dtype=np.int64)
-_EB = np.array([1, 2, 2, 3, 3, 3], dtype=np.int64)
+EDGE_A = np.array([0, 1, 0, 0, 1, 2], dtype=np.int64)
+EDGE_B = np.array([1, 2, 2, 3, 3, 3], dtype=np.int64)
 MAXSTEP = 100000
 
 
 @njit(cache=True, inline="always")
-def _basis(lam, deg, out):
+def basis_values(lam, deg, out):
     if deg == 1:
         for i in range(4):
             out[i] = lam[i]
@@ -56,7 +56,7 @@ def _basis(lam, deg, out):
 
 
 @njit(cache=True, inline="always")
-def _sym_outer(e, ee):
+def sym_outer(e, ee):
     """The 6 components (00, 11, 22, 01, 02, 12) of e ⊗ e."""
     ee[0] = e[0] * e[0]
     ee[1] = e[1] * e[1]
@@ -70,7 +70,7 @@ WALK_OK, WALK_FULL, WALK_LOST = 0, 1, 2
 
 
 @njit(cache=True)
-def _walk(T0, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta):
+def walk_ray(T0, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta):
     """Walk the ray ``x + r e``, ``0 ≤ r ≤ R``, from element ``T0``.
 
     Fills the segments ``(T', r0, r1)`` and the barycentric data ``λ(r) = α + β r``
@@ -171,7 +171,7 @@ def local_sets(g0, g1, gptr, gel, A, nbr, edofs, X, dirs, delta, mark, out_ptr, 
                 for d in range(nd):
                     for c in range(3):
                         e[c] = dirs[d, c]
-                    nseg, R, st = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
+                    nseg, R, st = walk_ray(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
                     if st == WALK_FULL:
                         full += 1
                     elif st != WALK_OK:
@@ -533,7 +533,7 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of):
                     wc[col0 + q] = Wq[T, q] * cq[T, q]
                 for c in range(4):
                     lam[c] = lamq[q, c]
-                _basis(lam, deg, phi)
+                basis_values(lam, deg, phi)
                 for a in range(nloc):
                     phix[q, a] = phi[a]
                 mx = 0.0
@@ -543,14 +543,14 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of):
             for d in range(nd):
                 for c in range(3):
                     e[c] = dirs[d, c]
-                _sym_outer(e, ee)
+                sym_outer(e, ee)
                 om = dw[d]
                 nel = 0
                 for q in range(nq):
                     Ws = cshear * Wq[T, q]
                     for c in range(3):
                         x[c] = X[T, q, c]
-                    nseg, Rr, st = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
+                    nseg, Rr, st = walk_ray(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
                     if st == WALK_FULL:
                         full += 1
                     elif st != WALK_OK:
@@ -578,7 +578,7 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of):
                             wg = L * gw[g] * om
                             for c in range(4):
                                 lam[c] = alpha[s, c] + beta[s, c] * rg
-                            _basis(lam, deg, phi)
+                            basis_values(lam, deg, phi)
                             muy = 0.0
                             for c in range(4):
                                 muy += lam[c] * muv[Tp, c]
@@ -764,12 +764,12 @@ def gradient_weights(els, A, nbr, edofs, deg, lamq, X, dirs, dw, gx, gw, delta, 
                 x[c] = X[T, q, c]
             for c in range(4):
                 lam[c] = lamq[q, c]
-            _basis(lam, deg, phix)
+            basis_values(lam, deg, phix)
             for d in range(nd):
                 for c in range(3):
                     e[c] = dirs[d, c]
                 om = dw[d]
-                nseg, R, st = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
+                nseg, R, st = walk_ray(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
                 if st == WALK_FULL:
                     full += 1
                 elif st != WALK_OK:
@@ -785,7 +785,7 @@ def gradient_weights(els, A, nbr, edofs, deg, lamq, X, dirs, dw, gx, gw, delta, 
                         wg = L * gw[g] * om * rg * cdil
                         for c in range(4):
                             lam[c] = alpha[s, c] + beta[s, c] * rg
-                        _basis(lam, deg, phi)
+                        basis_values(lam, deg, phi)
                         for a in range(nloc):
                             j = loc_of[edofs[Tp, a]]
                             f = wg * phi[a]
@@ -861,7 +861,7 @@ def assemble_pairs(g0, g1, rays, forms, groups, cptr, cand, tg, YY, loc_of):
             wc[q] = Wq[T, q] * cq[T, q]
             for c in range(4):
                 lam[c] = lamq[q, c]
-            _basis(lam, deg, phix)
+            basis_values(lam, deg, phix)
             mux = 0.0
             for c in range(4):
                 mux += lam[c] * muv[T, c]
@@ -882,10 +882,10 @@ def assemble_pairs(g0, g1, rays, forms, groups, cptr, cand, tg, YY, loc_of):
                     r = np.sqrt(r2)
                     for c in range(3):
                         e[c] /= r
-                    _sym_outer(e, ee)
+                    sym_outer(e, ee)
                     for c in range(4):
                         lam[c] = lamq[qq, c]
-                    _basis(lam, deg, phi)
+                    basis_values(lam, deg, phi)
                     muy = 0.0
                     for c in range(4):
                         muy += lam[c] * muv[Tp, c]

@@ -1,7 +1,7 @@
 """JIT kernels (numba) for the interface forms of :mod:`nlfem.interface`.
 
 Nothing here is public.  The kernel walks the same rays as the core assembly
-(:func:`nlfem.core.kernels._walk`) from the outer quadrature points ``y`` of the
+(:func:`nlfem.core.kernels.walk_ray`) from the outer quadrature points ``y`` of the
 elements near Γ, clips every ray segment to the band ``Γ_w = {|d| < w}`` (``d``
 is the P1 interpolant of the signed distance on each element, linear along
 the segment, so the clip is exact for planes), and accumulates, per outer
@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..core.kernels import WALK_FULL, WALK_OK, _basis, _sym_outer, _walk
+from ..core.kernels import WALK_FULL, WALK_OK, basis_values, sym_outer, walk_ray
 
 
 @njit(cache=True, nogil=True)
@@ -79,9 +79,9 @@ def band_weights(els, A, nbr, edofs, deg, lamq, X, Wq, dirs, dw, gx, gw, delta, 
             for d in range(nd):
                 for c in range(3):
                     e[c] = dirs[d, c]
-                _sym_outer(e, ee)
+                sym_outer(e, ee)
                 om = dw[d]
-                nseg, R, st = _walk(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
+                nseg, R, st = walk_ray(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
                 if st == WALK_FULL:
                     full += 1
                 elif st != WALK_OK:
@@ -118,7 +118,7 @@ def band_weights(els, A, nbr, edofs, deg, lamq, X, Wq, dirs, dw, gx, gw, delta, 
                         wg = L * gw[g] * om
                         for c in range(4):
                             lam[c] = alpha[s, c] + beta[s, c] * rg
-                        _basis(lam, deg, phi)
+                        basis_values(lam, deg, phi)
                         mux = 0.0
                         for c in range(4):
                             mux += lam[c] * muv[Tp, c]
