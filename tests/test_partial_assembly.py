@@ -37,6 +37,21 @@ def test_partition_of_elements_sums_to_full_matrix(degree, strategy):
     assert abs(M - parts[1]).max() == 0.0
 
 
+@pytest.mark.parametrize("degree", [1, 2])
+@pytest.mark.parametrize("lam", [1.0, 1.7])
+def test_partition_with_a_small_horizon(degree, lam):
+    """δ below the mesh size: rays from one part reach elements of the other part only
+    partly, and (λ = μ) the pattern holds no dilatation couplings to hide a missing block."""
+    mesh = box_mesh(3, jitter=0.2)
+    basis = vector_basis(mesh, degree)
+    model = nlfem.LPS(0.3, lam, 1.0)
+    K = nlfem.assemble(basis, model)
+    x = mesh.p[:, mesh.t].mean(axis=1)[0]
+    parts = [nlfem.assemble(basis, model, elements=x < 0.5),
+             nlfem.assemble(basis, model, elements=x >= 0.5)]
+    assert abs(parts[0] + parts[1] - K).max() <= 1e-13 * abs(K).max()
+
+
 def test_bad_elements():
     mesh = box_mesh(2)
     basis = vector_basis(mesh)

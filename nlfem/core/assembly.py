@@ -654,9 +654,17 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
 def _finish(basis, rays, forms, groups, with_dil, nthreads, progress, chunk, pairs):
     """Block pattern of the groups' reach sets, then pass 2 into it (:func:`_accumulate`)."""
     own = rays.edofs[groups.gel]                       # own dofs per group (groups of one)
-    bptr, bind = block_pattern(basis.N // 3, np.arange(0, own.size + 1, own.shape[1]),
-                               np.ascontiguousarray(own.ravel()), groups.lptr, groups.lsets,
-                               with_dil)
+    optr, osets = np.arange(0, own.size + 1, own.shape[1]), np.ascontiguousarray(own.ravel())
+    lptr, lsets = groups.lptr, groups.lsets
+    ne, nloc = rays.edofs.shape
+    if groups.gel.size < ne:
+        # elements=: the y–y blocks land on the local pairs of every element a ray reaches,
+        # outer or not; add one pattern group per element (own = reach = its dofs)
+        loc = np.arange(1, ne + 1, dtype=np.int64) * nloc
+        eds = np.ascontiguousarray(rays.edofs.ravel()).astype(np.int64)
+        optr, osets = np.concatenate([optr, optr[-1] + loc]), np.concatenate([osets, eds])
+        lptr, lsets = np.concatenate([lptr, lptr[-1] + loc]), np.concatenate([lsets, eds])
+    bptr, bind = block_pattern(basis.N // 3, optr, osets, lptr, lsets, with_dil)
     return _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chunk, pairs)
 
 
