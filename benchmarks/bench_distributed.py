@@ -1,0 +1,373 @@
+"""Distributed assembly and solve (nlfem.distributed, PETSc): 1 and 2 MPI ranks.
+
+Usage::
+
+    python benchmarks/bench_distributed.py                 # 12³ and 16³, print the tables
+    python benchmarks/bench_distributed.py --sizes 12 16 24
+    python benchmarks/bench_distributed.py --write         # also write docs/distributed.md
+
+Each configuration runs in a fresh ``mpiexec -n R`` launch (JIT cached by a warm-up
+run first); a serial ``nlfem.assemble`` + ``nlfem.solve.solve(method="cg")`` of the
+same problem runs in its own fresh process as the baseline.  Problem: the unit cube,
+``MeshTet.init_tensor`` with N cells per side, P1, λ = 1.5, μ = 1 (the setup of
+bench_assembly.py), δ = 2h (h = 1/N), the dofs within δ of the boundary prescribed
+(zero), body force (1, 1, 1); CG + GAMG with the rigid-body near-null space to
+``‖r‖/‖f‖ ≤ 1e-8``.  A second table: GAMG-CG iterations on 2 ranks for
+ν ∈ {0, 0.25, 0.45} (E = 1).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "distributed.md"
+RAW = ROOT / "benchmarks" / "bench_distributed.json"
+TOL = 1e-8
+
+
+def problem(n, nu=None):
+    import numpy as np
+    import skfem
+
+    import nlfem
+    from nlfem.solve import body_force, layer_dofs
+
+    g = np.linspace(0.0, 1.0, n + 1)
+    mesh = skfem.MeshTet.init_tensor(g, g, g)
+    basis = skfem.Basis(mesh, skfem.ElementVector(skfem.ElementTetP1()))
+    lam, mu = (1.5, 1.0) if nu is None else nlfem.lame_from_young(1.0, nu)
+    delta = 2.0 / n
+    model = nlfem.LPS(delta, lam, mu)
+    D = layer_dofs(basis, delta)
+    f = np.asarray(body_force(basis, lambda x: np.ones_like(x)))
+    return basis, model, D, f
+
+
+def single_mpi(n, nu, out):
+    """One distributed assembly + solve; rank 0 writes every rank's figures to ``out``."""
+    import nlfem.distributed as nd
+    from petsc4py import PETSc
+
+    comm = PETSc.COMM_WORLD
+    basis, model, D, f = problem(n, nu)
+    comm.barrier()
+    t0 = time.perf_counter()
+    dA = nd.assemble(basis, model)
+    comm.barrier()
+    t_asm = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    u, info = nd.solve(dA, f, D=D, tol=TOL)
+    t_solve = time.perf_counter() - t0
+    nnz = int(dA.mat.getInfo(PETSc.Mat.InfoType.GLOBAL_SUM)["nz_used"])
+    st = dict(dA.stats, peak_mib=nd.peak_memory_mib())
+    allst = comm.tompi4py().gather(st, root=0)
+    if comm.getRank() == 0:
+        Path(out).write_text(json.dumps({
+            "N": n, "nu": nu, "ranks": comm.getSize(), "ndofs": int(basis.N), "nnz": nnz,
+            "nelems": int(basis.mesh.t.shape[1]), "t_asm": t_asm, "t_solve": t_solve,
+            "iterations": info["iterations"], "residual": info["residual"],
+            "per_rank": allst}))
+
+
+def single_serial(n, out):
+    import nlfem
+    from nlfem.distributed.assembly import peak_memory_mib
+    from nlfem.solve import solve
+
+    basis, model, D, f = problem(n)
+    t0, c0 = time.perf_counter(), time.process_time()
+    K = nlfem.assemble(basis, model)
+    t_asm, cpu = time.perf_counter() - t0, time.process_time() - c0
+    t0 = time.perf_counter()
+    _, info = solve(K, f, D=D, method="cg", tol=TOL, basis=basis)
+    t_solve = time.perf_counter() - t0
+    Path(out).write_text(json.dumps({"N": n, "ranks": 0, "nnz": int(K.nnz), "t_asm": t_asm,
+                                     "cpu_assemble": cpu,
+                                     "t_solve": t_solve, "iterations": info["iterations"],
+                                     "peak_mib": peak_memory_mib()}))
+
+
+def launch(args, ranks, tmp):
+    out = Path(tmp) / f"r{ranks}_{'_'.join(map(str, args))}.json"
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    if ranks == 0:
+        cmd = [sys.executable, __file__, "--serial", str(args[0]), str(out)]
+    else:
+        env["NLFEM_NUM_THREADS"] = "1"   # one thread per rank: the ranks are the parallelism
+        cmd = [shutil.which("mpiexec"), "-n", str(ranks), "--allow-run-as-root", "--oversubscribe",
+               sys.executable, __file__, "--mpi", *map(str, args), str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
+    return json.loads(out.read_text())
+
+
+def rcb_boxes(P):
+    """The boxes ``(lo, hi)`` that recursive coordinate bisection gives the unit cube (P = 2^k)."""
+    import numpy as np
+
+    boxes = [(np.zeros(3), np.ones(3))]
+    while len(boxes) < P:
+        new = []
+        for lo, hi in boxes:
+            ax = int(np.argmax(hi - lo))
+            mid = 0.5 * (lo[ax] + hi[ax])
+            h1, l2 = hi.copy(), lo.copy()
+            h1[ax], l2[ax] = mid, mid
+            new += [(lo, h1), (l2, hi)]
+        boxes = new
+    return boxes
+
+
+def model_prediction(P, w):
+    """Mean halo / owned volume of the RCB boxes of the unit cube grown by ``w`` inside it."""
+    import numpy as np
+
+    fr = []
+    for lo, hi in rcb_boxes(P):
+        glo, ghi = np.maximum(lo - w, 0.0), np.minimum(hi + w, 1.0)
+        fr.append(np.prod(ghi - glo) / np.prod(hi - lo) - 1.0)
+    return float(np.mean(fr))
+
+
+def tables(rows, nus):
+    lines = ["| N³ cells | dofs | nnz(K) | ranks | assembly [s] | kernel CPU per rank [s] | "
+             "solve [s] | CG iters | peak RSS per rank [MiB] | entries added per rank | "
+             "halo / owned elements (measured) | predicted | off-rank share of the added "
+             "entries |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["ranks"] == 0:
+            lines.append(f"| {r['N']} | – | {r['nnz']:,} | serial | {r['t_asm']:.2f} | "
+                         f"{r['cpu_assemble']:.1f} | {r['t_solve']:.2f} | {r['iterations']} | "
+                         f"{r['peak_mib']:.0f} "
+                         "| – | – | – | – |")
+            continue
+        pr = r["per_rank"]
+        mem = " / ".join(f"{s['peak_mib']:.0f}" for s in pr)
+        halo = " / ".join(f"{s['halo_fraction']:.2f}" for s in pr)
+        off = sum(s["offrank_nnz"] for s in pr) / sum(s["local_nnz"] for s in pr)
+        cpu = " / ".join(f"{s['cpu_assemble']:.1f}" for s in pr)
+        added = " / ".join(f"{s['local_nnz']:,}" for s in pr)
+        lines.append(f"| {r['N']} | {r['ndofs']:,} | {r['nnz']:,} | {r['ranks']} | "
+                     f"{r['t_asm']:.2f} | {cpu} | {r['t_solve']:.2f} | {r['iterations']} | "
+                     f"{mem} | {added} | {halo} | {r['predicted']:.2f} | {off:.3f} |")
+    nu_lines = ["| ν | λ | μ | GAMG-CG iterations (2 ranks) | relative residual |",
+                "|---|---|---|---|---|"]
+    for r in nus:
+        import nlfem
+
+        lam, mu = nlfem.lame_from_young(1.0, r["nu"])
+        nu_lines.append(f"| {r['nu']} | {lam:.4g} | {mu:.4g} | {r['iterations']} | "
+                        f"{r['residual']:.2e} |")
+    return "\n".join(lines), "\n".join(nu_lines)
+
+
+def model_table(rho_over_h):
+    """Predicted halo / owned volume for larger meshes and rank counts (δ = 2h)."""
+    Ps = (2, 8, 64, 512, 4096)
+    lines = ["| N³ cells | " + " | ".join(f"P = {P}" for P in Ps) + " |",
+             "|---|" + "---|" * len(Ps)]
+    for n in (16, 24, 48, 96, 192):
+        w = (2.0 + 2.0 * rho_over_h) / n
+        lines.append(f"| {n} | " + " | ".join(
+            f"{model_prediction(P, w):.2f}" if 6 * n ** 3 >= P else "–" for P in Ps) + " |")
+    return "\n".join(lines)
+
+
+
+def model_summary(rho_over_h):
+    """One generated sentence: up to which P (powers of 2) the halo stays below the owned part."""
+    parts = []
+    for n in (16, 24, 48, 96, 192):
+        w = (2.0 + 2.0 * rho_over_h) / n
+        P = 1
+        while model_prediction(2 * P, w) < 1.0 and 2 * P <= 6 * n ** 3:
+            P *= 2
+        parts.append(f"N = {n}: P ≤ {P}")
+    return ("Largest power-of-two rank count whose mean halo stays below the owned volume "
+            "(halo fraction < 1, past which a rank walks more foreign elements than it owns): "
+            + "; ".join(parts) + ".")
+
+PAGE = """# Distributed assembly and solve (MPI + PETSc)
+
+Produced by `python benchmarks/bench_distributed.py --write{sizes_arg}` (this page is generated;
+rerun it to refresh the numbers). Machine: {machine}. Both ranks share the machine's two cores
+with whatever else runs on it, so the times are indicative; the memory and halo columns are not
+affected by load.
+
+## How it works
+
+`mpiexec -n P nlfem run scene.toml` (or `nlfem run --distributed`) runs
+`nlfem.distributed.run`:
+
+1. every rank holds the mesh (built on rank 0 and broadcast; O(N) memory) and partitions the
+   elements by recursive coordinate bisection (`nlfem.distributed.rcb_partition`);
+2. rank r builds its **halo submesh**: its elements plus every element whose centroid lies
+   within δ + 2ρ of one of its centroids (ρ: the largest centroid–vertex distance), which
+   contains every element a ray of length δ from one of its outer points can cross;
+3. it assembles the contributions of its own outer points on that submesh with the serial
+   kernels (`nlfem.assemble(sub_basis, model, elements=own)`), maps them to global dofs
+   (element by element: the submesh keeps every element's vertex order, so P1 and P2 dofs
+   correspond position by position) and adds them into a PETSc MPIAIJ matrix (block size 3)
+   with `ADD_VALUES`; PETSc sends the rows other ranks own at assembly. Each row is
+   preallocated with the sum of the ranks' counts for it (exact where one rank touches the
+   row, an upper bound on the rows two ranks share; the final assembly compacts the storage);
+4. the interface variants' extra form is assembled on rank 0 on the whole mesh and added
+   there;
+5. the constrained system `K_FF u_F = f_F − K_FD x_D` (the serial one) is extracted with
+   `MatCreateSubMatrix` and solved with CG + GAMG (the six rigid-body modes of the free nodes
+   as near-null space, `MatNullSpace` from the coordinates) or GMRES(100) + GAMG for the
+   non-symmetric variants, to the unpreconditioned relative residual;
+6. the solution is gathered and rank 0 writes the same VTU/XDMF + JSON files as a serial run
+   (the JSON has an extra `distributed` entry with every rank's figures), and prints the
+   per-rank table (elements, halo, rows, entries, assembly and solve time, peak memory).
+
+`tests/test_distributed.py` checks on 2 ranks that the gathered matrix equals the serial
+`nlfem.assemble` (same pattern, ≤ 1e-13 relative) for P1 and P2, homogeneous and per-element
+materials and the Alali–Gunzburger interface variant, that the solves satisfy the serial
+system to the solver tolerance, and that the bad set-ups (a rank without elements, a halo
+larger than the mesh, petsc4py missing) give one clear error.
+
+## Scaling: 1 and 2 ranks, δ = 2h
+
+{setup}
+
+{table}
+
+"serial" is `nlfem.assemble` with the default threads (2) and `nlfem.solve.solve(method="cg")`
+(pyamg) in one process: the baseline the distributed runs are measured against. "assembly" is
+wall time (halo, kernels and PETSc insertion, up to a barrier); "kernel CPU per rank" is the
+CPU time of the serial kernels on each rank (`time.process_time`), which measures the work
+split independently of the load on the machine. The load average while this page was made
+is in the machine line above. Peak RSS includes Python, numpy, scikit-fem, numba and PETSc
+themselves.
+
+## Cost model
+
+Per rank, the assembly work is proportional to its **owned** outer points: each outer point
+is assembled exactly once, on one rank, so the kernel time scales as 1/P. What does not
+scale:
+
+* the halo submesh, of width `w = δ + 2ρ` around the owned elements (ρ = {rho:.2f} h on these
+  meshes, so `w = {w:.2f} h` at δ = 2h). It costs mesh data and ray walking (the rays of owned
+  points cross it), not outer-point work. For an owned box it is the box grown by `w` on its
+  faces inside the domain; the "predicted" column above is the mean of
+  `vol(grown box) / vol(box) − 1` over the RCB boxes of the unit cube, next to the measured
+  ratio of element counts;
+* the entries a rank adds to rows another rank owns ("off-rank share", measured): they are
+  computed once but sent by PETSc at assembly and preallocated on both sides. They come from
+  the owned outer points within about δ + h of a partition face, so their share grows like the
+  halo fraction (surface over volume of the owned box);
+* the replicated mesh and vectors: O(N) per rank, against the matrix's ~nnz/row · N.
+
+So the kernel time per rank is `T(P) ≈ T₁/P` (the "kernel CPU per rank" column), plus the
+insertion of its entries (`t_insert`, which grows with the off-rank share `s(P)`: those entries
+go through PETSc's stash and the network). The peak memory per rank is the larger of the
+serial assembler's own peak on the rank's submesh and, during insertion, the rank's
+contributions (12 B per entry added: 8-byte value, 4-byte column) plus its PETSc rows (12 B per
+stored entry), on top of the interpreter, libraries and mesh. Each rank adds more than nnz/P
+entries — its outer points reach rows across the partition face (with the dilatation form the
+pattern of a point spans two horizons) — so the memory per rank falls more slowly than 1/P. More ranks pay
+while the owned box is large against `w`, i.e. while the halo fraction stays well below 1. The
+same halo model, evaluated for larger meshes and rank counts (mean halo / owned volume, δ = 2h):
+
+{model}
+
+{model_summary}
+
+## GAMG-CG iterations against Poisson's ratio
+
+{nusetup}
+
+{nutable}
+"""
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mpi", nargs=3, help=argparse.SUPPRESS)
+    ap.add_argument("--serial", nargs=2, help=argparse.SUPPRESS)
+    ap.add_argument("--sizes", type=int, nargs="+", default=[12, 16])
+    ap.add_argument("--nu-size", type=int, default=12)
+    ap.add_argument("--write", action="store_true",
+                    help="write docs/distributed.md and benchmarks/bench_distributed.json")
+    ap.add_argument("--from-json", action="store_true",
+                    help="regenerate the page from benchmarks/bench_distributed.json (no runs)")
+    args = ap.parse_args(argv)
+    if args.mpi:
+        n, nu, out = args.mpi
+        return single_mpi(int(n), None if nu == "None" else float(nu), out)
+    if args.serial:
+        return single_serial(int(args.serial[0]), args.serial[1])
+    import tempfile
+
+    if args.from_json:
+        saved = json.loads(RAW.read_text())
+        rows, nus, args.sizes, args.nu_size = (saved["rows"], saved["nus"], saved["sizes"],
+                                               saved["nu_size"])
+        machine = saved["machine"]
+    else:
+        with tempfile.TemporaryDirectory() as tmp:
+            launch([8, None], 2, tmp)                      # warm the JIT cache
+            rows = []
+            for n in args.sizes:
+                rows.append(launch([n], 0, tmp))
+                for P in (1, 2):
+                    r = launch([n, None], P, tmp)
+                    r["predicted"] = model_prediction(P, (2.0 + 2.0 * _rho_over_h()) / n)
+                    rows.append(r)
+                    print(json.dumps({k: v for k, v in r.items() if k != "per_rank"}),
+                          flush=True)
+            nus = [launch([args.nu_size, nu], 2, tmp) for nu in (0.0, 0.25, 0.45)]
+        from petsc4py import PETSc
+
+        petsc = ".".join(map(str, PETSc.Sys.getVersion()))
+        load = " / ".join(f"{x:.1f}" for x in os.getloadavg())
+        machine = (f"{platform.machine()}, {os.cpu_count()} CPUs, Python "
+                   f"{platform.python_version()}, PETSc {petsc}; load average at the end "
+                   f"(1 / 5 / 15 min): {load}")
+    table, nutable = tables(rows, nus)
+    print(table)
+    print(nutable)
+    if args.write and not args.from_json:
+        RAW.write_text(json.dumps({"machine": machine, "sizes": args.sizes, "nu_size": args.nu_size,
+                                   "rows": rows, "nus": nus}, indent=1))
+    if args.write or args.from_json:
+        rho = _rho_over_h()
+        setup = ("Unit cube, `MeshTet.init_tensor` with N cells per side (6 N³ tetrahedra), P1, "
+                 "λ = 1.5, μ = 1, δ = 2h (h = 1/N); the dofs within δ of the boundary "
+                 f"prescribed; body force (1, 1, 1); CG + GAMG to ‖r‖/‖f‖ ≤ {TOL:g}. "
+                 "One thread per rank. Per-rank columns are rank 0 / rank 1.")
+        nusetup = (f"N = {args.nu_size}, E = 1, the rest as above (ν = 0.25 has λ = μ: no "
+                   "dilatation form).")
+        sizes_arg = "" if args.sizes == [12, 16] else " --sizes " + " ".join(map(str, args.sizes))
+        DOC.write_text(PAGE.format(machine=machine, setup=setup, table=table, nusetup=nusetup,
+                                   nutable=nutable, sizes_arg=sizes_arg, rho=rho,
+                                   w=2.0 + 2.0 * rho, model=model_table(rho),
+                                   model_summary=model_summary(rho)))
+        print(f"wrote {DOC}")
+    return 0
+
+
+def _rho_over_h():
+    """ρ / h (largest centroid–vertex distance over the cell size) of init_tensor meshes."""
+    import numpy as np
+    import skfem
+
+    g = np.linspace(0.0, 1.0, 3)
+    m = skfem.MeshTet.init_tensor(g, g, g)
+    pv = m.p[:, m.t]
+    return float(np.sqrt(((pv - pv.mean(axis=1, keepdims=True)) ** 2).sum(axis=0)).max() * 2)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

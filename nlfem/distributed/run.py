@@ -1,0 +1,178 @@
+"""A scene on N MPI ranks: :func:`run` (what ``mpiexec -n N nlfem run scene.toml`` calls).
+
+The pipeline of :func:`nlfem.app.study.run` with the nonlocal matrix assembled
+and solved by :mod:`nlfem.distributed` (PETSc); the mesh is built on rank 0 and
+broadcast, the local (scikit-fem) comparison is solved on rank 0, and rank 0
+writes the same files (VTU/XDMF + JSON) as a serial run, the JSON summary with
+an extra ``distributed`` entry holding every rank's figures.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .backend import require_petsc
+
+__all__ = ["run", "under_mpi", "rank_table"]
+
+
+def under_mpi() -> bool:
+    """True when this process was started by an MPI launcher with more than one rank.
+
+    Read from the launcher's environment (Open MPI, MPICH/Hydra, Slurm), so that
+    nothing is imported when nlfem runs serially.
+    """
+    import os
+
+    for key in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "MPI_LOCALNRANKS", "PMIX_SIZE"):
+        v = os.environ.get(key)
+        if v is not None and v.isdigit() and int(v) > 1:
+            return True
+    return False
+
+
+def rank_table(stats) -> str:
+    """The per-rank table ``nlfem run --distributed`` prints at the end."""
+    lines = [f"  {'rank':>4} {'elements':>9} {'halo':>7} {'halo/own':>8} {'rows':>8} "
+             f"{'nnz added':>10} {'assembly':>9} {'solve':>8} {'peak MiB':>9}"]
+    for s in stats:
+        lines.append(f"  {s['rank']:>4d} {s['owned_elements']:>9d} {s['halo_elements']:>7d} "
+                     f"{s['halo_fraction']:>8.2f} {s['rows']:>8d} {s['local_nnz']:>10d} "
+                     f"{s['t_halo'] + s['t_assemble'] + s['t_insert']:>8.2f}s "
+                     f"{s.get('t_solve', 0.0):>7.2f}s {s['peak_mib']:>9.1f}")
+    return "\n".join(lines)
+
+
+def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: bool = False,
+        comm=None):
+    """Solve ``scene`` on the ranks of ``comm`` (default ``PETSc.COMM_WORLD``); collective.
+
+    Returns the :class:`nlfem.app.study.RunResult` on rank 0 (files written
+    there) and None on the other ranks.  ``model.region`` (coupling) is not
+    supported distributed (ValueError).
+    """
+    MPI, PETSc = require_petsc()
+    from ..app import meshes
+    from ..app.io import check_outputs, write_summary
+    from ..app.scene import SceneError, scene_to_dict
+    from ..app.study import (Progress, RunResult, build_mesh, constrained_dofs, l2_norm,
+                             load_function, make_basis, material_fields, output_paths,
+                             prescribed_values, write_run)
+    from ..core.model import LPS
+    from ..solve import body_force, local_stiffness, solve
+    from . import assembly, solver
+
+    comm = comm or PETSc.COMM_WORLD
+    mcomm = comm.tompi4py()
+    rank = comm.getRank()
+    if getattr(scene.model, "region", None) is not None:
+        raise SceneError("model.region (local-nonlocal coupling) is not supported by "
+                         "distributed runs yet; run without --distributed")
+    if write:
+        check_outputs(output_paths(scene, out_dir), force)
+    prog = Progress(progress and rank == 0)
+    with prog.step("mesh", "building the mesh (rank 0) and sending it to every rank"):
+        err, mesh = None, None
+        if rank == 0:
+            try:
+                mesh = build_mesh(scene)
+            except Exception as e:            # re-raised on every rank below
+                err = e
+        err = mcomm.bcast(err, root=0)
+        if err is not None:
+            raise err
+        mesh = mcomm.bcast(mesh, root=0)
+    h = meshes.mesh_size(mesh)
+    delta = scene.horizon.value(h)
+    mid, lam, mu = material_fields(scene, mesh)
+    basis = make_basis(mesh, scene.mesh.element)
+    with prog.step("setup", "constraints and load"):
+        groups = constrained_dofs(scene, basis, delta)
+        D = np.unique(np.concatenate(list(groups.values())))
+        if D.size == 0:
+            raise SceneError("constraints: no dof is constrained (the layer is empty); "
+                             "increase constraints.layer or check constraints.where")
+        if D.size >= basis.N:
+            raise SceneError("constraints: the constraint layer covers every dof; refine the "
+                             "mesh, make delta smaller, or reduce constraints.layer")
+        x = prescribed_values(scene, basis, groups)
+        bfun = load_function(scene)
+        f = np.zeros(basis.N) if bfun is None else np.asarray(body_force(basis, bfun))
+    model = LPS(delta, lam, mu)
+    options = dict(scene.quadrature.options)
+    f_nl = f
+    if scene.model.variant != "plain":
+        from ..interface.forms import interface_load
+        from ..interface.geometry import FacetInterface
+
+        if len(mesh.subdomains or {}) != 2:
+            raise SceneError(f"model.variant: {scene.model.variant!r} needs a mesh with exactly "
+                             f"two subdomains; this mesh has {len(mesh.subdomains or {})}")
+        gamma_i = FacetInterface(mesh)
+        options.update(variant=scene.model.variant, interface=gamma_i)
+        if bfun is not None:
+            f_nl = np.asarray(interface_load(basis, bfun, gamma_i, delta=delta,
+                                             variant=scene.model.variant))
+    with prog.step("assemble", f"assembling the nonlocal matrix on {comm.getSize()} ranks "
+                   f"(delta = {delta:.4g}, {scene.quadrature.strategy})"):
+        dA = assembly.assemble(basis, model, comm=comm, strategy=scene.quadrature.strategy,
+                               **options)
+    with prog.step("solve", "solving the nonlocal system (PETSc)"):
+        t0 = time.perf_counter()
+        u_nl, info_nl = solver.solve(dA, f_nl, D=D, x=x)
+        dA.stats["t_solve"] = time.perf_counter() - t0
+    dA.stats["peak_mib"] = assembly.peak_memory_mib()
+    nnz = int(dA.mat.getInfo(PETSc.Mat.InfoType.GLOBAL_SUM)["nz_used"])
+    stats = mcomm.gather(dA.stats, root=0)
+    dA.mat.destroy()
+    if rank != 0:
+        return None
+    with prog.step("assemble_local", "assembling the local stiffness"):
+        K_loc = local_stiffness(basis, lam, mu)
+    with prog.step("solve_local", "solving the local system"):
+        u_loc, info_loc = solve(K_loc, f, D=D, x=x, method=scene.solver.method, basis=basis)
+    sol = scene.load.manufactured
+    eb = make_basis(mesh, scene.mesh.element, intorder=6 if scene.mesh.element == "P2" else 4)
+    errors = {"l2_nonlocal_minus_local": l2_norm(eb, u_nl - u_loc),
+              "l2_local": l2_norm(eb, u_loc), "l2_nonlocal": l2_norm(eb, u_nl)}
+    errors["relative_nonlocal_minus_local"] = (errors["l2_nonlocal_minus_local"]
+                                               / max(errors["l2_local"], 1e-300))
+    constrained_v = np.zeros(basis.N, dtype=bool)
+    constrained_v[D] = True
+    free_elems = np.nonzero(~constrained_v[basis.element_dofs].any(axis=0))[0]
+    if sol is not None:
+        errors["l2_nonlocal_vs_exact"] = l2_norm(eb, u_nl, sol.u)
+        errors["l2_local_vs_exact"] = l2_norm(eb, u_loc, sol.u)
+        errors["l2_exact"] = l2_norm(eb, None, lambda xx: -sol.u(xx))
+        errors["l2_nonlocal_vs_exact_free"] = l2_norm(eb, u_nl, sol.u, free_elems)
+        errors["l2_local_vs_exact_free"] = l2_norm(eb, u_loc, sol.u, free_elems)
+    gamma = meshes.interface_band(mesh, mid, delta) if len(np.unique(mid)) > 1 else None
+    keep = (int, float, str, bool, np.integer, np.floating)
+    summary = {
+        "scene": scene_to_dict(scene),
+        "mesh": {"nverts": int(mesh.p.shape[1]), "nelems": int(mesh.t.shape[1]), "h": h,
+                 "subdomains": {k: int(len(v)) for k, v in (mesh.subdomains or {}).items()}},
+        "delta": delta, "delta_over_h": delta / h, "element": scene.mesh.element,
+        "ndofs": int(basis.N), "nconstrained": int(D.size), "free_elements": int(free_elems.size),
+        "nnz": nnz, "nnz_local": int(K_loc.nnz),
+        "solver": {"nonlocal": {k: v for k, v in info_nl.items() if isinstance(v, keep)},
+                   "local": {k: v for k, v in info_loc.items() if isinstance(v, keep)}},
+        "errors": errors,
+        "gamma_delta_elements": int(gamma.sum()) if gamma is not None else 0,
+        "times": dict(prog.times),
+        "distributed": {"ranks": comm.getSize(), "per_rank": stats},
+        "files": [],
+    }
+    result = RunResult(scene=scene, mesh=mesh, basis=basis, delta=delta, h=h, u_nonlocal=u_nl,
+                       u_local=u_loc, material_id=mid, gamma_delta=gamma,
+                       constrained=constrained_v, summary=summary)
+    if write:
+        out = Path(out_dir if out_dir is not None else scene.output.directory)
+        with prog.step("write", "writing results"):
+            result.files = write_run(result, out)
+        summary["files"] = [str(p) for p in result.files]
+        if scene.output.summary:
+            result.files.append(write_summary(out / f"{scene.output.name}.json", summary))
+    return result

@@ -1,0 +1,60 @@
+"""MPI side of tests/test_distributed.py: ``mpiexec -n 2 python run_cases.py OUT.npz``.
+
+Assembles and solves every case of dist_cases.CASES with nlfem.distributed and
+writes, on rank 0, the gathered matrices (CSR arrays), solutions, solver info,
+per-rank statistics and the messages of the bad set-ups to OUT.npz.
+"""
+import json
+import sys
+
+import numpy as np
+
+from dist_cases import CASES, NUS, build
+
+import nlfem.distributed as nd
+from petsc4py import PETSc
+
+comm = PETSc.COMM_WORLD
+out = {}
+meta = {"ranks": comm.getSize(), "cases": {}}
+
+
+def keep(key, dA, u, info):
+    K = dA.to_scipy()
+    stats = comm.tompi4py().gather(dA.stats, root=0)
+    if comm.getRank() == 0:
+        out[f"{key}_data"], out[f"{key}_indices"] = K.data, K.indices
+        out[f"{key}_indptr"] = K.indptr
+        out[f"{key}_u"] = u
+        meta["cases"][key] = {"info": info, "stats": stats}
+
+
+for name in CASES:
+    basis, model, kw, D, f = build(name)
+    dA = nd.assemble(basis, model, threads=1, **kw)
+    u, info = nd.solve(dA, f, D=D, tol=1e-10)
+    keep(name, dA, u, info)
+    dA.mat.destroy()
+for nu in NUS:
+    basis, model, kw, D, f = build("p1_halo", nu)
+    dA = nd.assemble(basis, model, threads=1, **kw)
+    u, info = nd.solve(dA, f, D=D, tol=1e-10)
+    keep(f"nu{nu}", dA, u, info)
+    dA.mat.destroy()
+
+# bad set-ups: every rank must raise the same ValueError (no hang)
+errors = {}
+basis, model, kw, D, f = build("p1_homogeneous")
+try:
+    nd.assemble(basis, model, partition=np.zeros(basis.mesh.t.shape[1], dtype=int))
+except ValueError as err:
+    errors["empty_rank"] = str(err)
+try:
+    nd.assemble(basis, type(model)(0.9, 1.0, 1.0))
+except ValueError as err:
+    errors["halo"] = str(err)
+meta["errors"] = comm.tompi4py().gather(errors, root=0)
+if comm.getRank() == 0:
+    np.savez(sys.argv[1], **out)
+    with open(sys.argv[1] + ".json", "w") as fh:
+        json.dump(meta, fh)

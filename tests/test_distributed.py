@@ -1,0 +1,254 @@
+"""nlfem.distributed on 2 MPI ranks against the serial assembly and solve.
+
+One ``mpiexec -n 2`` run (tests/mpi_scripts/run_cases.py) assembles and solves
+every case of tests/mpi_scripts/dist_cases.py with PETSc and writes the
+gathered matrices and solutions; the tests here rebuild each case serially and
+compare.  Skipped (with the reason) without petsc4py, mpi4py or mpiexec.
+"""
+import importlib.util
+import json
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+import nlfem
+
+HERE = pathlib.Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE / "mpi_scripts"))
+
+from dist_cases import CASES, NUS, build  # noqa: E402
+
+MISSING = [m for m in ("mpi4py", "petsc4py") if importlib.util.find_spec(m) is None]
+MPIEXEC = shutil.which("mpiexec")
+#: CI sets NLFEM_REQUIRE_MPI=1 so that a broken MPI install fails instead of skipping
+REQUIRE = os.environ.get("NLFEM_REQUIRE_MPI") == "1"
+needs_mpi = pytest.mark.skipif((bool(MISSING) or MPIEXEC is None) and not REQUIRE,
+                               reason=f"distributed tests need {', '.join(MISSING) or 'mpiexec'} "
+                                      "(docs/install.md, 'MPI and PETSc')")
+
+
+@pytest.fixture(scope="module")
+def mpi_run(tmp_path_factory):
+    if MISSING or MPIEXEC is None:
+        pytest.fail(f"NLFEM_REQUIRE_MPI=1 but {', '.join(MISSING) or 'mpiexec'} is missing")
+    out = tmp_path_factory.mktemp("mpi") / "cases.npz"
+    cmd = [MPIEXEC, "-n", "2", "--allow-run-as-root", "--oversubscribe", sys.executable,
+           str(HERE / "mpi_scripts" / "run_cases.py"), str(out)]
+    env = dict(os.environ, NLFEM_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env,
+                          cwd=str(HERE / "mpi_scripts"))
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    data = dict(np.load(out))
+    meta = json.loads(pathlib.Path(str(out) + ".json").read_text())
+    return data, meta
+
+
+def _matrix(data, key, N):
+    return sp.csr_matrix((data[f"{key}_data"], data[f"{key}_indices"], data[f"{key}_indptr"]),
+                         shape=(N, N))
+
+
+def _serial(name, nu=0.25):
+    basis, model, kw, D, f = build(name, nu)
+    return basis, nlfem.assemble(basis, model, threads=1, **kw), D, f
+
+
+@needs_mpi
+@pytest.mark.parametrize("name", list(CASES))
+def test_gathered_matrix_equals_serial_assembly(mpi_run, name):
+    data, meta = mpi_run
+    basis, K, _, _ = _serial(name)
+    Kd = _matrix(data, name, basis.N)
+    # same pattern (no stored zero on either side) and the same values up to round-off
+    Kd.eliminate_zeros()
+    Kd.sort_indices()
+    Ks = K.tocsr()
+    Ks.sort_indices()
+    assert np.array_equal(Kd.indptr, Ks.indptr) and np.array_equal(Kd.indices, Ks.indices)
+    assert abs(Kd - Ks).max() <= 1e-13 * abs(Ks).max()
+    stats = meta["cases"][name]["stats"]
+    assert [s["rank"] for s in stats] == [0, 1]
+    # the ranks' elements partition the mesh
+    assert sum(s["owned_elements"] for s in stats) == basis.mesh.t.shape[1]
+    assert sum(s["rows"] for s in stats) == basis.N
+
+
+@needs_mpi
+def test_halo_is_a_proper_submesh_when_delta_is_small(mpi_run):
+    _, meta = mpi_run
+    stats = meta["cases"]["p1_halo"]["stats"]
+    ne = build("p1_halo")[0].mesh.t.shape[1]
+    for s in stats:
+        assert 0 < s["halo_fraction"] < 1
+        assert s["owned_elements"] + s["halo_elements"] < ne
+
+
+def _check_solve(u, info, K, D, f, tol=1e-10):
+    """u solves the serial constrained system to the solver tolerance (and the error bound)."""
+    N = K.shape[0]
+    free = np.setdiff1d(np.arange(N), D)
+    A = K[free][:, free].toarray()
+    rhs = f[free]
+    res = np.linalg.norm(A @ u[free] - rhs) / np.linalg.norm(rhs)
+    assert res <= 1.01 * tol
+    assert abs(res - info["residual"]) <= 1e-3 * tol
+    assert np.all(u[D] == 0.0)
+    us = np.linalg.solve(A, rhs)
+    err = np.linalg.norm(u[free] - us) / np.linalg.norm(us)
+    assert err <= np.linalg.cond(A) * res * 1.01
+    assert info["free_dofs"] == free.size and info["iterations"] >= 1
+
+
+@needs_mpi
+@pytest.mark.parametrize("name", list(CASES))
+def test_distributed_solve_equals_serial_solve(mpi_run, name):
+    data, meta = mpi_run
+    basis, K, D, f = _serial(name)
+    info = meta["cases"][name]["info"]
+    assert info["method"] == ("gmres+gamg" if name == "p1_interface" else "cg+gamg")
+    _check_solve(data[f"{name}_u"], info, K, D, f)
+
+
+@needs_mpi
+@pytest.mark.parametrize("nu", NUS)
+def test_gamg_cg_over_poisson_ratios(mpi_run, nu):
+    data, meta = mpi_run
+    basis, K, D, f = _serial("p1_halo", nu)
+    info = meta["cases"][f"nu{nu}"]["info"]
+    print(f"nu = {nu}: {info['iterations']} GAMG-CG iterations")
+    _check_solve(data[f"nu{nu}_u"], info, K, D, f)
+
+
+@needs_mpi
+def test_bad_setups_raise_on_every_rank(mpi_run):
+    _, meta = mpi_run
+    errs = meta["errors"]
+    assert len(errs) == 2 and errs[0] == errs[1]
+    assert errs[0]["empty_rank"].startswith("rank 1 of 2 owns no elements (384 elements")
+    assert errs[0]["halo"].startswith("the halo (delta + h = 0.9 + ")
+    assert "is larger than the mesh (largest bounding-box side 1)" in errs[0]["halo"]
+
+
+# ------------------------------------------------------------------ without MPI
+def test_partition_and_layout_serially():
+    from nlfem.distributed.partition import check_partition, layout, rcb_partition
+
+    basis = build("p2_homogeneous")[0]
+    mesh = basis.mesh
+    ne = mesh.t.shape[1]
+    for P in (1, 2, 3, 5):
+        part = rcb_partition(mesh, P)
+        sizes = np.bincount(part, minlength=P)
+        assert sizes.sum() == ne and sizes.max() - sizes.min() <= 1
+        lay = layout(basis, part, P)
+        perm = lay.perm
+        assert np.array_equal(np.sort(perm), np.arange(basis.N))
+        # each rank's rows are contiguous and hold the dofs it owns
+        for r in range(P):
+            lo, hi = lay.row_range(r)
+            owned = np.flatnonzero(lay.owner[np.arange(basis.N) // 3] == r)
+            assert np.array_equal(np.sort(perm[owned]), np.arange(lo, hi))
+    with pytest.raises(ValueError, match=r"rank 2 of 3 owns no elements \(2 elements"):
+        check_partition(np.array([0, 1]), 2, 3)
+    with pytest.raises(ValueError, match=r"partition ranks must lie in \[0, 2\), got 0..2"):
+        check_partition(np.array([0, 2]), 2, 2)
+    with pytest.raises(ValueError, match=r"one rank per element, shape \(3,\), got \(2,\)"):
+        check_partition(np.array([0, 1]), 3, 2)
+
+
+def test_halo_submesh_maps_dofs_and_sums_to_serial():
+    """The halo submeshes of a partition reproduce the serial matrix (no MPI needed)."""
+    import skfem
+
+    from nlfem.distributed.halo import dof_map, halo
+    from nlfem.distributed.partition import rcb_partition
+
+    basis, model, _, _, _ = build("p1_halo")
+    mesh = basis.mesh
+    part = rcb_partition(mesh, 2)
+    K = nlfem.assemble(basis, model, threads=1)
+    S = sp.csr_matrix(K.shape)
+    for r in range(2):
+        hl = halo(mesh, np.flatnonzero(part == r), model.horizon)
+        assert 0 < hl.halo_fraction < 1
+        sb = skfem.Basis(hl.submesh, basis.elem)
+        m = dof_map(sb, basis, hl.elements)
+        assert np.allclose(sb.doflocs, basis.doflocs[:, m], atol=0)
+        Kr = nlfem.assemble(sb, model, threads=1, elements=hl.owned_local).tocoo()
+        S = S + sp.csr_matrix((Kr.data, (m[Kr.row], m[Kr.col])), shape=K.shape)
+    assert abs(S - K).max() <= 1e-13 * abs(K).max()
+
+
+def test_halo_larger_than_mesh_and_missing_petsc_messages(monkeypatch):
+    from nlfem.distributed.backend import require_petsc
+    from nlfem.distributed.halo import check_halo_fits
+
+    mesh = build("p1_homogeneous")[0].mesh
+    with pytest.raises(ValueError, match=r"the halo \(delta \+ h = 0\.6 \+ 0\.538.*\) is larger "
+                                         r"than the mesh \(largest bounding-box side 1\)"):
+        check_halo_fits(mesh, 0.6)
+    check_halo_fits(mesh, 0.4)
+    monkeypatch.setitem(sys.modules, "petsc4py", None)
+    monkeypatch.setitem(sys.modules, "petsc4py.PETSc", None)
+    with pytest.raises(ImportError, match=r"distributed runs need petsc4py, which is not "
+                                          r"importable .*docs/install\.md"):
+        require_petsc()
+
+
+# ------------------------------------------------------------------ command line
+SCENE = HERE.parent / "examples" / "step1_local.toml"
+
+
+def test_cli_distributed_without_petsc_is_one_clear_error(monkeypatch, tmp_path, capsys):
+    from nlfem.app.cli import main
+
+    monkeypatch.setitem(sys.modules, "petsc4py", None)
+    monkeypatch.setitem(sys.modules, "petsc4py.PETSc", None)
+    rc = main(["run", str(SCENE), "--set", "mesh.n=3", "-o", str(tmp_path), "--distributed",
+               "-q"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and len(err) == 1
+    assert err[0].startswith("nlfem: error: distributed runs need petsc4py, which is not "
+                             "importable")
+    assert "docs/install.md" in err[0]
+    assert not any(tmp_path.iterdir())
+
+
+@needs_mpi
+def test_mpiexec_nlfem_run_writes_what_a_serial_run_writes(tmp_path):
+    from nlfem.app.cli import main
+
+    if MISSING or MPIEXEC is None:
+        pytest.fail(f"NLFEM_REQUIRE_MPI=1 but {', '.join(MISSING) or 'mpiexec'} is missing")
+
+    ser, dis = tmp_path / "serial", tmp_path / "mpi"
+    assert main(["run", str(SCENE), "--set", "mesh.n=3", "-o", str(ser), "-q"]) == 0
+    env = dict(os.environ, NLFEM_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    proc = subprocess.run([MPIEXEC, "-n", "2", "--allow-run-as-root", "--oversubscribe",
+                           sys.executable, "-m", "nlfem", "run", str(SCENE), "--set", "mesh.n=3",
+                           "-o", str(dis), "-q"], capture_output=True, text=True, timeout=300,
+                          env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "per rank (2 ranks):" in proc.stdout and proc.stdout.count("wrote ") == 2
+    assert sorted(p.name for p in dis.iterdir()) == sorted(p.name for p in ser.iterdir())
+    js = json.loads((ser / "step1_local.json").read_text())
+    jd = json.loads((dis / "step1_local.json").read_text())
+    assert [r["rank"] for r in jd["distributed"]["per_rank"]] == [0, 1]
+    assert jd["nnz"] == js["nnz"] and jd["ndofs"] == js["ndofs"]
+    assert jd["solver"]["nonlocal"]["method"] == "cg+gamg"
+    assert jd["solver"]["nonlocal"]["residual"] <= 1e-10
+    for k in ("l2_nonlocal", "l2_nonlocal_vs_exact", "l2_local"):
+        assert abs(jd["errors"][k] - js["errors"][k]) <= 1e-8 * js["errors"][k]
+    import meshio
+
+    us = meshio.read(ser / "step1_local.vtu").point_data
+    ud = meshio.read(dis / "step1_local.vtu").point_data
+    assert sorted(us) == sorted(ud)
+    for k in us:
+        assert np.allclose(ud[k], us[k], rtol=0, atol=1e-8 * max(1.0, np.abs(us[k]).max()))
