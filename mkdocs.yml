@@ -23,7 +23,11 @@ nav:
   - Theory: theory.md
   - "Verification: what holds in the paper": verification.md
   - Material interfaces: interfaces.md
-  - Speed against error: performance.md
+  - Speed, memory and scale: performance.md
+  - Solving at scale: solvers.md
+  - "Distributed runs (MPI + PETSc)": distributed.md
+  - "Local–nonlocal coupling": coupling.md
+  - "Reliability: hard cases": reliability.md
   - Patch-test convergence: patch_test.md
   - Tutorials:
       - Overview: tutorials/index.md
@@ -32,4 +36,6 @@ nav:
       - "3. Horizon and quadrature: speed against error": tutorials/step3_horizon.md
       - 4. A bimaterial bar: tutorials/step4_bimaterial.md
       - 5. A sphere inclusion from Gmsh: tutorials/step5_sphere.md
+      - 6. A corrected interface model: tutorials/step6_corrected.md
+      - "7. Local–nonlocal coupling": tutorials/step7_coupling.md
   - API reference: api.md

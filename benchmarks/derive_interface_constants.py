@@ -12,6 +12,9 @@ Derives, with δ = 1 (every quantity below is δ-independent after the stated sc
   1 − ψ(η) = 3/|B| ∫_{cap t>η} t (t−η)/|w|² dw
 * γ = 3/|B| ∫_{half ball u>0} (1 − ψ(n·y)) n·y/|y|² dy = 9/2 ∫₀¹ η log(1/η)(1−ψ(η)) dη = 333/2000
 
+and (:func:`derive_corrected`) the constants of the corrected operator L*_c:
+κ = 1/4 and the Gram matrix of the kinked affine fit on Γ (non-singular).
+
 The package itself does not depend on sympy.
 """
 from __future__ import annotations
@@ -58,6 +61,51 @@ def derive() -> dict:
         sp.integrate(u * one_minus_psi.subs(eta, r * u) * r, (r, 0, 1)), (u, 0, 1))
     out["gamma_direct"] = sp.nsimplify(sp.simplify(gamma2))
     out["5/4 gamma"] = sp.Rational(5, 4) * out["gamma"]
+    out.update(derive_corrected())
+    return out
+
+
+def derive_corrected() -> dict:
+    """Constants of the corrected operator L*_c (nlfem.interface.corrected, docs/interfaces.md).
+
+    * κ: the traction term (κ/δ) 1_{|d|<2δ} [σ(Π u)]n is the band average of the
+      surface delta [σ]n δ_Γ when ∫_{−2δ}^{2δ} κ/δ dd = 1, i.e. κ = 1/4;
+    * the Gram matrix of the kinked affine basis (1, ξ₁, ξ₂, ξ₃, ξ₃₊) over the unit
+      ball centred on Γ (normal e₃, R = 1): its determinant is non-zero, so Π_x is
+      well defined on Γ and reproduces every field of V (a projection onto V);
+    * the kink coefficient of Π_x u on Γ for u = α ξ₃₊ + (affine) is α exactly
+      (checked by solving the Gram system with the moments of u).
+    """
+    eta = sp.symbols("eta", real=True)
+    kappa = sp.symbols("kappa", positive=True)
+    out = {"kappa": sp.solve(sp.Eq(sp.integrate(kappa, (eta, -2, 2)), 1), kappa)[0]}
+    r, phi = sp.symbols("r phi", positive=True)
+    uu = sp.symbols("uu", real=True)
+    st = sp.sqrt(1 - uu ** 2)
+    xi = (r * st * sp.cos(phi), r * st * sp.sin(phi), r * uu)
+
+    def ball(f, ulo=-1, uhi=1):
+        return sp.integrate(sp.integrate(sp.integrate(f * r ** 2, (r, 0, 1)), (phi, 0, 2 * sp.pi)),
+                            (uu, ulo, uhi))
+
+    basis = [sp.Integer(1), xi[0], xi[1], xi[2]]
+    n = len(basis) + 1
+    G = sp.zeros(n, n)
+    for i in range(n):
+        for j in range(n):
+            if i < 4 and j < 4:
+                G[i, j] = ball(basis[i] * basis[j])
+            else:
+                fi = basis[i] if i < 4 else xi[2]
+                fj = basis[j] if j < 4 else xi[2]
+                G[i, j] = ball(fi * fj, 0, 1)             # d_+ vanishes on the − half
+    out["gram_eta0"] = sp.simplify(G)
+    out["gram_eta0_det"] = sp.simplify(G.det())
+    alpha, c0, g3 = sp.symbols("alpha c0 g3")
+    rhs = sp.Matrix([ball(bi * (c0 + g3 * xi[2])) + ball(bi * alpha * xi[2], 0, 1)
+                     for bi in basis] + [ball(xi[2] * (c0 + g3 * xi[2] + alpha * xi[2]), 0, 1)])
+    coef = sp.simplify(G.LUsolve(rhs))
+    out["kink_coefficient_recovered"] = sp.simplify(coef[4])
     return out
 
 

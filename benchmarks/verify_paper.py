@@ -293,6 +293,41 @@ def section45():
     return res, etas, prof, l1
 
 
+# ----------------------------------------------------------------------------- corrected
+def section_corrected():
+    """Rows for the corrected operator L*_c (not in the paper; nlfem.interface.corrected)."""
+    from nlfem.interface.corrected import KAPPA
+
+    etas = np.array([0.0, 0.5, -0.75, 1.25, -1.5])    # |d| < δ and δ ≤ |d| < 2δ
+    dev = {}
+    for kind in ("tension", "shear", "generic0"):
+        if kind == "generic0":                      # random ∇u₋, [σ]n = 0
+            plane = nlfem.Plane(NORMAL, POINT)
+            Am = np.random.default_rng(5).normal(size=(3, 3))
+            u = kinked(plane, Am, bimaterial_gradient(Am, plane.n, *PHASES))
+            lam, mu = two_phase(plane, *PHASES)
+        else:
+            plane, u, _, _, lam, mu = interface_case(kind)
+        o = dL(u, plane, lam, mu, 0.1, etas, ("Lstar_corrected", "L"))
+        dev[kind] = (np.abs(o["Lstar_corrected"]).max() / np.abs(o["L"]).max(),
+                     np.abs(o["L"]).max())
+    row("5c", "(new) δ L*_c u = 0 for the exact piecewise-linear bimaterial solutions at every "
+        "depth |d| < 2δ", "nlfem.interface.corrected",
+        "max |δL*_c u| / max |δL u| over η ∈ {0, 0.5, −0.75, 1.25, −1.5}: "
+        + ", ".join(f"{k} {fmt(v[0])} (max |δLu| = {v[1]:.3f})" for k, v in dev.items()),
+        "holds (to quadrature accuracy)")
+    plane, u, Am, Ap, lam, mu = interface_case("generic")
+    lp, mp, lm, mm = PHASES
+    n = plane.n
+    jump = (lp * np.trace(Ap) * n + mp * (Ap + Ap.T) @ n) - (lm * np.trace(Am) * n
+                                                           + mm * (Am + Am.T) @ n)
+    o = dL(u, plane, lam, mu, 0.1, np.array([0.0, 0.5]), ("Lstar_corrected",))
+    d0 = np.abs(o["Lstar_corrected"] - KAPPA * jump[:, None]).max() / np.abs(KAPPA * jump).max()
+    row("5c", "(new) kinked u with [σ]n ≠ 0: δ L*_c u = κ [σ]n, κ = 1/4", "nlfem.interface.corrected",
+        f"|[σ]n| = {np.linalg.norm(jump):.4f}; rel dev from κ[σ]n at η = 0, 0.5: {fmt(d0)}",
+        "holds (L*_c u = 0 forces [σ]n = 0)")
+
+
 # ----------------------------------------------------------------------------- page
 PAGE = """# What holds in Alali & Gunzburger, *Peridynamics and material interfaces* (§3–§5)
 
@@ -424,6 +459,7 @@ def main(argv=None):
     t0 = time.time()
     section3()
     res, etas, prof, l1 = section45()
+    section_corrected()
     runtime = time.time() - t0
     lp, mp, lm, mm = PHASES
     rows = sorted(ROWS, key=lambda r: r[0])          # stable: by section, then as measured

@@ -16,11 +16,13 @@ import importlib
 from .core.model import LPS, ball_volume, lame_from_young
 from .core.assembly import assemble
 from .interface import Plane  # also registers the interface variants with assemble
+from .coupling import near  # also registers region= with assemble
 
-__all__ = ["LPS", "Plane", "assemble", "ball_volume", "lame_from_young"]
+__all__ = ["LPS", "Plane", "assemble", "near", "ball_volume", "lame_from_young"]
 __version__ = "0.1.0"
 
-_SUBMODULES = {"core", "interface", "pointwise", "solve", "manufactured", "app"}
+_SUBMODULES = {"core", "interface", "pointwise", "coupling", "solve", "manufactured", "app",
+               "distributed"}
 
 
 def __getattr__(name):

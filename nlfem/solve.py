@@ -4,8 +4,12 @@
   function reaches within ``width`` of the mesh boundary;
 * :func:`body_force` – the load vector ``∫ b·v dx``;
 * :func:`local_stiffness` – scikit-fem linear elasticity with the same λ, μ;
-* :func:`solve` – direct factorisation for small systems, CG with pyamg
-  smoothed aggregation (rigid-body near-null space) for large ones;
+* :func:`matrix_free_operator` – ``K(λ, μ) = K(μ, μ) + Dᵀ diag(W (λ−μ)) D`` applied from
+  stored factors (:class:`MatrixFreeOperator`), for when the dilatation form does not fit;
+* :func:`solve` – condensation of prescribed dofs, then a direct factorisation or CG/GMRES
+  preconditioned by pyamg smoothed aggregation (rigid-body near-null space) built from a
+  cheap spectrally close operator; ``method="auto"`` decides by a predicted fill, memory
+  and time (:func:`factorization_estimate`, :func:`iterative_estimate`);
 * :func:`l2_error` / :func:`linf_error` – errors against a callable exact field.
 """
 from __future__ import annotations
@@ -16,45 +20,23 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .interface.geometry import point_triangle_distance
-from .core.model import coefficient_at_points, coefficient_per_element
+from .interface.geometry import distance_to_facets
+from .core.model import coefficient_at_points, coefficient_per_element, validate_on_mesh
 
 __all__ = ["layer_dofs", "boundary_distance", "body_force", "local_stiffness", "solve",
-           "l2_error", "linf_error", "interpolate", "rigid_modes"]
+           "l2_error", "linf_error", "interpolate", "rigid_modes", "MatrixFreeOperator",
+           "matrix_free_operator", "factorization_estimate", "iterative_estimate",
+           "available_memory", "COST_MODEL"]
 
 
 def boundary_distance(mesh, x: np.ndarray) -> np.ndarray:
     """Distance from points ``x`` (3, N) to the boundary facets of ``mesh`` (exact).
 
-    Uses a KD-tree on facet vertices to shortlist facets, then exact
-    point–triangle distances.  For a convex mesh this is the distance to ∂Ω̂.
+    Exact point–triangle distances to the facets shortlisted by a KD-tree
+    (:func:`nlfem.interface.geometry.distance_to_facets`, the package's one
+    closest-point routine).  For a convex mesh this is the distance to ∂Ω̂.
     """
-    from scipy.spatial import cKDTree
-
-    x = np.asarray(x, dtype=float)
-    bf = mesh.boundary_facets()
-    tri = mesh.p[:, mesh.facets[:, bf]]                # (3, 3 verts, nf)
-    cent = tri.mean(axis=1).T
-    rad = float(np.sqrt(((tri - tri.mean(axis=1, keepdims=True)) ** 2).sum(axis=0)).max())
-    tree = cKDTree(cent)
-    nf = len(cent)
-    best = np.full(x.shape[1], np.inf)
-    todo = np.arange(x.shape[1])
-    k = min(nf, 24)
-    while todo.size:
-        dc, idx = tree.query(x[:, todo].T, k=k)
-        dc, idx = dc.reshape(todo.size, -1), idx.reshape(todo.size, -1)
-        for j in range(idx.shape[1]):
-            f = idx[:, j]
-            d = point_triangle_distance(x[:, todo].T, tri[:, 0, f].T, tri[:, 1, f].T,
-                                        tri[:, 2, f].T)
-            best[todo] = np.minimum(best[todo], d)
-        if k == nf:
-            break
-        # a facet not yet looked at is at least (centroid distance − radius) away
-        todo = todo[dc[:, -1] - rad < best[todo]]
-        k = min(nf, 4 * k)
-    return best
+    return distance_to_facets(np.asarray(x, dtype=float), mesh, mesh.boundary_facets())
 
 
 def layer_dofs(basis, width: float) -> np.ndarray:
@@ -142,77 +124,608 @@ def rigid_modes(basis) -> np.ndarray:
     return B
 
 
-def solve(K, f, D=None, x=None, method: str = "auto", tol: float = 1e-10, maxiter: int = 2000,
-          basis=None, symmetric: bool = True):
-    """Solve ``K u = f`` with dofs ``D`` prescribed to ``x[D]``.
+# --------------------------------------------------------------------------------------------
+# Matrix-free operator: K(λ, μ) = K(μ, μ) + Dᵀ diag(W (λ − μ)) D from stored factors
+# --------------------------------------------------------------------------------------------
+
+class MatrixFreeOperator(spla.LinearOperator):
+    r"""``K u = K_s u + Dᵀ (c ⊙ (D u))`` from stored factors, a symmetric LinearOperator.
+
+    ``K_s = K(μ, μ)`` is the assembled LPS matrix with λ replaced by μ (shear form
+    only, eq. Ldel_s_2, whose pattern reaches δ instead of 2δ), ``D`` the dilatation
+    map ``D u = θ_u`` at the outer quadrature points (eq. Ldel_d_2,
+    :func:`nlfem.core.factors.gradient_map`) and ``c = W (λ − μ)`` the outer weights
+    times λ − μ there, so that ``K_s + Dᵀ diag(c) D`` is the matrix :func:`nlfem.assemble`
+    returns for the full model (to rounding).  Build it with
+    :func:`matrix_free_operator`.
+
+    Attributes
+    ----------
+    Ks : csr_matrix, shape (n, n)
+        The shear matrix ``K(μ, μ)``.
+    D : csr_matrix, shape (m, n)
+        The θ rows of the outer points with ``c ≠ 0`` (the others are not stored).
+    c : ndarray, shape (m,)
+        ``W (λ − μ)`` at those points.
+    basis, model
+        What it was built from; :func:`solve` takes the rigid modes and the
+        ``"local"`` preconditioner from them (unrestricted operators only).
+    dofs : ndarray or None
+        The dofs of the full space this operator acts on (``None``: all; set by
+        :meth:`restrict`).
+    """
+
+    def __init__(self, Ks, D, c, basis=None, model=None, dofs=None):
+        Ks = sp.csr_matrix(Ks)
+        D = sp.csr_matrix(D)
+        c = np.asarray(c, dtype=float)
+        n = Ks.shape[0]
+        if Ks.shape != (n, n):
+            raise ValueError(f"shear matrix Ks must be square, got shape {Ks.shape}")
+        if D.shape[1] != n or c.shape != (D.shape[0],):
+            raise ValueError(f"dilatation factors do not match: Ks {Ks.shape}, D {D.shape}, "
+                             f"c {c.shape}")
+        for name, arr in (("Ks", Ks.data), ("D", D.data), ("c", c)):
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"matrix-free factor {name} contains non-finite entries")
+        super().__init__(dtype=np.float64, shape=(n, n))
+        self.Ks, self.D, self.c = Ks, D, c
+        self.basis, self.model = basis, model
+        self.dofs = None if dofs is None else np.asarray(dofs, dtype=np.int64)
+
+    def _matvec(self, u):
+        u = np.asarray(u, dtype=float).ravel()
+        return self.Ks @ u + self.D.T @ (self.c * (self.D @ u))
+
+    def _matmat(self, U):
+        return self.Ks @ U + self.D.T @ (self.c[:, None] * (self.D @ U))
+
+    def _adjoint(self):
+        return self
+
+    @property
+    def nbytes(self) -> int:
+        """Memory of the stored factors in bytes (CSR data, indices and indptr, and c)."""
+        def csr(A):
+            return A.data.nbytes + A.indices.nbytes + A.indptr.nbytes
+        return int(csr(self.Ks) + csr(self.D) + self.c.nbytes)
+
+    @property
+    def nnz(self) -> int:
+        """Stored nonzeros ``nnz(K_s) + nnz(D)``."""
+        return int(self.Ks.nnz + self.D.nnz)
+
+    def restrict(self, dofs) -> "MatrixFreeOperator":
+        """The operator on the sub-space ``dofs`` (rows and columns), as condensation does.
+
+        ``K_s[dofs][:, dofs] + D[:, dofs]ᵀ diag(c) D[:, dofs]``; rows of ``D`` without an
+        entry in ``dofs`` are dropped.
+        """
+        dofs = np.asarray(dofs, dtype=np.int64)
+        Ks = self.Ks[dofs][:, dofs].tocsr()
+        Dd = self.D[:, dofs].tocsr()
+        keep = np.flatnonzero(np.diff(Dd.indptr))
+        full = dofs if self.dofs is None else self.dofs[dofs]
+        return MatrixFreeOperator(Ks, Dd[keep], self.c[keep], self.basis, self.model, full)
+
+    def toarray(self) -> np.ndarray:
+        """Dense matrix (for tests on small problems)."""
+        return (self.Ks + self.D.T @ sp.diags(self.c) @ self.D).toarray()
+
+
+def _dilatation_weights(G, model, nelems):
+    """``W (λ − μ)`` at the points of a gradient map, as :func:`nlfem.assemble` evaluates it."""
+    vals = {}
+    for name in ("lam", "mu"):
+        spec = getattr(model, name)
+        arr = coefficient_per_element(spec, nelems, name)
+        vals[name] = arr[G.elements] if arr is not None else coefficient_at_points(spec, G.x, name)
+    validate_on_mesh(model, vals["lam"], vals["mu"])
+    return G.weights * (vals["lam"] - vals["mu"])
+
+
+def matrix_free_operator(basis, model, *, quadrature=None, threads=None,
+                         progress: bool = False) -> MatrixFreeOperator:
+    r"""The LPS stiffness as a LinearOperator from stored factors (no dilatation assembly).
+
+    .. math::
+        K(\lambda,\mu)\,u = K(\mu,\mu)\,u + D^\mathsf{T}\big(W(\lambda-\mu)\odot D u\big),
+
+    with ``K(μ, μ) = nlfem.assemble(basis, LPS(δ, lam=μ, mu=μ))`` (the shear form
+    Ldel_s_2 alone: with λ = μ the dilatation form Ldel_d_2 vanishes) and
+    ``D = gradient_map(basis, model).theta_matrix()`` (``D u = θ_u`` at the outer
+    points, weights ``W``).  It equals ``nlfem.assemble(basis, model) @ u`` to
+    rounding, without forming ``Dᵀ diag(W (λ−μ)) D`` (whose pattern couples dofs up
+    to 2δ apart).
 
     Parameters
     ----------
-    K, f
-        Matrix and load vector (scikit-fem numbering).
-    D, x
-        Prescribed dofs and a full-length vector holding their values (default 0).
-    method
-        ``"direct"`` (sparse LU / Cholesky-like via SuperLU), ``"cg"`` (pyamg smoothed
-        aggregation preconditioned CG, rigid-body modes as near-null space when
-        ``basis`` is given), ``"gmres"`` (for non-symmetric systems, AMG-preconditioned)
-        or ``"auto"`` (direct below 60,000 free dofs or when the factor fits, else CG).
+    basis, model
+        As for :func:`nlfem.assemble` (the plain LPS form; interface variants are not
+        factored).
+    quadrature
+        :class:`nlfem.core.assembly.Quadrature` (ray strategy only: the θ map is built
+        with rays).
+    threads, progress
+        Passed to the assembly of ``K(μ, μ)``.
 
     Returns
     -------
-    u : the full solution vector
-    info : dict with ``method``, ``iterations``, ``residual`` (relative, on the free dofs)
-        and ``time`` (seconds).
+    MatrixFreeOperator
+        With ``matvec``, ``shape``, ``nbytes`` (factor memory) and ``nnz``.
+    """
+    from .core.assembly import Quadrature, assemble
+    from .core.factors import gradient_map
+    from .core.model import LPS
+
+    if not isinstance(model, LPS):
+        raise ValueError(f"model must be an nlfem.LPS, got {type(model).__name__}")
+    quad = quadrature or Quadrature()
+    if quad.strategy != "rays":
+        raise ValueError(f"matrix_free_operator needs the 'rays' quadrature strategy "
+                         f"(the θ map is built with rays), got {quad.strategy!r}")
+    shear = LPS(model.horizon, lam=model.mu, mu=model.mu)
+    Ks = assemble(basis, shear, quadrature=quad, threads=threads, progress=progress)
+    G = gradient_map(basis, model, quadrature=quad, progress=progress)
+    c = _dilatation_weights(G, model, basis.mesh.t.shape[1])
+    keep = np.flatnonzero(c != 0.0)
+    D = G.theta_matrix()[keep]
+    return MatrixFreeOperator(Ks, D, c[keep], basis=basis, model=model)
+
+
+# --------------------------------------------------------------------------------------------
+# solve: checks, cost model, direct / AMG-preconditioned Krylov
+# --------------------------------------------------------------------------------------------
+
+#: Cost model of :func:`solve` (``method="auto"``), fitted to the SuperLU factorisations
+#: and the AMG-CG solves measured by ``benchmarks/bench_solve.py`` (CPU seconds, 2-core
+#: machine; see docs/solvers.md, which prints the refit next to these values):
+#: factor nonzeros ``nnz(L) + nnz(U) ≈ nnz(A) + FILL_C · n^(4/3) · r^(2/3)`` (n free dofs,
+#: r = nnz(A)/n; the nested-dissection growth of a 3D graph whose separators are
+#: ``~ n^(2/3) r^(1/3)`` wide; FILL_C is the largest measured), at most ``n²``; factor
+#: time ``≈ LU_SECONDS · fill^1.5`` (the cube of the widest front); a non-symmetric A
+#: (column ordering, pivoting) ``NONSYMMETRIC_FILL`` times the fill (measured 1.6 on a
+#: symmetric one); AMG-CG ``≈ CG_ITERATIONS · CG_SECONDS_PER_NNZ · nnz(A)`` (measured at
+#: most 75 iterations at δ = 2h) plus ``SETUP_SECONDS_PER_DOF`` per dof of the whole space
+#: (the local elasticity matrix the preconditioner is built from).
+COST_MODEL = {"FILL_C": 1.9, "NONSYMMETRIC_FILL": 1.6, "LU_SECONDS": 5.2e-11,
+              "CG_SECONDS_PER_NNZ": 4.5e-9, "CG_ITERATIONS": 100,
+              "SETUP_SECONDS_PER_DOF": 7e-5, "BYTES_PER_FACTOR_NNZ": 12.0}
+
+METHODS = ("auto", "direct", "cg", "gmres")
+_ALIASES = {"amg-cg": "cg", "amg-gmres": "gmres"}
+PRECONDITIONERS = ("local", "shear", "system", "none")
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new allocation (``MemAvailable`` on Linux)."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:  # pragma: no cover - not Linux
+        pass
+    try:  # pragma: no cover - other POSIX
+        import os
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover
+        return 4 << 30
+
+
+def factorization_estimate(n: int, nnz: int, symmetric: bool = True) -> dict:
+    r"""Predicted fill, memory and time of the sparse direct factorisation of ``A`` (n × n).
+
+    ``fill = min(n², nnz + C n^{4/3} r^{2/3})`` with ``r = nnz/n`` (:data:`COST_MODEL`):
+    for a 3D mesh graph where each row couples the ``r`` dofs within a reach ρ, a
+    nested-dissection separator is ``~ n^{2/3}`` nodes times ρ/h layers, i.e.
+    ``~ n^{2/3} r^{1/3}`` dofs, and its dense front holds the square of that.  Time is
+    ``LU_SECONDS · fill^{3/2}``; memory ``BYTES_PER_FACTOR_NNZ · fill`` plus the CSC copy
+    of ``A``.  A non-symmetric ``A`` (column ordering, partial pivoting) takes
+    ``NONSYMMETRIC_FILL`` times the fill.
+
+    Returns
+    -------
+    dict with ``fill``, ``bytes`` and ``seconds``.
+    """
+    c = COST_MODEL
+    n = max(int(n), 1)
+    r = nnz / n
+    fill = min(float(n) * n, nnz + c["FILL_C"] * n ** (4.0 / 3.0) * r ** (2.0 / 3.0))
+    if not symmetric:
+        fill = min(float(n) * n, fill * c["NONSYMMETRIC_FILL"])
+    return {"fill": fill, "bytes": c["BYTES_PER_FACTOR_NNZ"] * (fill + nnz),
+            "seconds": c["LU_SECONDS"] * fill ** 1.5}
+
+
+def iterative_estimate(n: int, nnz: int, ndofs: int | None = None) -> dict:
+    """Predicted time and extra memory of AMG-preconditioned CG on ``A`` (n × n, nnz).
+
+    ``CG_ITERATIONS`` iterations of ``CG_SECONDS_PER_NNZ · nnz`` seconds each plus
+    ``SETUP_SECONDS_PER_DOF · ndofs`` for the preconditioner (``ndofs``: dofs of the
+    whole space, default n; :data:`COST_MODEL`); memory: ten work vectors and an AMG
+    hierarchy on a local (P1-like, ~81 nonzeros a row) operator.
+    """
+    c = COST_MODEL
+    return {"seconds": c["CG_ITERATIONS"] * c["CG_SECONDS_PER_NNZ"] * nnz
+            + c["SETUP_SECONDS_PER_DOF"] * (n if ndofs is None else ndofs),
+            "bytes": 8.0 * n * 10 + 2 * 12.0 * 81 * n}
+
+
+class _Condensed(spla.LinearOperator):
+    """``v ↦ (K [0; v])[free]`` for a LinearOperator K on the full space."""
+
+    def __init__(self, K, free, n):
+        super().__init__(dtype=np.float64, shape=(free.size, free.size))
+        self.K, self.free, self.n = K, free, n
+
+    def _matvec(self, v):
+        z = np.zeros(self.n)
+        z[self.free] = np.asarray(v, dtype=float).ravel()
+        return np.asarray(self.K @ z).ravel()[self.free]
+
+
+def _as_matrix(K):
+    """(K, is_sparse) with K a csr_matrix or a LinearOperator; ValueError otherwise."""
+    if sp.issparse(K):
+        K = sp.csr_matrix(K, dtype=float)
+        if not np.all(np.isfinite(K.data)):
+            raise ValueError("K contains non-finite entries (NaN or inf)")
+        return K, True
+    if isinstance(K, spla.LinearOperator):
+        return K, False
+    if isinstance(K, np.ndarray):
+        if K.ndim != 2:
+            raise ValueError(f"K must be a 2-D matrix, got an array of shape {K.shape}")
+        if not np.all(np.isfinite(K)):
+            raise ValueError("K contains non-finite entries (NaN or inf)")
+        return sp.csr_matrix(K, dtype=float), True
+    raise ValueError(f"K must be a scipy sparse matrix, a dense array or a LinearOperator, "
+                     f"got {type(K).__name__}")
+
+
+def _prescribed(D, n):
+    """Sorted unique prescribed dofs from indices or a boolean mask; ValueError when invalid."""
+    if D is None:
+        return np.array([], dtype=np.int64)
+    D = np.asarray(D)
+    if D.dtype == bool:
+        if D.shape != (n,):
+            raise ValueError(f"boolean D must have shape ({n},), got {D.shape}")
+        return np.flatnonzero(D).astype(np.int64)
+    if D.size and not np.issubdtype(D.dtype, np.integer):
+        raise ValueError("D must hold integer dof indices (or be a boolean mask), "
+                         f"got dtype {D.dtype}")
+    D = np.unique(D.astype(np.int64).ravel())
+    if D.size and (D[0] < 0 or D[-1] >= n):
+        raise ValueError(f"prescribed dofs D must lie in [0, {n}), got {D[0]}..{D[-1]}")
+    return D
+
+
+def _operator_scale(A):
+    """A norm-like scale of A: ``‖A v‖ / ‖v‖`` for a random v (no copy of A)."""
+    v = np.random.default_rng(1).standard_normal(A.shape[1])
+    return float(np.linalg.norm(A @ v) / np.linalg.norm(v))
+
+
+def _check_constrained(A, free, D, n, basis):
+    """ValueError when a rigid motion (or, without a basis, a translation) vanishing on D is
+    a null vector of K: the free body of a nonlocal or local solid has six zero modes."""
+    cands = []
+    if basis is not None and getattr(basis, "N", None) == n and n % 3 == 0:
+        R = rigid_modes(basis)
+        R = R / np.linalg.norm(R, axis=0)
+        # rigid motions c with (R c)[D] = 0: right singular vectors of R[D] (padded to 6 rows)
+        _, s, Vt = np.linalg.svd(np.vstack([R[D], np.zeros((6, 6))]), full_matrices=False)
+        null = Vt[s <= 1e-10]
+        cands = [R[free] @ c for c in null]
+    elif n % 3 == 0:
+        comp_d = set(np.unique(D % 3).tolist())
+        cands = [(free % 3 == k).astype(float) for k in range(3) if k not in comp_d]
+    elif D.size == 0:
+        cands = [np.ones(free.size)]
+    if not cands:
+        return
+    scale = _operator_scale(A)
+    zero = 0
+    for r in cands:
+        nr = np.linalg.norm(r)
+        if nr > 0 and np.linalg.norm(A @ r) <= 1e-8 * scale * nr:
+            zero += 1
+    if zero:
+        raise ValueError(
+            f"K is singular on the free dofs: the prescribed dofs D leave {zero} rigid-body "
+            f"mode(s) free ({'no dofs prescribed' if D.size == 0 else f'{D.size} prescribed'}"
+            "); prescribe dofs that fix all translations and rotations, e.g. "
+            "D = layer_dofs(basis, width)")
+
+
+def _asymmetry(A) -> float:
+    """``|wᵀAv − vᵀAw| / (‖w‖‖Av‖ + ‖v‖‖Aw‖)`` for two random vectors (0 for symmetric A)."""
+    rng = np.random.default_rng(12345)
+    v, w = rng.standard_normal((2, A.shape[0]))
+    Av, Aw = A @ v, A @ w
+    den = np.linalg.norm(w) * np.linalg.norm(Av) + np.linalg.norm(v) * np.linalg.norm(Aw)
+    return float(abs(w @ Av - v @ Aw) / den) if den > 0 else 0.0
+
+
+def _preconditioner(spec, K, A, free, n, basis, model, symmetric):
+    """(M, name, setup seconds) for the Krylov methods of :func:`solve`."""
+    t0 = time.perf_counter()
+    mf = isinstance(A, MatrixFreeOperator)
+    if spec is None:
+        spec = "shear" if mf else ("local" if (model is not None and basis is not None)
+                                   else "system")
+    if isinstance(spec, str):
+        if spec not in PRECONDITIONERS:
+            raise ValueError(f"unknown preconditioner {spec!r}; allowed: "
+                             f"{', '.join(PRECONDITIONERS)}, a sparse matrix or a LinearOperator")
+        if spec == "none":
+            return None, "none", 0.0
+        name = f"amg-{spec}"
+        if spec == "system":
+            if not sp.issparse(A):
+                raise ValueError("preconditioner='system' needs an assembled sparse K; "
+                                 "use 'shear' or 'local' for a LinearOperator")
+            P = A
+        elif spec == "shear" and mf:
+            P = A.Ks
+        else:
+            if basis is None or model is None:
+                raise ValueError(f"preconditioner={spec!r} needs basis= and model= (the LPS "
+                                 "model K was assembled from)")
+            if spec == "local":
+                P = local_stiffness(basis, model.lam, model.mu)[free][:, free]
+            else:
+                from .core.assembly import assemble
+                from .core.model import LPS
+                P = assemble(basis, LPS(model.horizon, lam=model.mu, mu=model.mu))[free][:, free]
+    elif sp.issparse(spec) or isinstance(spec, np.ndarray):
+        P = sp.csr_matrix(spec, dtype=float)
+        if P.shape == (n, n):
+            P = P[free][:, free]
+        elif P.shape != (free.size, free.size):
+            raise ValueError(f"preconditioner matrix has shape {P.shape}, expected ({n}, {n}) "
+                             f"(full space) or ({free.size}, {free.size}) (free dofs)")
+        if not np.all(np.isfinite(P.data)):
+            raise ValueError("preconditioner matrix contains non-finite entries (NaN or inf)")
+        name = "amg-user"
+    elif isinstance(spec, spla.LinearOperator):
+        if spec.shape != (free.size, free.size):
+            raise ValueError(f"preconditioner operator has shape {spec.shape}, expected "
+                             f"({free.size}, {free.size}) (the free dofs)")
+        return spec, "user", 0.0
+    else:
+        raise ValueError(f"preconditioner must be one of {', '.join(PRECONDITIONERS)}, a sparse "
+                         f"matrix or a LinearOperator, got {type(spec).__name__}")
+    import pyamg
+
+    Bns = None
+    if basis is not None and basis.N == n:
+        Bns = rigid_modes(basis)[free]
+    # coarsest level solved directly (sparse LU: pyamg's default dense pseudo-inverse of a
+    # ~600-dof level costs seconds): at most 500 dofs and at most 1/20 of the system
+    coarse = int(max(50, min(500, free.size // 20)))
+    ml = pyamg.smoothed_aggregation_solver(sp.csr_matrix(P), B=Bns, max_coarse=coarse,
+                                           coarse_solver="splu",
+                                           symmetry="symmetric" if symmetric else "nonsymmetric")
+    M = ml.aspreconditioner(cycle="V")
+    M.levels = len(ml.levels)
+    return M, name, time.perf_counter() - t0
+
+
+def solve(K, f, D=None, x=None, method: str = "auto", tol: float = 1e-10, maxiter: int = 2000,
+          basis=None, symmetric: bool | None = None, *, model=None, preconditioner=None,
+          memory_limit: float | None = None):
+    r"""Solve ``K u = f`` with the dofs ``D`` prescribed to ``x[D]`` (condensation).
+
+    The free dofs ``F`` solve ``K_FF u_F = f_F − K_FD x_D``.
+
+    Parameters
+    ----------
+    K
+        The matrix (scipy sparse or dense, scikit-fem numbering) or a
+        :class:`scipy.sparse.linalg.LinearOperator` such as
+        :func:`matrix_free_operator` (Krylov methods only).
+    f
+        Load vector, shape ``(n,)``.
+    D, x
+        Prescribed dofs (indices or a boolean mask) and a full-length vector holding
+        their values (default 0).
+    method
+        ``"direct"``: SuperLU (minimum-degree ordering on ``A + Aᵀ`` without pivoting for
+        a symmetric K, i.e. a Cholesky-like factorisation; column ordering with
+        pivoting otherwise).
+        ``"cg"`` (alias ``"amg-cg"``): conjugate gradients preconditioned by one
+        smoothed-aggregation V-cycle (pyamg) with the six rigid motions as near-null
+        space (``basis`` given), restricted to the free dofs.
+        ``"gmres"``: the same preconditioner with restarted GMRES (non-symmetric K).
+        ``"auto"``: ``"direct"`` when the predicted factorisation
+        (:func:`factorization_estimate`) fits in ``memory_limit`` and is predicted
+        faster than AMG-CG (:func:`iterative_estimate`); the reason is returned.
+    tol, maxiter
+        Relative residual ``‖A u_F − b‖ ≤ tol ‖b‖`` and iteration limit (Krylov).
+    basis
+        The vector basis of K: rigid modes for AMG and for the free-body check.
+    symmetric
+        ``None`` (default): detected (two random probes); ``True`` checks it;
+        ``False`` declares K non-symmetric (``"cg"`` is then refused).
+    model
+        The :class:`nlfem.LPS` K was assembled from, for ``preconditioner="local"``
+        / ``"shear"``.
+    preconditioner
+        ``"local"`` (AMG on scikit-fem's local elasticity with the same λ, μ: cheap,
+        spectrally equivalent for δ ∝ h; default when ``model`` and ``basis`` are
+        given), ``"shear"`` (AMG on the nonlocal shear matrix ``K(μ, μ)``: default for a
+        :class:`MatrixFreeOperator`, which stores it; assembled on demand otherwise),
+        ``"system"`` (AMG on K itself; default otherwise), ``"none"``, a sparse
+        matrix on the full or free space (AMG on it) or a LinearOperator on the free
+        dofs (used as is).
+    memory_limit
+        Bytes the direct factorisation may use under ``"auto"`` (default: half the
+        available memory).
+
+    Returns
+    -------
+    u : ndarray
+        The full solution vector (``u[D] = x[D]``).
+    info : dict
+        ``method``, ``reason`` (why this method), ``preconditioner``, ``iterations``
+        (0 for direct), ``residual`` (relative, on the free dofs), ``time`` and
+        ``setup_time`` (seconds), ``free_dofs``, ``nnz`` (of the condensed matrix, or
+        of the stored factors), ``factor_nnz`` (direct), ``amg_levels`` (AMG) and
+        ``estimate`` (``"auto"``).
+
+    Raises
+    ------
+    ValueError
+        Wrong shapes, non-finite K, f or x[D], invalid D, a free body (rigid modes not
+        fixed by D), a non-symmetric K with ``"cg"``, unknown method or
+        preconditioner, or a singular condensed matrix.
+    RuntimeError
+        A Krylov method did not reach ``tol`` in ``maxiter`` iterations.
     """
     t0 = time.perf_counter()
-    K = sp.csr_matrix(K)
+    requested = method
+    method = _ALIASES.get(method, method)
+    if method not in METHODS:
+        raise ValueError(f"unknown solver method {requested!r}; allowed: "
+                         f"{', '.join(METHODS + tuple(_ALIASES))}")
+    if not (np.isfinite(tol) and 0 < tol < 1):
+        raise ValueError(f"tol must lie in (0, 1), got {tol!r}")
+    if int(maxiter) != maxiter or maxiter < 1:
+        raise ValueError(f"maxiter must be a positive integer, got {maxiter!r}")
+    K, sparse = _as_matrix(K)
     n = K.shape[0]
+    if K.shape != (n, n):
+        raise ValueError(f"K must be square, got shape {K.shape}")
     f = np.asarray(f, dtype=float)
     if f.shape != (n,):
         raise ValueError(f"load vector has shape {f.shape}, expected ({n},)")
-    u = np.zeros(n) if x is None else np.array(x, dtype=float)
-    if D is None:
-        D = np.array([], dtype=np.int64)
-    D = np.unique(np.asarray(D, dtype=np.int64))
+    if not np.all(np.isfinite(f)):
+        raise ValueError("load vector f contains non-finite entries (NaN or inf)")
+    D = _prescribed(D, n)
+    if x is None:
+        u = np.zeros(n)
+    else:
+        u = np.array(x, dtype=float)
+        if u.shape != (n,):
+            raise ValueError(f"prescribed-value vector x has shape {u.shape}, expected ({n},)")
+        if not np.all(np.isfinite(u[D])):
+            raise ValueError("prescribed values x[D] contain non-finite entries (NaN or inf)")
     free = np.setdiff1d(np.arange(n), D)
     if free.size == 0:
         raise ValueError("all dofs are prescribed: nothing to solve")
-    A = K[free][:, free].tocsr()
-    rhs = f[free] - K[free][:, D] @ u[D]
-    if method == "auto":
-        method = "direct" if free.size <= 60000 else ("cg" if symmetric else "gmres")
-    its = 0
-    if method == "direct":
-        lu = spla.splu(A.tocsc())
-        uf = lu.solve(rhs)
-    elif method in ("cg", "gmres"):
-        import pyamg
+    if isinstance(K, MatrixFreeOperator) and K.dofs is None:
+        basis = K.basis if basis is None else basis
+        model = K.model if model is None else model
+    if memory_limit is not None and not (np.isfinite(memory_limit) and memory_limit > 0):
+        raise ValueError(f"memory_limit must be a positive number of bytes, got {memory_limit!r}")
 
-        Bns = None
-        if basis is not None:
-            Bns = rigid_modes(basis)[free]
-        ml = pyamg.smoothed_aggregation_solver(A, B=Bns, symmetry="symmetric" if symmetric
-                                               else "nonsymmetric", max_coarse=500)
-        M = ml.aspreconditioner(cycle="V")
+    # the condensed system A u_F = rhs
+    uD = np.zeros(n)
+    uD[D] = u[D]
+    if sparse:
+        KF = K[free]
+        A = KF[:, free].tocsr()
+        rhs = f[free] - KF @ uD
+        del KF
+        nnz = int(A.nnz)
+    else:
+        A = K.restrict(free) if isinstance(K, MatrixFreeOperator) else _Condensed(K, free, n)
+        rhs = f[free] - np.asarray(K @ uD).ravel()[free]
+        nnz = int(getattr(A, "nnz", 0))
+    _check_constrained(A, free, D, n, basis)
+
+    if isinstance(A, MatrixFreeOperator):
+        asym = 0.0                                   # symmetric by construction
+    else:
+        asym = _asymmetry(A)
+    detected = asym <= 1e-10
+    if symmetric is None:
+        symmetric = detected
+    elif symmetric and not detected:
+        raise ValueError(f"symmetric=True but K is not symmetric on the free dofs (relative "
+                         f"asymmetry {asym:.2g}); pass symmetric=False and use method='gmres' "
+                         "or 'direct'")
+    symmetric = bool(symmetric)
+    if method == "cg" and not symmetric:
+        raise ValueError("method='cg' needs a symmetric K, but K is not symmetric (relative "
+                         f"asymmetry {asym:.2g}); use method='gmres' or 'direct'")
+    if method == "direct" and not sparse:
+        raise ValueError("method='direct' needs an assembled sparse K; a LinearOperator is "
+                         "solved with 'cg' or 'gmres'")
+
+    info = {"free_dofs": int(free.size), "nnz": nnz, "symmetric": symmetric}
+    krylov = "cg" if symmetric else "gmres"
+    if method == "auto":
+        if not sparse:
+            method, reason = krylov, "K is a LinearOperator (nothing to factor)"
+        else:
+            est = factorization_estimate(free.size, nnz, symmetric)
+            it = iterative_estimate(free.size, nnz, n)
+            limit = float(memory_limit) if memory_limit is not None else 0.5 * available_memory()
+            info["estimate"] = {"direct_fill": est["fill"], "direct_bytes": est["bytes"],
+                                "direct_seconds": est["seconds"],
+                                "iterative_seconds": it["seconds"], "memory_limit": limit}
+            gib = 2.0 ** 30
+            if est["bytes"] > limit:
+                method = krylov
+                reason = (f"direct factor predicted {est['fill']:.3g} nonzeros "
+                          f"({est['bytes'] / gib:.3g} GiB) > memory limit {limit / gib:.3g} GiB")
+            elif est["seconds"] > it["seconds"]:
+                method = krylov
+                reason = (f"direct factorisation predicted {est['seconds']:.3g} s > AMG-{krylov} "
+                          f"{it['seconds']:.3g} s")
+            else:
+                method = "direct"
+                reason = (f"direct factorisation predicted {est['seconds']:.3g} s "
+                          f"({est['bytes'] / gib:.3g} GiB) <= AMG-{krylov} {it['seconds']:.3g} s")
+    else:
+        reason = "requested"
+    info.update(method=method, reason=reason)
+
+    its, setup = 0, 0.0
+    if method == "direct":
+        ts = time.perf_counter()
+        opts = (dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                     options={"SymmetricMode": True}) if symmetric else {})
+        try:
+            lu = spla.splu(A.tocsc(), **opts)
+        except RuntimeError as err:
+            raise ValueError(f"K is singular on the free dofs (the factorisation failed: {err}); "
+                             "check the constraints D") from None
+        setup = time.perf_counter() - ts
+        uf = lu.solve(rhs)
+        info.update(preconditioner="none", factor_nnz=int(lu.L.nnz + lu.U.nnz))
+    else:
+        M, pname, setup = _preconditioner(preconditioner, K, A, free, n, basis, model, symmetric)
         count = [0]
 
         def cb(_):
             count[0] += 1
 
         if method == "cg":
-            uf, flag = spla.cg(A, rhs, rtol=tol, maxiter=maxiter, M=M, callback=cb)
+            uf, flag = spla.cg(A, rhs, rtol=tol, maxiter=int(maxiter), M=M, callback=cb)
         else:
-            uf, flag = spla.gmres(A, rhs, rtol=tol, maxiter=maxiter, M=M, callback=cb,
-                                  restart=100, callback_type="pr_norm")
+            # scipy counts restart cycles in maxiter: cap the inner iterations at maxiter
+            restart = int(min(100, maxiter))
+            uf, flag = spla.gmres(A, rhs, rtol=tol, maxiter=-(-int(maxiter) // restart), M=M,
+                                  callback=cb, restart=restart, callback_type="pr_norm")
         its = count[0]
+        info.update(preconditioner=pname, amg_levels=int(getattr(M, "levels", 0)))
         if flag != 0:
-            raise RuntimeError(f"{method} did not converge in {maxiter} iterations")
-    else:
-        raise ValueError(f"unknown solver method {method!r}; allowed: auto, direct, cg, gmres")
+            raise RuntimeError(f"{method} did not converge to tol={tol:g} in {maxiter} "
+                               f"iterations (preconditioner {pname})")
+    nb = np.linalg.norm(rhs)
+    res = np.linalg.norm(A @ uf - rhs) / nb if nb > 0 else float(np.linalg.norm(A @ uf))
+    if not np.isfinite(res) or (method == "direct" and res > 1e-6):
+        raise ValueError(f"K is singular or numerically singular on the free dofs (relative "
+                         f"residual {res:.3g} after the direct solve); check the constraints D")
     u[free] = uf
-    res = np.linalg.norm(A @ uf - rhs) / max(np.linalg.norm(rhs), 1e-300)
-    return u, {"method": method, "iterations": its, "residual": float(res),
-               "time": time.perf_counter() - t0, "free_dofs": int(free.size)}
+    info.update(iterations=int(its), residual=float(res), setup_time=setup,
+                time=time.perf_counter() - t0)
+    return u, info
 
 
 def l2_error(basis, uh, exact, elements=None) -> float:

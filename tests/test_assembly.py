@@ -116,6 +116,7 @@ def test_patch_test_structured_mesh_is_nodally_exact():
     assert r["nodal"] < 1e-11
 
 
+@pytest.mark.slow
 def test_patch_test_rate_fixed_delta():
     delta = 0.25
     e = []
@@ -125,6 +126,7 @@ def test_patch_test_rate_fixed_delta():
     assert rate >= 1.8
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("ratio", [2.0, 3.0])
 def test_patch_test_rate_delta_proportional_to_h(ratio):
     ns = (4, 8) if ratio == 2.0 else (4, 6)

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -73,12 +74,31 @@ def check_step5_sphere(tmp_path):
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
+def check_step6_corrected():
+    pytest.importorskip("gmsh")
+    rows = load("step6_corrected").main(hs=(0.3,), verbose=False)["rows"]
+    assert [r["variant"] for r in rows] == ["plain", "alali-gunzburger", "corrected"]
+    for r in rows:
+        assert np.isfinite(r["rel_diff"]) and 0 < r["rel_diff"] < 0.5
+        assert r["residual"] < 1e-8
+
+
+def check_step7_coupling(tmp_path):
+    png = tmp_path / "coupling.png"
+    out = load("step7_coupling").main(n=2, figure=png, verbose=False)
+    assert 0 < out["share"] < 1 and out["share"] <= out["assembled_share"] <= 1
+    assert np.isfinite(out["rel_to_full"]) and out["rel_full_local"] > 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
 CHECKS = {
     "step1_local": check_step1_local,
     "step2_patch": check_step2_patch,
     "step3_horizon": check_step3_horizon,
     "step4_bimaterial": check_step4_bimaterial,
     "step5_sphere": check_step5_sphere,
+    "step6_corrected": check_step6_corrected,
+    "step7_coupling": check_step7_coupling,
 }
 
 
@@ -90,6 +110,7 @@ def test_every_example_is_checked():
         assert (ROOT / "docs" / "tutorials" / f"{name}.md").is_file()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(CHECKS))
 def test_example(name, tmp_path):
     fn = CHECKS[name]

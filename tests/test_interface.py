@@ -45,9 +45,13 @@ def test_plain_variant_is_core_and_interface_form_is_nonsymmetric():
     model = nlfem.LPS(0.25, 2.0, 1.0)
     plane = nlfem.Plane(N_X, (0.5, 0, 0))
     K0 = nlfem.assemble(basis, model)
-    Kp = nlfem.assemble(basis, model, interface=plane, variant="plain")
-    assert abs(K0 - Kp).max() < 1e-13 * abs(K0).max()    # threads: round-off only
     KG = interface_matrix(basis, model, plane)
+    # two code paths: the variant hook inside assemble against the core form + the direct form
+    KA = nlfem.assemble(basis, model, interface=plane, variant="alali-gunzburger")
+    assert abs(KA - K0 - KG).max() < 1e-12 * abs(K0).max()
+    assert abs(KA - K0).max() > 1e-3 * abs(K0).max()
+    # "plain" adds nothing: its interface form is the zero matrix
+    assert interface_matrix(basis, model, plane, variant="plain").nnz == 0
     assert abs(KG - KG.T).max() > 1e-3 * abs(KG).max()
     # affine fields: L_Γδ u = 0 wherever the 2δ-ball is inside the mesh
     A = np.array([[1.0, 2, 3], [4, 5, 6], [7, 8, 10]])
@@ -74,11 +78,15 @@ def test_P2_quadratic_weak_form_against_closed_form(order, tol):
     cG = closed_LGamma(u, np.zeros((3, 1)), lam, mu).ravel()     # constant for quadratics
     F = -interface_load(basis, lambda x: np.broadcast_to(cG.reshape(3, 1, 1), x.shape),
                         variant="plain", intorder=6)
-    band = np.ones(basis.N, bool)
     F = F - (-interface_load(basis, lambda x: np.broadcast_to(cG.reshape(3, 1, 1), x.shape),
                              plane, delta=delta, intorder=6))   # keep only ∫_{Γ_δ}
+    band = np.zeros(basis.N, bool)
+    band[band_dofs(basis, plane, delta)] = True
+    # ∫_{Γ_δ} vanishes on the test functions whose support misses Γ_δ, and both sides agree there
+    assert np.abs(F[~band]).max() < 1e-14 * np.abs(F).max()
+    assert np.abs(r[~band]).max() < 1e-12 * np.abs(r).max()
     inner = boundary_distance(mesh, basis.doflocs) > 2 * delta + 0.25 * 1.01
-    assert inner.sum() > 50 and band.any()
+    assert inner.sum() > 50 and (inner & band).sum() > 20
     err = np.abs(r[inner] - F[inner]).max() / np.abs(F[inner]).max()
     assert err < tol
 
@@ -223,3 +231,37 @@ def test_scene_pipeline_runs_the_interface_variant_on_gmsh_subdomains(tmp_path):
         out[variant] = res.u_nonlocal
     diff = np.abs(out["plain"] - out["alali-gunzburger"]).max()
     assert diff > 1e-6 * np.abs(out["plain"]).max()
+
+
+def test_one_closest_point_routine_is_exact_against_brute_force():
+    """TriangleSet (KD-tree shortlist + verification) equals the minimum over all triangles."""
+    from nlfem.interface.geometry import TriangleSet, distance_to_facets, point_triangle_distance
+    mesh = box_mesh(3, jitter=0.2)
+    bf = mesh.boundary_facets()
+    tri = np.transpose(mesh.p[:, mesh.facets[:, bf]], (2, 1, 0))
+    rng = np.random.default_rng(4)
+    x = rng.uniform(-0.5, 1.5, size=(200, 3))
+    brute = np.min([point_triangle_distance(x, *(np.repeat(tri[f:f + 1, k], 200, axis=0)
+                                                 for k in range(3)))
+                    for f in range(tri.shape[0])], axis=0)
+    assert np.allclose(TriangleSet(tri).distance(x), brute, rtol=0, atol=1e-14)
+    assert np.allclose(boundary_distance(mesh, x.T), brute, rtol=0, atol=1e-14)
+    d = distance_to_facets(x.T, mesh, bf, cutoff=0.2)
+    near = brute <= 0.2
+    assert np.allclose(d[near], brute[near], atol=1e-14) and np.all(np.isinf(d[~near]))
+
+
+def test_one_band_definition():
+    """app.meshes.interface_band (from material ids) = interface.forms.band_elements."""
+    from nlfem.app import meshes
+    from nlfem.interface import band_elements
+    from nlfem.interface.geometry import FacetInterface
+    m = meshes.box_interface(4, size=(2, 1, 1), position=1.0)
+    mid = meshes.subdomain_ids(m, ["minus", "plus"])
+    plane = nlfem.Plane(N_X, (1.0, 0, 0))
+    for w in (0.2, 0.3, 0.6):
+        band = meshes.interface_band(m, mid, w)
+        assert np.array_equal(np.flatnonzero(band), band_elements(m, plane, w))
+        assert np.array_equal(np.flatnonzero(band), band_elements(m, FacetInterface(m), w))
+        # an element meets Γ_w iff one of its vertices is closer than w to x = 1
+        assert np.array_equal(band, np.abs(m.p[0, m.t] - 1.0).min(axis=0) < w)

@@ -54,10 +54,10 @@ def test_interface_band_matches_plane_distance():
     mid = meshes.subdomain_ids(m, ["minus", "plus"])
     f = meshes.interface_facets(m, mid)
     assert np.allclose(m.p[0, m.facets[:, f]], 1.0)
-    c = m.p[:, m.t].mean(axis=1)
     for delta in (0.2, 0.3):
+        # Γ_δ (one definition, as forms.band_elements): a vertex closer than δ to Γ (x = 1)
         band = meshes.interface_band(m, mid, delta)
-        assert np.array_equal(band, np.abs(c[0] - 1.0) < delta)
+        assert np.array_equal(band, np.abs(m.p[0, m.t] - 1.0).min(axis=0) < delta)
     d = meshes.distance_to_facets(np.array([[1.5], [0.5], [0.5]]), m, f)
     assert np.isclose(d[0], 0.5)
     # outside the facets laterally: distance to the square's edge

@@ -1,8 +1,11 @@
 """The ``nlfem`` command line: ``run``, ``study``, ``info`` and ``demo``.
 
-Every failure ends with exit status 1 (2 for a wrong command line) and one
-line ``nlfem: error: <message>`` on stderr; ``--debug`` shows the traceback
-instead.  ``--quiet`` silences progress output.
+Every failure ends with exit status 1 (2 for a wrong command line, 130 for
+Ctrl-C) and one line ``nlfem: error: <message>`` on stderr; ``--debug`` shows the
+traceback instead.  ``run`` and ``study`` refuse to overwrite existing result
+files unless ``--force`` is given (checked before solving), and write every file
+atomically (temporary name, then rename), so an interrupted run leaves no
+half-written file.  ``--quiet`` silences progress output.
 """
 from __future__ import annotations
 
@@ -50,6 +53,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder (default: the scene's output.directory)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene field, e.g. --set mesh.n=4 (repeatable)")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite existing result files (default: refuse before solving)")
+    p.add_argument("--distributed", action="store_true",
+                   help="assemble and solve with PETSc on the MPI ranks (the default under "
+                        "mpiexec with more than one rank; needs petsc4py, see docs/install.md)")
     _common(p, suppress=True)
 
     p = sub.add_parser("study", help="convergence study over horizons: tables and plots",
@@ -67,6 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder (default: the scene's output.directory)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene field, e.g. --set mesh.element=P2 (repeatable)")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite existing study files (default: refuse before solving)")
     _common(p, suppress=True)
 
     p = sub.add_parser("info", help="mesh size, quality, subdomains and the cost of delta",
@@ -108,7 +118,22 @@ def _cmd_run(args) -> int:
     from .study import run
 
     scene = load_scene(args.scene, args.overrides)
-    res = run(scene, out_dir=args.out, progress=not args.quiet)
+    from ..distributed.run import under_mpi  # (imports neither mpi4py nor petsc4py)
+
+    if args.distributed or under_mpi():
+        from ..distributed.run import rank_table, run as run_distributed
+
+        res = run_distributed(scene, out_dir=args.out, progress=not args.quiet,
+                              force=args.force)
+        if res is None:                  # ranks other than 0 print nothing
+            return 0
+        _print_summary(res.summary, title=scene.title or str(args.scene))
+        print(f"  per rank ({res.summary['distributed']['ranks']} ranks):")
+        print(rank_table(res.summary["distributed"]["per_rank"]))
+        for f in res.files:
+            print(f"wrote {f}")
+        return 0
+    res = run(scene, out_dir=args.out, progress=not args.quiet, force=args.force)
     _print_summary(res.summary, title=scene.title or str(args.scene))
     for f in res.files:
         print(f"wrote {f}")
@@ -121,7 +146,7 @@ def _cmd_study(args) -> int:
 
     scene = load_scene(args.scene, args.overrides)
     res = study(scene, args.delta, out_dir=args.out, progress=not args.quiet,
-                refine=False if args.fixed_mesh else None)
+                refine=False if args.fixed_mesh else None, force=args.force)
     print(study_markdown(res))
     for f in res.files:
         print(f"wrote {f}")
@@ -155,9 +180,11 @@ def _cmd_info(args) -> int:
         if not d > 0:
             raise ValueError(f"--delta: every horizon must be > 0, got {d!r}")
     costs = [cost_estimate(mesh, d, element, dilatation) for d in deltas]
+    coupling = _coupling_info(scene, mesh, element, deltas[0]) if path.suffix == ".toml" \
+        else None
     if args.json:
-        print(json.dumps({"file": str(path), **info, "element": element, "cost": costs},
-                         indent=2))
+        print(json.dumps({"file": str(path), **info, "element": element, "cost": costs,
+                          "coupling": coupling}, indent=2))
         return 0
     print(f"mesh: {path}")
     print(f"  vertices {info['nverts']}, tetrahedra {info['nelems']}, "
@@ -174,12 +201,38 @@ def _cmd_info(args) -> int:
           f"{'with' if dilatation else 'without'} the dilatation form; estimates before "
           "assembly):")
     print(f"  {'delta':>10} {'delta/h':>8} {'ndofs':>9} {'nnz/row':>9} {'nnz(K)':>12} "
-          f"{'memory':>10} {'local nnz':>12}")
+          f"{'memory':>10} {'asm peak':>10} {'local nnz':>12}")
     for c in costs:
         print(f"  {c['delta']:>10.4g} {c['delta_over_h']:>8.2f} {c['ndofs']:>9d} "
               f"{c['nnz_per_row']:>9.0f} {c['nnz_estimate']:>12.3g} "
-              f"{c['memory_mib']:>7.1f} MiB {c['nnz_local']:>12.3g}")
+              f"{c['memory_mib']:>7.1f} MiB {c['assembly_peak_mib']:>6.0f} MiB "
+              f"{c['nnz_local']:>12.3g}")
+    if coupling is not None:
+        print(f"coupling region {coupling['region']} (delta = {coupling['delta']:.4g}):")
+        print(f"  {coupling['nonlocal_share']:.1%} of the elements nonlocal "
+              f"({coupling['nonlocal_rows']} of {coupling['scalar_dofs']} nodes' rows)")
+        print(f"  predicted nonlocal assembly cost: {coupling['assembled_share']:.1%} of the "
+              f"fully nonlocal ({coupling['assembled_elements']} elements' outer points)")
     return 0
+
+
+def _coupling_info(scene, mesh, element: str, delta: float):
+    """Share of ``scene.model.region`` and its predicted nonlocal cost (None without a region)."""
+    if scene.model.region is None:
+        return None
+    from ..coupling import plan
+    from ..core.model import LPS
+    from .study import coupling_region, make_basis
+
+    basis = make_basis(mesh, element)
+    region = coupling_region(scene, mesh, delta, None)
+    pl = plan(basis, LPS(delta, 1.0, 1.0), region)
+    return {"region": {scene.model.region[0]: scene.model.region[1]
+                       if not isinstance(scene.model.region[1], tuple)
+                       else list(scene.model.region[1])},
+            "delta": delta, "nonlocal_share": pl.share, "assembled_share": pl.outer_share,
+            "assembled_elements": int(pl.outer_elements.size),
+            "nonlocal_rows": int(pl.nonlocal_rows.size), "scalar_dofs": int(basis.N // 3)}
 
 
 def _vec(v) -> str:
@@ -288,8 +341,13 @@ def main(argv=None) -> int:
         msg = " ".join(str(msg).split()) or type(err).__name__
         print(f"nlfem: error: {msg}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:  # pragma: no cover
-        print("nlfem: error: interrupted", file=sys.stderr)
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        # a progress bar may hold the current line: start a new one
+        print(("" if args.quiet else "\n")
+              + "nlfem: error: interrupted (Ctrl-C); no partial result files were left",
+              file=sys.stderr)
         return 130
 
 

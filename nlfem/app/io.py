@@ -3,11 +3,17 @@
 Everything goes through meshio, so any format meshio reads can be a mesh
 (Gmsh ``.msh``, ``.vtu``, ``.xdmf``, ``.mesh``, ...) and the results open in
 ParaView directly.
+
+Every file is written atomically (:func:`atomic_path`): to a temporary name in
+the same folder, renamed over the target only when complete, and removed on any
+error or Ctrl-C, so a result file on disk is always whole.
 """
 from __future__ import annotations
 
 import json
 import math
+import os
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -17,9 +23,39 @@ from .meshes import (edge_lengths, element_volumes, from_meshio, mesh_size, radi
                      to_meshio)
 
 __all__ = ["read_mesh", "write_mesh", "write_results", "write_xdmf", "write_summary", "mesh_info",
-           "cost_estimate", "local_nnz", "vertex_values", "RESULT_FORMATS"]
+           "cost_estimate", "local_nnz", "vertex_values", "atomic_path", "check_outputs",
+           "RESULT_FORMATS"]
 
 RESULT_FORMATS = ("vtu", "xdmf")
+
+
+@contextmanager
+def atomic_path(path):
+    """Yield a temporary path next to ``path``; rename it to ``path`` when the block succeeds.
+
+    The temporary name ``.NAME.tmp-PID.SUFFIX`` keeps the suffix (meshio picks the
+    format by it).  On any exception, ``KeyboardInterrupt`` included, the
+    temporary file is deleted and ``path`` is left as it was.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def check_outputs(paths, force: bool) -> None:
+    """Raise ``FileExistsError`` naming the first existing file of ``paths`` unless ``force``."""
+    if force:
+        return
+    for p in paths:
+        if Path(p).exists():
+            raise FileExistsError(f"output file {p} exists; use --force to overwrite it "
+                                  "(or choose another --out or output.name)")
 
 
 def read_mesh(path) -> MeshTet:
@@ -101,10 +137,11 @@ def write_mesh(path, mesh: MeshTet) -> Path:
     if key == "gmsh:physical":
         cell["gmsh:geometrical"] = tag
     m = to_meshio(mesh, cell_data=cell, field_data=field)
-    if path.suffix == ".msh":
-        m.write(path, file_format="gmsh22", binary=False)
-    else:
-        m.write(path)
+    with atomic_path(path) as tmp:
+        if path.suffix == ".msh":
+            m.write(tmp, file_format="gmsh22", binary=False)
+        else:
+            m.write(tmp)
     return path
 
 
@@ -132,12 +169,11 @@ def write_results(path, mesh: MeshTet, point_data: dict, cell_data: dict) -> Pat
     if fmt not in RESULT_FORMATS:
         raise ValueError(f"result format must be one of {', '.join(RESULT_FORMATS)}, "
                          f"got {path.suffix!r} ({path})")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    m = to_meshio(mesh, point_data=point_data, cell_data=cell_data)
     if fmt == "xdmf":
-        write_xdmf(path, mesh, point_data, cell_data)
-    else:
-        m.write(path)
+        return write_xdmf(path, mesh, point_data, cell_data)
+    m = to_meshio(mesh, point_data=point_data, cell_data=cell_data)
+    with atomic_path(path) as tmp:
+        m.write(tmp)
     return path
 
 
@@ -180,7 +216,8 @@ def write_xdmf(path, mesh: MeshTet, point_data: dict, cell_data: dict) -> Path:
             parts += [f'<Attribute Name="{name}" AttributeType="{atype}" Center="{center}">',
                       _xml_item(arr), "</Attribute>"]
     parts += ["</Grid>", "</Domain>", "</Xdmf>"]
-    path.write_text("\n".join(parts) + "\n")
+    with atomic_path(path) as tmp:
+        tmp.write_text("\n".join(parts) + "\n")
     return path
 
 
@@ -206,9 +243,15 @@ def _jsonable(obj):
 def write_summary(path, summary: dict) -> Path:
     """Write ``summary`` as indented JSON (numpy values converted, NaN → null)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
+    text = json.dumps(_jsonable(summary), indent=2) + "\n"
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
     return path
+
+
+#: memory model of the assembly (see :func:`cost_estimate`): bytes per nonzero of K and a base
+ASSEMBLY_BYTES_PER_NNZ = 18.5
+ASSEMBLY_BASE_MIB = 40.0
 
 
 def cost_estimate(mesh: MeshTet, delta: float, element: str = "P1", dilatation: bool = True,
@@ -239,7 +282,14 @@ def cost_estimate(mesh: MeshTet, delta: float, element: str = "P1", dilatation: 
     dict
         ``delta``, ``delta_over_h``, ``ndofs``, ``nnz_per_row``,
         ``nnz_estimate``, ``memory_mib`` (CSR storage of K: 12 bytes per
-        nonzero) and ``nnz_local`` (the local stiffness matrix, for comparison).
+        nonzero), ``assembly_peak_mib`` (the predicted rise of the resident
+        memory while :func:`nlfem.assemble` runs on 2 threads: about
+        ``ASSEMBLY_BYTES_PER_NNZ`` bytes per nonzero — the CSR arrays, the block
+        pattern's 14 % of pattern entries no bond reaches, the rows two threads
+        share and the reach sets — plus ``ASSEMBLY_BASE_MIB``; fitted to
+        ``benchmarks/bench_assembly.py scale``, where the table compares it with
+        the measured peak) and ``nnz_local`` (the local stiffness matrix, for
+        comparison).
     """
     from scipy.spatial import cKDTree
 
@@ -264,6 +314,7 @@ def cost_estimate(mesh: MeshTet, delta: float, element: str = "P1", dilatation: 
         "nnz_per_row": float(per_row),
         "nnz_estimate": float(nnz),
         "memory_mib": float(nnz * 12 / 2 ** 20),
+        "assembly_peak_mib": float(nnz * ASSEMBLY_BYTES_PER_NNZ / 2 ** 20 + ASSEMBLY_BASE_MIB),
         "nnz_local": float(local_nnz(mesh, element)),
     }
 

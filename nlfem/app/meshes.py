@@ -28,8 +28,8 @@ from typing import Sequence
 import numpy as np
 from skfem import MeshTet
 
-from ..interface.geometry import point_triangle_distance
-from ..core.mesh import element_volumes
+from ..interface.geometry import distance_to_facets
+from ..core.mesh import check_mesh, element_volumes
 
 __all__ = ["box", "box_with_layer", "perturbed", "box_interface", "sphere_inclusion", "from_meshio", "to_meshio",
            "mesh_size", "edge_lengths", "element_volumes", "radius_ratio",
@@ -37,6 +37,8 @@ __all__ = ["box", "box_with_layer", "perturbed", "box_interface", "sphere_inclus
            "box_face_elements", "AXES", "BOX_FACES"]
 
 AXES = {"x": 0, "y": 1, "z": 2}
+#: the largest mesh the box generators build (a guard against typos such as n = 10**6)
+MAX_TETRAHEDRA = 20_000_000
 BOX_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 
 
@@ -74,6 +76,17 @@ def _cells(n, size: np.ndarray, name: str = "n") -> np.ndarray:
     return counts
 
 
+def _check_size(axes, pad: int) -> None:
+    """Refuse tensor grids of more than :data:`MAX_TETRAHEDRA` tetrahedra (one-line message)."""
+    cells = [len(a) - 1 for a in axes]
+    ntet = 6 * int(np.prod(cells))
+    if ntet > MAX_TETRAHEDRA:
+        raise ValueError(f"the box would have {ntet:,} tetrahedra ({' x '.join(map(str, cells))} "
+                         f"cells{f', including {pad} cells of padding per side' if pad else ''}), "
+                         f"more than the {MAX_TETRAHEDRA:,} the generators build; use fewer "
+                         "cells, a smaller horizon or a thinner layer")
+
+
 # --------------------------------------------------------------------------- generators
 def box(n=8, size=1.0, origin=0.0, pad=0, jitter=0.0) -> MeshTet:
     """The box ``origin + [0, size]`` meshed by :meth:`MeshTet.init_tensor`.
@@ -92,8 +105,9 @@ def box(n=8, size=1.0, origin=0.0, pad=0, jitter=0.0) -> MeshTet:
         layer outside the body).  With ``pad > 0`` the mesh has the
         subdomains ``"body"`` (the box) and ``"layer"`` (the padding).
     jitter
-        Move interior vertices randomly by up to ``jitter · h`` (see
-        :func:`perturbed`; 0 keeps the uniform mesh).
+        Move interior vertices randomly by up to ``jitter · h`` per coordinate
+        (see :func:`perturbed`; 0 keeps the uniform mesh).  At most 0.25: from
+        0.3 on, some tetrahedra of the grid fold over (``check_mesh`` rejects them).
 
     Returns
     -------
@@ -115,8 +129,10 @@ def box(n=8, size=1.0, origin=0.0, pad=0, jitter=0.0) -> MeshTet:
     axes = [np.linspace(origin[i] - pad * h[i], origin[i] + size[i] + pad * h[i],
                         counts[i] + 2 * pad + 1) for i in range(3)]
     if not (isinstance(jitter, (int, float)) and not isinstance(jitter, bool)
-            and 0.0 <= jitter <= 0.3):
-        raise ValueError(f"jitter must be a number in [0, 0.3] (a fraction of h), got {jitter!r}")
+            and 0.0 <= jitter <= 0.25):
+        raise ValueError(f"jitter must be a number in [0, 0.25] (a fraction of h; larger moves can "
+                         f"fold the tetrahedra of the grid), got {jitter!r}")
+    _check_size(axes, pad)
     mesh = MeshTet.init_tensor(*axes)
     if pad > 0:
         c = mesh.p[:, mesh.t].mean(axis=1)
@@ -217,6 +233,7 @@ def box_interface(n=8, size=(2.0, 1.0, 1.0), origin=0.0, axis="x", position=None
     n_hi = max(1, int(round((hi - position) / h)))
     axes[k] = np.concatenate([np.linspace(lo, position, n_lo + 1),
                               np.linspace(position, hi, n_hi + 1)[1:]])
+    _check_size(axes, 0)
     mesh = MeshTet.init_tensor(*axes)
     centroid = mesh.p[:, mesh.t].mean(axis=1)
     below = np.nonzero(centroid[k] < position)[0]
@@ -415,7 +432,7 @@ def from_meshio(m, name: str = "mesh") -> MeshTet:
     remap = np.full(p.shape[0], -1, dtype=np.int64)
     remap[used] = np.arange(used.size)
     mesh = MeshTet(np.ascontiguousarray(p[used].T), np.ascontiguousarray(remap[t]))
-    _check_volumes(mesh, name)
+    check_mesh(mesh, name, connected=True)
     if subdomains:
         mesh = mesh.with_subdomains(subdomains)
     if tri_tags is not None:
@@ -448,15 +465,6 @@ def _facet_sets(mesh: MeshTet, tri: np.ndarray, tags: np.ndarray, names: dict) -
 def _facet_keys(f: np.ndarray, nv: int) -> np.ndarray:
     f = f.astype(np.int64)
     return (f[0] * nv + f[1]) * nv + f[2]
-
-
-def _check_volumes(mesh: MeshTet, name: str) -> None:
-    vol = element_volumes(mesh)
-    scale = max(np.ptp(mesh.p, axis=1).max(), 1e-300) ** 3
-    bad = np.nonzero(vol <= 1e-14 * scale)[0]
-    if bad.size:
-        raise ValueError(f"{name}: {bad.size} degenerate (zero-volume) tetrahedra, "
-                         f"e.g. element {int(bad[0])}")
 
 
 def to_meshio(mesh: MeshTet, point_data=None, cell_data=None, field_data=None):
@@ -528,53 +536,20 @@ def interface_facets(mesh: MeshTet, material_id: np.ndarray) -> np.ndarray:
     return np.nonzero(diff)[0]
 
 
-def distance_to_facets(points: np.ndarray, mesh: MeshTet, facets: np.ndarray,
-                       cutoff: float | None = None) -> np.ndarray:
-    """Exact distance of ``points`` (shape ``(3, N)``) to the union of ``facets``.
-
-    With ``cutoff``, distances larger than it are only known to be larger and
-    are returned as ``inf`` (much faster: a k-d tree prunes the candidates).
-    """
-    from scipy.spatial import cKDTree
-
-    points = np.asarray(points, dtype=float)
-    n = points.shape[1]
-    out = np.full(n, np.inf)
-    if len(facets) == 0 or n == 0:
-        return out
-    tri = mesh.p[:, mesh.facets[:, facets]]  # (3, 3, nf)
-    centres = tri.mean(axis=1).T
-    radius = np.linalg.norm(tri - centres.T[:, None, :], axis=0).max()
-    tree = cKDTree(centres)
-    if cutoff is None:
-        cutoff = np.inf
-        cand = [np.arange(len(facets))] * n
-    else:
-        cand = tree.query_ball_point(points.T, cutoff + radius)
-    rows = np.repeat(np.arange(n), [len(c) for c in cand])
-    if rows.size == 0:
-        return out
-    cols = np.concatenate([np.asarray(c, dtype=np.int64) for c in cand])
-    for start in range(0, rows.size, 200_000):
-        r, c = rows[start:start + 200_000], cols[start:start + 200_000]
-        d = point_triangle_distance(points[:, r].T, tri[:, 0, c].T, tri[:, 1, c].T,
-                                     tri[:, 2, c].T)
-        np.minimum.at(out, r, d)
-    out[out > cutoff] = np.inf
-    return out
-
-
 def interface_band(mesh: MeshTet, material_id: np.ndarray, delta: float) -> np.ndarray:
-    """Γ_δ membership of elements: centroid closer than δ to the interface.
+    """Γ_δ membership of elements: the elements that meet ``Γ_δ = {x : dist(x, Γ) < δ}``.
 
     The interface Γ is the set of facets between elements of different
-    material ids (:func:`interface_facets`); Γ_δ = {x : dist(x, Γ) < δ}
-    (paper, §5.2).  Returns a boolean array of shape ``(nelems,)``; all False
-    when there is no interface.
+    material ids (:func:`interface_facets`; paper §5.2).  An element meets Γ_δ
+    when one of its vertices is closer than δ to Γ; on a mesh that conforms to
+    Γ this is exactly :func:`nlfem.interface.forms.band_elements` (the one
+    definition of the band's elements, used by the interface forms).  Returns a
+    boolean array of shape ``(nelems,)``; all False when there is no interface.
+    Distances come from :func:`nlfem.interface.geometry.distance_to_facets`.
     """
     facets = interface_facets(mesh, material_id)
-    centroid = mesh.p[:, mesh.t].mean(axis=1)
-    return distance_to_facets(centroid, mesh, facets, cutoff=delta) < delta
+    d = distance_to_facets(mesh.p, mesh, facets, cutoff=delta)
+    return d[mesh.t].min(axis=0) < delta
 
 
 def box_face_elements(mesh: MeshTet, face: str, width: float) -> np.ndarray:

@@ -20,7 +20,9 @@ A scene is a TOML file (or the equivalent Python dict) with these tables::
     # delta = 0.25                              # or an absolute δ
 
     [model]
-    variant = "plain"                           # plain LPS (interface variants: later)
+    variant = "plain"                           # plain LPS, or an interface variant (alali-gunzburger)
+    # region = { near_interface = 0.3 }         # coupling: nonlocal only there (or "2delta");
+    #   { subdomains = ["inclusion"] } | { box = [x0, y0, z0, x1, y1, z1] }; local FE elsewhere
 
     [constraints]                               # the volume-constraint layer
     layer = 2.0                                 # width in units of δ
@@ -137,9 +139,9 @@ GENERATORS: dict[str, dict[str, str]] = {
 }
 ELEMENTS = ("P1", "P2")
 VARIANTS = ("plain",)
-FUTURE_VARIANTS = ("natural", "interface")
 STRATEGIES = ("rays", "indicator")
 SOLVERS = ("auto", "direct", "cg", "gmres")
+MAX_LAYER = 10.0     # constraints.layer (units of δ): wider layers only inflate the padded mesh
 FORMATS = ("vtu", "xdmf")
 FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 TABLES = ("title", "mesh", "materials", "horizon", "model", "constraints", "load",
@@ -199,6 +201,9 @@ class ModelSpec:
     """The nonlocal model: ``variant`` "plain" is the LPS operator of eqs. Ldel_s_2, Ldel_d_2."""
 
     variant: str = "plain"
+    #: where the nonlocal model is used (:mod:`nlfem.coupling`): None (everywhere),
+    #: ("near_interface", r) with r a length or "<k>delta", ("subdomains", names), ("box", 6 numbers)
+    region: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -472,20 +477,54 @@ def available_variants() -> tuple:
     """Model variants this installation can assemble (``nlfem.interface.VARIANTS``)."""
     try:
         from ..interface.forms import VARIANTS as iv
+        from ..core.assembly import variants as registered   # includes "corrected"
     except ImportError:
         return VARIANTS
-    return tuple(dict.fromkeys(VARIANTS + tuple(iv)))
+    return tuple(dict.fromkeys(VARIANTS + tuple(iv) + tuple(registered())))
 
 
 def _parse_model(tbl: dict) -> ModelSpec:
     w = "model"
-    _no_extra(tbl, ("variant",), w)
-    v = tbl.get("variant", "plain")
+    _no_extra(tbl, ("variant", "region"), w)
     allowed = available_variants()
-    if isinstance(v, str) and v in FUTURE_VARIANTS and v not in allowed:
-        raise SceneError(f"model.variant: {v!r} is not yet available in this version of nlfem; "
-                         f"allowed now: {', '.join(allowed)}")
-    return ModelSpec(variant=_string(tbl, "variant", w, allowed, default="plain"))
+    return ModelSpec(variant=_string(tbl, "variant", w, allowed, default="plain"),
+                     region=_parse_region(tbl["region"]) if "region" in tbl else None)
+
+
+REGION_KINDS = ("near_interface", "subdomains", "box")
+
+
+def _parse_region(v) -> tuple:
+    """``model.region``: one of ``near_interface``, ``subdomains``, ``box`` (see ModelSpec)."""
+    f = "model.region"
+    if not isinstance(v, Mapping) or len(v) != 1 or next(iter(v)) not in REGION_KINDS:
+        raise _fail(f, v, "expected a table with one key: near_interface = r (a length or "
+                    "'2delta'), subdomains = [names] or box = [x0, y0, z0, x1, y1, z1]")
+    kind, val = next(iter(v.items()))
+    if kind == "near_interface":
+        if isinstance(val, str):
+            k = val.strip()[:-5] if val.strip().endswith("delta") else None
+            try:
+                kv = float(k) if k not in (None, "") else (1.0 if k == "" else None)
+            except ValueError:
+                kv = None
+            if kv is None or not math.isfinite(kv) or kv <= 0:
+                raise _fail(f"{f}.near_interface", val, "expected a length > 0 or '<k>delta' "
+                            "with k > 0, e.g. '2delta'")
+            return (kind, f"{kv:g}delta")
+        if not _is_number(val) or not math.isfinite(val) or val <= 0:
+            raise _fail(f"{f}.near_interface", val, "expected a length > 0 or '<k>delta'")
+        return (kind, float(val))
+    if kind == "subdomains":
+        if not isinstance(val, list) or not val or not all(isinstance(n, str) for n in val):
+            raise _fail(f"{f}.subdomains", val, "expected a non-empty list of subdomain names")
+        return (kind, tuple(dict.fromkeys(val)))
+    if (not isinstance(val, list) or len(val) != 6 or not all(_is_number(x) for x in val)
+            or not all(math.isfinite(x) for x in val)):
+        raise _fail(f"{f}.box", val, "expected 6 finite numbers [x0, y0, z0, x1, y1, z1]")
+    if not all(val[i] < val[i + 3] for i in range(3)):
+        raise _fail(f"{f}.box", val, "expected x0 < x1, y0 < y1, z0 < z1", "empty box")
+    return (kind, tuple(float(x) for x in val))
 
 
 def _parse_load(tbl: dict) -> Load:
@@ -505,6 +544,9 @@ def _parse_constraints(tbl: dict, load: Load) -> Constraints:
     w = "constraints"
     _no_extra(tbl, ("layer", "where", "subdomain", "value"), w)
     layer = _number(tbl, "layer", w, positive=True, default=2.0)
+    if layer > MAX_LAYER:
+        raise _fail("constraints.layer", tbl["layer"], f"must be <= {MAX_LAYER:g} (in units of "
+                    "delta; 2 is enough for the patch test)")
     if "where" in tbl and "subdomain" in tbl:
         raise SceneError("constraints: give either constraints.where (boundary or box faces) "
                          "or constraints.subdomain (a subdomain name), not both")
@@ -725,7 +767,9 @@ def scene_to_dict(scene: Scene) -> dict:
                  **{k: list(v) if isinstance(v, tuple) else v for k, v in scene.mesh.params}},
         "materials": {m.name: {"lam": m.lam, "mu": m.mu} for m in scene.materials},
         "horizon": {"delta": scene.horizon.delta, "delta_over_h": scene.horizon.delta_over_h},
-        "model": {"variant": scene.model.variant},
+        "model": {"variant": scene.model.variant, "region": None if scene.model.region is None
+                  else {scene.model.region[0]: list(scene.model.region[1])
+                        if isinstance(scene.model.region[1], tuple) else scene.model.region[1]}},
         "constraints": {"layer": c.layer, "where": list(c.where) if isinstance(c.where, tuple)
                         else c.where, "subdomain": c.subdomain,
                         "value": dict(c.value) if (isinstance(c.value, tuple) and c.value

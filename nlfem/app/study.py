@@ -26,7 +26,9 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import meshes
-from .io import read_mesh, vertex_values, write_results, write_summary
+from .. import solve as _solve
+from ..core.assembly import assemble as _assemble
+from .io import atomic_path, check_outputs, read_mesh, vertex_values, write_results, write_summary
 from .scene import MANUFACTURED, Scene, SceneError, scene_to_dict
 
 __all__ = ["build_mesh", "material_fields", "make_basis", "constrained_dofs",
@@ -58,19 +60,6 @@ class Progress:
         self.times[key] = self.times.get(key, 0.0) + dt
         if self.enabled:
             print(f"nlfem: {text}: {dt:.2f} s", file=self.stream, flush=True)
-
-
-def _core():
-    """The core library pieces (nlfem.assemble and nlfem.solve), imported late."""
-    try:
-        from ..core.assembly import assemble
-        from .. import solve as solve_mod
-        fns = (solve_mod.layer_dofs, solve_mod.body_force, solve_mod.local_stiffness,
-               solve_mod.solve)
-    except (ImportError, AttributeError) as err:
-        raise RuntimeError("this nlfem build lacks the nonlocal assembler or solver "
-                           f"(nlfem.core.assembly / nlfem.solve): {err}") from None
-    return (assemble,) + fns
 
 
 # --------------------------------------------------------------------------- set-up
@@ -183,8 +172,7 @@ def constrained_dofs(scene: Scene, basis, delta: float) -> dict[str, np.ndarray]
                              f"{c.subdomain!r}; its subdomains: {', '.join(sorted(subs)) or 'none'}")
         return {c.subdomain: np.unique(basis.element_dofs[:, subs[c.subdomain]])}
     if c.where == "boundary":
-        layer_dofs = _core()[1]
-        return {"boundary": np.unique(np.asarray(layer_dofs(basis, width)))}
+        return {"boundary": np.unique(np.asarray(_solve.layer_dofs(basis, width)))}
     out = {}
     for face in c.where:
         elems = meshes.box_face_elements(mesh, face, width)
@@ -263,6 +251,43 @@ class RunResult:
     constrained: np.ndarray
     summary: dict
     files: list = field(default_factory=list)
+    nonlocal_region: np.ndarray | None = None   # element mask of the coupling region (if any)
+
+
+def coupling_region(scene: Scene, mesh, delta: float, D: np.ndarray):
+    """The :class:`nlfem.coupling.Region` of ``scene.model.region`` on ``mesh`` (None if unset).
+
+    ``near_interface`` uses Γ = the facets between the mesh's two subdomains; the
+    region carries the prescribed dofs ``D`` so that assembly checks that every
+    free nonlocal row has its volume constraint.
+    """
+    spec = scene.model.region
+    if spec is None:
+        return None
+    from .. import coupling
+
+    kind, val = spec
+    if kind == "near_interface":
+        if len(mesh.subdomains or {}) != 2:
+            raise SceneError("model.region.near_interface needs a mesh with exactly two "
+                             f"subdomains (Γ between them); this mesh has "
+                             f"{len(mesh.subdomains or {})}")
+        from ..interface.geometry import FacetInterface
+
+        r = float(val[:-5]) * delta if isinstance(val, str) else float(val)
+        where = coupling.Near(FacetInterface(mesh), r)
+    elif kind == "subdomains":
+        subs = mesh.subdomains or {}
+        bad = [n for n in val if n not in subs]
+        if bad:
+            raise SceneError(f"model.region.subdomains: unknown subdomain(s) {', '.join(bad)}; "
+                             f"the mesh has: {', '.join(sorted(subs)) or 'none'}")
+        where = np.zeros(mesh.t.shape[1], dtype=bool)
+        for n in val:
+            where[np.asarray(subs[n])] = True
+    else:
+        where = coupling.Box(val[:3], val[3:])
+    return coupling.Region(where, constrained=D)
 
 
 def _nnz(A) -> int:
@@ -278,7 +303,7 @@ def _info_dict(info) -> dict:
 
 
 def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
-        mesh=None) -> RunResult:
+        mesh=None, force: bool = True) -> RunResult:
     """Solve a scene: nonlocal (LPS) and local elasticity on the same mesh and constraints.
 
     Parameters
@@ -293,6 +318,11 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
         Write the result files (``scene.output.formats``) and the JSON summary.
     mesh
         Use this mesh instead of building it from the scene.
+    force
+        Overwrite existing result files; with ``force=False`` an existing output
+        is a ``FileExistsError`` raised *before* anything is computed.  Files are
+        written atomically (:func:`nlfem.app.io.atomic_path`), so an interrupted
+        run leaves no half-written file.
 
     Returns
     -------
@@ -300,7 +330,10 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
         With ``summary`` holding errors (L² against the exact solution where
         there is one, and nonlocal − local), nnz, dofs, iterations and times.
     """
-    assemble, _, body_force, local_stiffness, solve = _core()
+    assemble, body_force = _assemble, _solve.body_force
+    local_stiffness, solve = _solve.local_stiffness, _solve.solve
+    if write:
+        check_outputs(output_paths(scene, out_dir), force)
     prog = Progress(progress)
     if mesh is None:
         with prog.step("mesh", "building the mesh"):
@@ -343,6 +376,17 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
         if bfun is not None:
             f_nl = np.asarray(interface_load(basis, bfun, gamma_i, delta=delta,
                                              variant=scene.model.variant))
+    region = coupling_region(scene, mesh, delta, D)
+    coupling_info = None
+    if region is not None:           # local–nonlocal coupling (splice): non-symmetric
+        from ..coupling import plan
+
+        pl = plan(basis, model, region)
+        coupling_info = {"region": scene_to_dict(scene)["model"]["region"],
+                         "nonlocal_share": pl.share, "assembled_share": pl.outer_share,
+                         "nonlocal_rows": int(pl.nonlocal_rows.size)}
+        options.update(region=region)
+        symmetric = False
     with prog.step("assemble", f"assembling the nonlocal matrix (delta = {delta:.4g}, "
                    f"{scene.quadrature.strategy})"):
         K = assemble(basis, model, strategy=scene.quadrature.strategy, progress=progress,
@@ -392,12 +436,14 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
         "solver": {"nonlocal": _info_dict(info_nl), "local": _info_dict(info_loc)},
         "errors": errors,
         "gamma_delta_elements": int(gamma.sum()) if gamma is not None else 0,
+        "coupling": coupling_info,
         "times": dict(prog.times),
         "files": [],
     }
     result = RunResult(scene=scene, mesh=mesh, basis=basis, delta=delta, h=h, u_nonlocal=u_nl,
                        u_local=u_loc, material_id=mid, gamma_delta=gamma,
-                       constrained=constrained_v, summary=summary)
+                       constrained=constrained_v, summary=summary,
+                       nonlocal_region=None if region is None else pl.region_elements)
     if write:
         out = Path(out_dir if out_dir is not None else scene.output.directory)
         with prog.step("write", "writing results"):
@@ -407,6 +453,15 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
             p = write_summary(out / f"{scene.output.name}.json", summary)
             result.files.append(p)
     return result
+
+
+def output_paths(scene: Scene, out_dir=None) -> list[Path]:
+    """The files :func:`run` writes for ``scene`` (results per format, then the JSON summary)."""
+    out = Path(out_dir if out_dir is not None else scene.output.directory)
+    paths = [out / f"{scene.output.name}.{fmt}" for fmt in scene.output.formats]
+    if scene.output.summary:
+        paths.append(out / f"{scene.output.name}.json")
+    return paths
 
 
 def result_fields(result: RunResult) -> tuple[dict, dict]:
@@ -424,6 +479,8 @@ def result_fields(result: RunResult) -> tuple[dict, dict]:
     cdata = {"material_id": result.material_id.astype(np.int32)}
     if result.gamma_delta is not None:
         cdata["gamma_delta"] = result.gamma_delta.astype(np.int32)
+    if result.nonlocal_region is not None:
+        cdata["nonlocal_region"] = result.nonlocal_region.astype(np.int32)
     return pdata, cdata
 
 
@@ -493,7 +550,7 @@ COLUMNS = ("delta", "h", "delta_over_h", "nelems", "ndofs", "nnz", "err_nonlocal
 
 
 def study(scene: Scene, deltas: Sequence[float], out_dir=None, progress: bool = True,
-          refine: bool | None = None, write: bool = True) -> StudyResult:
+          refine: bool | None = None, write: bool = True, force: bool = True) -> StudyResult:
     """A convergence study over horizons ``deltas``.
 
     Parameters
@@ -512,6 +569,9 @@ def study(scene: Scene, deltas: Sequence[float], out_dir=None, progress: bool = 
         ``delta_over_h`` and a built-in mesh).
     write
         Write ``NAME_study.md``, ``NAME_study.csv`` and ``NAME_study.png``.
+    force
+        Overwrite existing study files (otherwise ``FileExistsError`` before any
+        point is solved).
 
     Returns
     -------
@@ -533,6 +593,10 @@ def study(scene: Scene, deltas: Sequence[float], out_dir=None, progress: bool = 
     if refine and not can_refine:
         raise SceneError("study: refining the mesh with delta needs horizon.delta_over_h and a "
                          "built-in mesh generator")
+    if write:
+        out = Path(out_dir if out_dir is not None else scene.output.directory)
+        stem = f"{scene.output.name}_study"
+        check_outputs([out / f"{stem}.{ext}" for ext in ("md", "csv", "png")], force)
     rows = []
     bar = tqdm(list(deltas), desc="study", disable=not progress, file=sys.stderr)
     for d in bar:
@@ -602,15 +666,17 @@ def write_study(result: StudyResult, out_dir) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     stem = f"{result.scene.output.name}_study"
     md = out / f"{stem}.md"
-    md.write_text(study_markdown(result))
+    with atomic_path(md) as tmp:
+        tmp.write_text(study_markdown(result))
     cs = out / f"{stem}.csv"
-    with open(cs, "w", newline="") as fh:
+    with atomic_path(cs) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(COLUMNS)
         for r in result.rows:
             w.writerow(["" if r.get(c) is None else r.get(c) for c in COLUMNS])
     png = out / f"{stem}.png"
-    plot_study(result, png)
+    with atomic_path(png) as tmp:
+        plot_study(result, tmp)
     return [md, cs, png]
 
 

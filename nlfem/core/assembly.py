@@ -32,6 +32,7 @@ Where the work happens
 """
 from __future__ import annotations
 
+import warnings
 import weakref
 from dataclasses import dataclass
 
@@ -41,7 +42,7 @@ import scipy.sparse as sp
 from . import kernels as _kernels
 from .model import LPS, ball_volume, coefficient_at_points, coefficient_at_vertices, \
     coefficient_per_element, validate_on_mesh
-from .mesh import barycentric_maps, check_mesh, element_volumes, face_neighbours, mesh_size
+from .mesh import barycentric_maps, check_mesh, element_volumes, face_neighbours, longest_edge
 from .quadrature import gauss_legendre_01, outer_rule, sphere_rule
 from .threads import chunks, default_threads, run_partitioned, run_threads
 
@@ -50,6 +51,9 @@ __all__ = ["assemble", "Setup", "setup", "register_variant", "register_region", 
            "MeshData", "mesh_data"]
 
 STRATEGIES = ("rays", "indicator")
+
+#: ``setup`` warns when elements smaller than δ / GRADING_WARN sit in a mesh with elements > δ
+GRADING_WARN = 30.0
 
 #: outer elements that share one dilatation block when λ ≠ μ (``assemble(group_size=)``)
 DEFAULT_GROUP_SIZE = 1
@@ -151,6 +155,7 @@ class MeshData:
     h: float               # largest edge
     inradius: float        # smallest inradius
     extent: float          # largest side of the bounding box
+    hmin: float            # smallest element diameter (longest edge of an element)
 
 
 _MESH_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -170,9 +175,12 @@ def mesh_data(mesh) -> MeshData:
         o = [a for a in range(4) if a != b]
         area += 0.5 * np.linalg.norm(np.cross(p[:, o[1]] - p[:, o[0]], p[:, o[2]] - p[:, o[0]],
                                               axis=0), axis=0)
+    diam = np.max([np.sqrt(((p[:, a] - p[:, b]) ** 2).sum(axis=0))
+                   for a in range(4) for b in range(a + 1, 4)], axis=0)
     data = MeshData(A=np.ascontiguousarray(barycentric_maps(mesh)), nbr=face_neighbours(mesh),
-                    vol=vol, h=mesh_size(mesh), inradius=float((3 * vol / area).min()),
-                    extent=float((mesh.p.max(axis=1) - mesh.p.min(axis=1)).max()))
+                    vol=vol, h=longest_edge(mesh), inradius=float((3 * vol / area).min()),
+                    extent=float((mesh.p.max(axis=1) - mesh.p.min(axis=1)).max()),
+                    hmin=float(diam.min()))
     try:
         _MESH_CACHE[mesh] = data
     except TypeError:  # pragma: no cover - unhashable mesh
@@ -533,6 +541,12 @@ def setup(basis, delta: float, quadrature: Quadrature | None = None, elements=No
     if delta > md.extent:
         raise ValueError(f"horizon delta={delta:g} is larger than the mesh "
                          f"(largest bounding-box side {md.extent:g})")
+    if md.h > delta and md.hmin < delta / GRADING_WARN:
+        warnings.warn(f"element sizes range from {md.hmin:.3g} to {md.h:.3g} with horizon "
+                      f"delta={delta:.3g}: elements far smaller than delta next to elements "
+                      "larger than delta are under-resolved by the direction rule (measured "
+                      "error 200x local FE in docs/reliability.md); grade the mesh more gently "
+                      "or use more directions", RuntimeWarning, stacklevel=3)
     order, qdirs, ng = quad.resolved(deg)
     X, Wq, lamq = points if points is not None else outer_points(mesh, order)
     edofs = scalar_dofs(basis)

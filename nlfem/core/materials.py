@@ -5,22 +5,11 @@ The convention of the paper (eq. lambda) is used throughout: the "+" values hold
 """
 from __future__ import annotations
 
-from numbers import Real
-
 import numpy as np
 
+from .model import check_number_or_callable
+
 __all__ = ["two_phase", "TwoPhase"]
-
-
-def _check_value(name: str, value):
-    if callable(value):
-        return value
-    if isinstance(value, bool) or not isinstance(value, (Real, np.floating, np.integer)):
-        raise ValueError(f"{name} must be a number or a callable f(x), got {value!r}")
-    value = float(value)
-    if not np.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return value
 
 
 def _eval(value, x: np.ndarray) -> np.ndarray:
@@ -40,8 +29,8 @@ class TwoPhase:
         if not (hasattr(plane, "side") and hasattr(plane, "n")):
             raise ValueError("plane must be an nlfem.Plane")
         self.plane = plane
-        self.plus = _check_value(f"{name}_plus", plus)
-        self.minus = _check_value(f"{name}_minus", minus)
+        self.plus = check_number_or_callable(f"{name}_plus", plus)
+        self.minus = check_number_or_callable(f"{name}_minus", minus)
         self.name = name
 
     def __call__(self, x):
@@ -86,10 +75,10 @@ def two_phase(plane, lam_plus, mu_plus, lam_minus, mu_minus):
     array([1., 3.])
     """
     for side, lam_v, mu_v in (("plus", lam_plus, mu_plus), ("minus", lam_minus, mu_minus)):
-        if not callable(mu_v) and _check_value(f"mu_{side}", mu_v) <= 0:
+        if not callable(mu_v) and check_number_or_callable(f"mu_{side}", mu_v) <= 0:
             raise ValueError(f"mu_{side} must be > 0, got {mu_v!r}")
         if not callable(mu_v) and not callable(lam_v):
-            if _check_value(f"lam_{side}", lam_v) + 2.0 * float(mu_v) / 3.0 <= 0:
+            if check_number_or_callable(f"lam_{side}", lam_v) + 2.0 * float(mu_v) / 3.0 <= 0:
                 raise ValueError(f"bulk modulus lam_{side} + 2 mu_{side}/3 must be > 0")
     return (TwoPhase(plane, lam_plus, lam_minus, "lam"),
             TwoPhase(plane, mu_plus, mu_minus, "mu"))

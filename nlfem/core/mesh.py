@@ -4,7 +4,7 @@ Everything here is computed once per mesh and reused by every form:
 
 * :func:`barycentric_maps` – per element the affine map ``x ↦ λ(x)``,
 * :func:`face_neighbours` – the element across the face opposite each vertex,
-* :func:`check_mesh` – rejects non-tetrahedral and degenerate meshes.
+* :func:`check_mesh` – rejects meshes nlfem cannot use (one-line message naming the fault).
 
 The rays themselves are walked inside the JIT kernels (:mod:`nlfem.core.kernels`):
 from the element holding an outer point, a ray leaves through the face whose
@@ -13,25 +13,154 @@ locating millions of inner points costs a few flops each (no search tree).
 """
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
-__all__ = ["check_mesh", "barycentric_maps", "face_neighbours", "element_volumes", "mesh_size"]
+__all__ = ["check_mesh", "folded_faces", "barycentric_maps", "face_neighbours", "element_volumes",
+           "longest_edge"]
 
 
-def check_mesh(mesh) -> None:
-    """Raise ``ValueError`` unless ``mesh`` is a non-degenerate ``skfem.MeshTet``."""
+def check_mesh(mesh, name: str = "mesh", connected: bool = False) -> None:
+    """Raise a one-line ``ValueError`` naming the fault unless ``mesh`` is usable by nlfem.
+
+    Checked, in this order: a ``skfem.MeshTet`` of linear tetrahedra with at
+    least one element; finite vertex coordinates; element indices that name
+    vertices; no unused vertices (a vertex no element uses would give a zero row
+    and column in every matrix); no duplicate vertices (two vertices closer than
+    ``1e-12`` times the bounding box, which cut the mesh into pieces rays cannot
+    cross); no degenerate (zero-volume) elements; no folded elements (below);
+    with ``connected``, one connected piece (elements linked through shared
+    vertices).  Disconnected pieces are an error for meshes read from files
+    (:func:`nlfem.app.meshes.from_meshio`): the balls of separate pieces never
+    meet, so each would need its own constraints.  The assembly accepts them
+    (the matrix of the union is exact, e.g. for the sub-meshes of a distributed
+    assembly); solving with a piece left unconstrained is refused by
+    :func:`nlfem.solve.solve` (free rigid motions).
+
+    Inverted elements come in two kinds.  *Negatively oriented* ones (vertex
+    order with ``det J < 0``) are accepted as they are -- the documented fix:
+    every quantity nlfem computes depends on the vertex order only through
+    ``|det J|`` (:func:`element_volumes`) and the barycentric maps
+    (:func:`barycentric_maps`), which are orientation-free, and scikit-fem
+    integrates with ``|det J|`` too (``MeshTet`` itself sorts the vertex
+    indices of each element, so mixed orientations are the rule); a mesh and
+    its re-oriented copy give the same matrices.  *Folded* ones (an element and
+    its face neighbour on the same side of their shared face: the mesh overlaps
+    itself, typically after moving vertices too far) are an error, found by
+    :func:`folded_faces`.
+
+    Parameters
+    ----------
+    mesh
+        The mesh to check.
+    name
+        What to call it in the message (e.g. a file name).
+    connected
+        Also require one connected piece.
+    """
     import skfem
 
     if not isinstance(mesh, skfem.MeshTet):
-        raise ValueError(f"nlfem needs a tetrahedral mesh (skfem.MeshTet), got {type(mesh).__name__}")
-    if mesh.t.shape[0] != 4:
-        raise ValueError("nlfem supports linear tetrahedra (4 vertices per element) only")
-    vol = element_volumes(mesh)
-    scale = mesh_size(mesh) ** 3
-    bad = np.flatnonzero(vol <= 1e-12 * scale)
+        raise ValueError(f"{name}: nlfem needs a tetrahedral mesh (skfem.MeshTet), "
+                         f"got {type(mesh).__name__}")
+    p, t = np.asarray(mesh.p), np.asarray(mesh.t)
+    if t.ndim != 2 or t.shape[0] != 4:
+        raise ValueError(f"{name}: nlfem supports linear tetrahedra (4 vertices per element) only")
+    if p.ndim != 2 or p.shape[0] != 3:
+        raise ValueError(f"{name}: vertex coordinates must have shape (3, nverts), got {p.shape}")
+    if t.shape[1] == 0:
+        raise ValueError(f"{name}: the mesh has no elements (at least one tetrahedron is needed)")
+    bad = np.flatnonzero(~np.isfinite(p).all(axis=0))
     if bad.size:
-        raise ValueError(f"degenerate (zero-volume) tetrahedra in the mesh: {bad.size} elements, "
-                         f"first at index {bad[0]} (volume {vol[bad[0]]:.3g})")
+        raise ValueError(f"{name}: {bad.size} vertices have non-finite (NaN or inf) coordinates, "
+                         f"first vertex {bad[0]}")
+    if t.min() < 0 or t.max() >= p.shape[1]:
+        raise ValueError(f"{name}: element vertex indices must lie in [0, {p.shape[1]}), "
+                         f"got {t.min()}..{t.max()}")
+    used = np.zeros(p.shape[1], dtype=bool)
+    used[t.ravel()] = True
+    if not used.all():
+        unused = np.flatnonzero(~used)
+        raise ValueError(f"{name}: {unused.size} vertices are used by no element, first vertex "
+                         f"{unused[0]}; remove them (e.g. skfem's mesh.remove_unused_nodes())")
+    extent = float((p.max(axis=1) - p.min(axis=1)).max())
+    dup = _duplicate_vertices(p, 1e-12 * extent)
+    if dup is not None:
+        raise ValueError(f"{name}: duplicate vertices {dup[0]} and {dup[1]} at the same point "
+                         f"{np.round(p[:, dup[0]], 12).tolist()}; merge them (the duplicates "
+                         "split the mesh along a crack that rays cannot cross)")
+    vol = element_volumes(mesh)
+    bad = np.flatnonzero(vol <= 1e-12 * longest_edge(mesh) ** 3)
+    if bad.size:
+        raise ValueError(f"{name}: degenerate (zero-volume) tetrahedra in the mesh: {bad.size} "
+                         f"elements, first at index {bad[0]} (volume {vol[bad[0]]:.3g})")
+    fold = folded_faces(mesh)
+    if fold.shape[0]:
+        a, b = fold[0]
+        raise ValueError(f"{name}: the mesh folds over itself at {fold.shape[0]} faces: elements "
+                         f"{a} and {b} lie on the same side of their shared face (inverted "
+                         "elements, e.g. vertices moved too far); regenerate or untangle the mesh")
+    if not connected:
+        return
+    ncomp, labels = _components(t, p.shape[1])
+    if ncomp > 1:
+        sizes = np.bincount(labels[t[0]], minlength=ncomp)
+        raise ValueError(f"{name}: the mesh has {ncomp} disconnected pieces (elements per piece: "
+                         f"{', '.join(str(int(s)) for s in np.sort(sizes)[::-1][:5])}"
+                         f"{', ...' if ncomp > 5 else ''}); nonlocal bonds cannot cross between "
+                         "pieces, so mesh and solve each piece on its own")
+
+
+def folded_faces(mesh) -> np.ndarray:
+    """Pairs ``(T, T')`` of face neighbours on the same side of their shared face, shape ``(k, 2)``.
+
+    In a valid mesh the vertices of ``T`` and ``T'`` opposite a shared face lie
+    strictly on opposite sides of its plane, whatever the vertex orders; a pair
+    on the same side means the mesh overlaps itself there (a folded, inverted
+    element).
+    """
+    t = mesh.t
+    nbr = face_neighbours(mesh)
+    T, b = np.nonzero(nbr >= 0)
+    T2 = nbr[T, b]
+    keep = T < T2                                      # each interior face once
+    T, b, T2 = T[keep], b[keep], T2[keep]
+    others = np.array([[a for a in range(4) if a != c] for c in range(4)])
+    f = t[others[b].T, T]                              # (3, nf) the shared face
+    v1 = t[b, T]                                       # vertex of T opposite the face
+    v2 = t.sum(axis=0)[T2] - f.sum(axis=0)             # vertex of T' opposite the face
+    p = mesh.p
+    e1, e2 = p[:, f[1]] - p[:, f[0]], p[:, f[2]] - p[:, f[0]]
+    nrm = np.cross(e1, e2, axis=0)
+    s1 = np.einsum("ik,ik->k", nrm, p[:, v1] - p[:, f[0]])
+    s2 = np.einsum("ik,ik->k", nrm, p[:, v2] - p[:, f[0]])
+    bad = np.flatnonzero(s1 * s2 >= 0)
+    return np.stack([T[bad], T2[bad]], axis=1)
+
+
+def _duplicate_vertices(p: np.ndarray, tol: float):
+    """A pair of vertex indices closer than ``tol`` (None when there is none)."""
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(p.T).query_pairs(max(tol, 1e-300), output_type="ndarray")
+    if pairs.shape[0] == 0:
+        return None
+    pairs = np.sort(pairs, axis=1)
+    return tuple(int(v) for v in pairs[np.lexsort(pairs.T[::-1])][0])
+
+
+def _components(t: np.ndarray, nverts: int):
+    """Connected pieces of the mesh (elements linked through shared vertices): count, vertex labels."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    ne = t.shape[1]
+    rows = np.repeat(np.arange(ne), 4)
+    g = sp.csr_matrix((np.ones(4 * ne), (rows, t.T.ravel())), shape=(ne, nverts))
+    adj = sp.bmat([[None, g], [g.T, None]], format="csr")
+    n, lab = connected_components(adj, directed=False)
+    return n, lab[ne:]
 
 
 def element_volumes(mesh) -> np.ndarray:
@@ -41,10 +170,16 @@ def element_volumes(mesh) -> np.ndarray:
     return np.abs(np.einsum("ie,ie->e", J[:, 0], np.cross(J[:, 1], J[:, 2], axis=0))) / 6.0
 
 
-def mesh_size(mesh) -> float:
-    """The largest edge length ``h`` of the mesh."""
+def longest_edge(mesh) -> float:
+    """The largest edge length of the mesh (the ``h`` of the ray-walk bounds).
+
+    Not to be confused with :func:`nlfem.app.meshes.mesh_size`, the cell size
+    ``(6 · mean element volume)^(1/3)`` that scenes measure ``delta_over_h`` in.
+    """
     e = mesh.p[:, mesh.edges[0]] - mesh.p[:, mesh.edges[1]]
     return float(np.sqrt((e ** 2).sum(axis=0)).max())
+
+
 
 
 def barycentric_maps(mesh) -> np.ndarray:
@@ -60,16 +195,31 @@ def barycentric_maps(mesh) -> np.ndarray:
     return np.linalg.inv(M)                            # rows b: λ_b = A[b] @ [1, x]
 
 
+_NBR_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
 def face_neighbours(mesh) -> np.ndarray:
-    """Neighbour across the face opposite each local vertex, shape ``(nelems, 4)``; −1 on ∂Ω."""
+    """Neighbour across the face opposite each local vertex, shape ``(nelems, 4)``; −1 on ∂Ω.
+
+    Cached per mesh object (:func:`check_mesh` and the assembly both need it).
+    """
+    try:
+        return _NBR_CACHE[mesh].copy()
+    except (KeyError, TypeError):
+        pass
     t = mesh.t
     ne = t.shape[1]
+    nv = int(t.max()) + 1 if ne else 0
     faces = []
     for b in range(4):
         others = [a for a in range(4) if a != b]
         faces.append(np.sort(t[others], axis=0))
-    F = np.concatenate(faces, axis=1).T                # (4 ne, 3): entry b*ne + T
-    _, inv, counts = np.unique(F, axis=0, return_inverse=True, return_counts=True)
+    F = np.concatenate(faces, axis=1).astype(np.int64)    # (3, 4 ne): entry b*ne + T
+    if nv ** 3 < 2 ** 62:                                  # one int64 key per face: fast sort
+        key = (F[0] * nv + F[1]) * nv + F[2]
+        _, inv, counts = np.unique(key, return_inverse=True, return_counts=True)
+    else:  # pragma: no cover - more than 1.6 million vertices
+        _, inv, counts = np.unique(F.T, axis=0, return_inverse=True, return_counts=True)
     if np.any(counts > 2):
         raise ValueError("non-manifold mesh: a face is shared by more than two tetrahedra")
     inv = inv.ravel()
@@ -80,4 +230,9 @@ def face_neighbours(mesh) -> np.ndarray:
     nbr = -np.ones(4 * ne, dtype=np.int64)
     nbr[a] = c % ne
     nbr[c] = a % ne
-    return nbr.reshape(4, ne).T.copy()
+    nbr = nbr.reshape(4, ne).T.copy()
+    try:
+        _NBR_CACHE[mesh] = nbr
+    except TypeError:  # pragma: no cover - unhashable mesh
+        pass
+    return nbr.copy()

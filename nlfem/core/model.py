@@ -11,13 +11,13 @@ influence ``w = 1/|ξ|²`` and weight ``m = |B_δ| = 4/3 π δ³``.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from numbers import Real
 from typing import Callable, Union
 
 import numpy as np
 
-__all__ = ["LPS", "Coefficient", "ball_volume", "coefficient_at_points",
+__all__ = ["LPS", "Coefficient", "ball_volume", "check_number_or_callable", "coefficient_at_points",
            "coefficient_per_element", "coefficient_at_vertices", "lame_from_young"]
 
 Coefficient = Union[float, np.ndarray, Callable[[np.ndarray], np.ndarray]]
@@ -40,21 +40,43 @@ def lame_from_young(E: float, nu: float) -> tuple[float, float]:
     return E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
 
 
-def _check_spec(name: str, value) -> Coefficient:
+def check_number_or_callable(name: str, value):
+    """``value`` as a finite float, or unchanged when it is a callable ``f(x)``.
+
+    The one validator of "a number or a callable" coefficients (LPS λ, μ, the
+    phases of :class:`nlfem.core.materials.TwoPhase`).  ``bool`` is not a number
+    here; anything else gives ``ValueError`` naming ``name`` and the value.
+    """
     if callable(value):
         return value
-    if isinstance(value, (Real, np.floating, np.integer)) and not isinstance(value, bool):
-        v = float(value)
-        if not np.isfinite(v):
-            raise ValueError(f"coefficient {name} must be finite, got {value!r}")
-        return v
-    arr = np.asarray(value, dtype=float)
+    if isinstance(value, bool) or not isinstance(value, (Real, np.floating, np.integer)):
+        raise ValueError(f"{name} must be a number or a callable f(x), got {value!r}")
+    v = float(value)
+    if not np.isfinite(v):
+        raise ValueError(f"coefficient {name} must be finite, got {value!r}")
+    return v
+
+
+def _check_spec(name: str, value) -> Coefficient:
+    """A coefficient of :class:`LPS`: a number or callable (as above) or a per-element array."""
+    if callable(value) or isinstance(value, (Real, np.floating, np.integer, bool)):
+        return check_number_or_callable(name, value)
+    if value is None or isinstance(value, (str, bytes)):
+        raise ValueError(f"coefficient {name} must be a number, a per-element array or a "
+                         f"callable f(x), got {value!r}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"coefficient {name} must be a number, a per-element array or a "
+                         f"callable f(x), got {value!r}") from None
     if arr.ndim == 0:
-        return _check_spec(name, float(arr))
+        return check_number_or_callable(name, float(arr))
     if arr.ndim != 1:
         raise ValueError(
             f"coefficient {name} given as an array must have one value per mesh element "
             f"(shape (nelems,)), got shape {arr.shape}")
+    if arr.size == 0:
+        raise ValueError(f"coefficient {name} is an empty array; give one value per mesh element")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"coefficient {name} contains non-finite values")
     arr = arr.copy()
@@ -117,26 +139,6 @@ class LPS:
     def ball_volume(self) -> float:
         """``|B_δ| = 4/3 π δ³``."""
         return ball_volume(self.horizon)
-
-    def with_horizon(self, horizon: float) -> "LPS":
-        """A new model with another horizon and the same materials."""
-        return replace(self, horizon=horizon)
-
-    @property
-    def is_homogeneous(self) -> bool:
-        """True when λ and μ are both plain floats."""
-        return isinstance(self.lam, float) and isinstance(self.mu, float)
-
-    @property
-    def lambda_equals_mu(self) -> bool:
-        """True when λ − μ vanishes identically *by construction* (same object or equal floats).
-
-        The assembler additionally checks the evaluated values, so λ = μ given as
-        two equal arrays or callables also skips the dilatation work.
-        """
-        if isinstance(self.lam, float) and isinstance(self.mu, float):
-            return self.lam == self.mu
-        return self.lam is self.mu
 
     def lam_at(self, x: np.ndarray) -> np.ndarray:
         """λ at points ``x`` of shape ``(3, ...)`` (floats and callables only)."""

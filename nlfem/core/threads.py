@@ -17,82 +17,90 @@ def chunks(ne: int, nthreads: int, target: int | None):
 
 
 def run_threads(jobs, fn, nthreads, progress, desc):
-    """Run ``fn(worker_id, job)`` for all jobs on ``nthreads`` threads (numba releases the GIL)."""
-    results = [None] * len(jobs)
+    """Run ``fn(worker_id, job)`` for all jobs on ``nthreads`` threads (numba releases the GIL).
+
+    Jobs are handed out as threads become free, for work whose results do not depend
+    on which thread ran them (each job writes only its own result).
+    """
+    queue = list(range(len(jobs)))
     lock = threading.Lock()
-    nxt = [0]
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-        bar = tqdm(total=len(jobs), desc=desc, leave=False)
-    errors = []
 
-    def worker(wid):
-        while True:
-            with lock:
-                i = nxt[0]
-                nxt[0] += 1
-            if i >= len(jobs) or errors:
-                return
-            try:
-                results[i] = fn(wid, jobs[i])
-            except BaseException as exc:  # pragma: no cover - re-raised below
-                errors.append(exc)
-                return
-            if bar is not None:
-                with lock:
-                    bar.update(1)
+    def next_job(w):
+        with lock:
+            return queue.pop(0) if queue else None
 
-    threads = [threading.Thread(target=worker, args=(w,)) for w in range(nthreads)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    if bar is not None:
-        bar.close()
-    if errors:
-        raise errors[0]
-    return results
+    return _run(len(jobs), nthreads, next_job, lambda w, i: fn(w, jobs[i]), progress, desc)
 
 
 def run_partitioned(jobs_per_worker, fn, progress, desc):
     """Run ``fn(w, job)`` for the jobs of worker ``w`` on thread ``w`` (one thread per list).
 
     For work whose writes are partitioned by worker (each worker owns its output),
-    so the jobs cannot migrate between threads.  Returns the results of all jobs.
+    so the jobs cannot migrate between threads; the order of every sum is fixed, so
+    the result is the same bit for bit on every run.  Returns the results of all jobs.
     """
-    n = len(jobs_per_worker)
-    results = [[None] * len(j) for j in jobs_per_worker]
+    flat = [(w, job) for w, jobs in enumerate(jobs_per_worker) for job in jobs]
+    pos = [0] * len(jobs_per_worker)
+    start = [sum(len(j) for j in jobs_per_worker[:w]) for w in range(len(jobs_per_worker))]
+
+    def next_job(w):
+        if pos[w] >= len(jobs_per_worker[w]):
+            return None
+        pos[w] += 1
+        return start[w] + pos[w] - 1
+
+    return _run(len(flat), len(jobs_per_worker), next_job, lambda w, i: fn(w, flat[i][1]),
+                progress, desc)
+
+
+def _run(njobs, nthreads, next_job, call, progress, desc):
+    """The thread pool of :func:`run_threads` and :func:`run_partitioned`.
+
+    The first exception stops the other threads after their current job and is
+    re-raised; so is Ctrl-C (KeyboardInterrupt) in the main thread.
+    """
+    results = [None] * njobs
+    stop = threading.Event()
+    errors = []
     lock = threading.Lock()
     bar = None
     if progress:
         from tqdm.auto import tqdm
-        bar = tqdm(total=sum(len(j) for j in jobs_per_worker), desc=desc, leave=False)
-    errors = []
+        bar = tqdm(total=njobs, desc=desc, leave=False)
 
     def worker(w):
-        for i, job in enumerate(jobs_per_worker[w]):
-            if errors:
+        while not stop.is_set():
+            i = next_job(w)
+            if i is None:
                 return
             try:
-                results[w][i] = fn(w, job)
+                results[i] = call(w, i)
             except BaseException as exc:  # pragma: no cover - re-raised below
                 errors.append(exc)
+                stop.set()
                 return
             if bar is not None:
                 with lock:
                     bar.update(1)
 
-    threads = [threading.Thread(target=worker, args=(w,)) for w in range(n)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    if bar is not None:
-        bar.close()
+    threads = [threading.Thread(target=worker, args=(w,), daemon=True) for w in range(nthreads)]
+    try:
+        for t in threads:
+            t.start()
+        for t in threads:
+            while t.is_alive():
+                t.join(0.2)
+    except KeyboardInterrupt:
+        stop.set()                      # the workers finish their current job and return
+        for t in threads:
+            t.join()
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
     if errors:
         raise errors[0]
-    return [r for rs in results for r in rs]
+    return results
 
 
 def default_threads() -> int:

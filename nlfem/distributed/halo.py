@@ -29,9 +29,9 @@ def _centroid_radius(mesh):
 
 def check_halo_fits(mesh, delta: float) -> None:
     """ValueError when the halo width ``δ + h`` is not smaller than the mesh."""
-    from ..core.mesh import mesh_size
+    from ..core.mesh import longest_edge
 
-    h = mesh_size(mesh)
+    h = longest_edge(mesh)
     extent = float((mesh.p.max(axis=1) - mesh.p.min(axis=1)).max())
     if delta + h >= extent:
         raise ValueError(f"the halo (delta + h = {delta:g} + {h:g} = {delta + h:g}) is larger "

@@ -68,7 +68,7 @@ from ..core.threads import default_threads
 
 __all__ = ["VARIANTS", "interface_matrix", "interface_load", "check_interface",
            "resolve_halfwidth", "band_elements", "band_dofs", "side_materials",
-           "subdomain_materials", "outer_basis_matrix"]
+           "outer_basis_matrix"]
 
 #: variants :func:`nlfem.assemble` accepts (``"interface"`` is an alias of ``"alali-gunzburger"``)
 VARIANTS = ("plain", "alali-gunzburger", "interface")
@@ -148,7 +148,12 @@ def check_interface(mesh, interface, delta: float | None = None, halfwidth: floa
 
 
 def band_elements(mesh, interface, halfwidth: float) -> np.ndarray:
-    """Elements meeting ``Γ_w``: the P1 interpolant of the signed distance has ``|d| < w`` somewhere."""
+    """Elements meeting ``Γ_w``: the P1 interpolant of the signed distance has ``|d| < w`` somewhere.
+
+    The package's one definition of the band's elements (on a conforming mesh: an
+    element with a vertex closer than ``w`` to Γ; :func:`nlfem.app.meshes.interface_band`
+    gives the same set from material ids).
+    """
     d, _ = _vertex_geometry(mesh, interface)
     dt = d[mesh.t]
     lo, hi = dt.min(axis=0), dt.max(axis=0)
@@ -175,32 +180,13 @@ def side_materials(mesh, interface, plus, minus):
     return lam, mu
 
 
-def subdomain_materials(mesh, table: dict):
-    """Per-element ``(λ, μ)`` arrays from ``{subdomain name: (λ, μ)}`` (every element covered once)."""
-    subs = getattr(mesh, "subdomains", None) or {}
-    ne = mesh.t.shape[1]
-    lam = np.full(ne, np.nan)
-    mu = np.full(ne, np.nan)
-    for name, (lv, mv) in table.items():
-        if name not in subs:
-            raise ValueError(f"unknown subdomain {name!r}; the mesh has {list(subs)}")
-        idx = np.asarray(subs[name], dtype=np.int64)
-        if np.any(np.isfinite(lam[idx])):
-            raise ValueError(f"subdomain {name!r} overlaps another one")
-        lam[idx], mu[idx] = float(lv), float(mv)
-    if np.any(~np.isfinite(lam)):
-        raise ValueError(f"{int(np.sum(~np.isfinite(lam)))} elements are in none of the "
-                         f"subdomains {list(table)}")
-    return lam, mu
-
-
 def _basis_values(lamq: np.ndarray, deg: int) -> np.ndarray:
     """Scalar basis values at reference barycentrics ``lamq`` (nq, 4) → (nq, nloc)."""
     if deg == 1:
         return lamq.copy()
     L = lamq
     cols = [L[:, i] * (2 * L[:, i] - 1) for i in range(4)]
-    cols += [4 * L[:, a] * L[:, b] for a, b in zip(_kernels._EA, _kernels._EB)]
+    cols += [4 * L[:, a] * L[:, b] for a, b in zip(_kernels.EDGE_A, _kernels.EDGE_B)]
     return np.stack(cols, axis=1)
 
 
@@ -401,11 +387,13 @@ def interface_load(basis, b, interface=None, halfwidth=None, delta: float | None
     ``∫ b·φ_i``.  The indicator is evaluated at the points of an ``intorder`` rule
     (exact when the band boundary ``|d| = w`` runs along element faces, as on
     grid-aligned meshes; otherwise an ``O(h)`` error on the cut elements).
+    ``variant="corrected"`` (:mod:`nlfem.interface.corrected`) tests the load on
+    every row, like ``"plain"``.
     """
     from skfem import Basis, LinearForm
     from skfem.helpers import dot
 
-    variant = _canonical(variant)
+    variant = "plain" if variant == "corrected" else _canonical(variant)
     qb = Basis(basis.mesh, basis.elem, intorder=intorder)
     if variant == "plain" or interface is None:
         def fb(x):
@@ -428,3 +416,13 @@ def interface_load(basis, b, interface=None, halfwidth=None, delta: float | None
 
 for _name in VARIANTS[1:]:
     register_variant(_name, interface_matrix)
+
+
+def _corrected_form(basis, model, interface, **kw):
+    """``variant="corrected"``: :func:`nlfem.interface.corrected.corrected_matrix`."""
+    from .corrected import corrected_matrix
+
+    return corrected_matrix(basis, model, interface, **kw)
+
+
+register_variant("corrected", _corrected_form)

@@ -4,6 +4,12 @@ Every interface answers the same three questions for points ``x`` of shape
 ``(3, N)``: the signed distance to Γ (positive on the "+" side), the unit
 normal of the closest point of Γ (pointing from − to +), and membership of the
 band ``Γ_δ = {x : dist(x, Γ) < δ}``.
+
+:class:`TriangleSet` (a KD-tree on triangle centroids plus exact point–triangle
+distances) is the one closest-point routine of the package: facet interfaces,
+distances to mesh facets (:func:`distance_to_facets`, used for interface bands)
+and distances to the mesh boundary (:func:`nlfem.solve.boundary_distance`) all
+use it.
 """
 from __future__ import annotations
 
@@ -11,7 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Plane", "LevelSet", "Sphere", "FacetInterface"]
+__all__ = ["Plane", "LevelSet", "Sphere", "FacetInterface", "TriangleSet",
+           "distance_to_facets", "point_triangle_distance"]
 
 
 @dataclass(frozen=True)
@@ -284,8 +291,8 @@ class FacetInterface(_Interface):
         nrm = nrm * np.where(sgn == 0, 1.0, sgn)
         self._tri = np.ascontiguousarray(np.transpose(tri, (2, 1, 0)))   # (nf, 3 verts, 3)
         self._nrm = np.ascontiguousarray(nrm.T)                           # (nf, 3)
-        self._cent = self._tri.mean(axis=1)
-        self._rad = float(np.sqrt(((self._tri - self._cent[:, None]) ** 2).sum(-1)).max())
+        self._set = TriangleSet(self._tri)
+        self._rad = self._set.radius
         # area-weighted vertex normals on Γ
         fv = mesh.facets[:, facets]
         vn = np.zeros((3, mesh.p.shape[1]))
@@ -294,8 +301,6 @@ class FacetInterface(_Interface):
         ln = np.sqrt((vn ** 2).sum(axis=0))
         self._vnorm = np.where(ln > 0, vn / np.where(ln > 0, ln, 1), 0.0)
         self._fv = fv
-        from scipy.spatial import cKDTree
-        self._tree = cKDTree(self._cent)
 
     def element_side(self) -> np.ndarray:
         """Per element: +1 (plus group), −1 (minus group), 0 (neither)."""
@@ -303,34 +308,7 @@ class FacetInterface(_Interface):
 
     def _closest(self, x):
         """Closest facet index, closest point (N, 3) and distance for points x (N, 3)."""
-        N = x.shape[0]
-        k = min(16, self._cent.shape[0])
-        dc, idx = self._tree.query(x, k=k)
-        dc, idx = dc.reshape(N, k), idx.reshape(N, k)
-        best = np.full(N, np.inf)
-        bidx = np.zeros(N, np.int64)
-        bcp = np.zeros((N, 3))
-        bdot = np.zeros(N)
-
-        def consider(rows, fac):
-            tri = self._tri[fac]
-            cp = _closest_on_triangles(x[rows], tri[:, 0], tri[:, 1], tri[:, 2])
-            d = np.sqrt(((x[rows] - cp) ** 2).sum(-1))
-            dot = np.abs(((x[rows] - cp) * self._nrm[fac]).sum(-1))
-            tol = 1e-12 * max(self._rad, 1e-300)
-            better = (d < best[rows] - tol) | ((np.abs(d - best[rows]) <= tol) & (dot > bdot[rows]))
-            r = rows[better]
-            best[r], bidx[r], bcp[r], bdot[r] = d[better], fac[better], cp[better], dot[better]
-
-        for j in range(k):
-            consider(np.arange(N), idx[:, j])
-        # verify the shortlist: any facet outside it is at least dc[:, -1] − radius away
-        unsure = np.flatnonzero(best > dc[:, -1] - self._rad) if k < self._cent.shape[0] else []
-        for i in unsure:
-            cand = np.asarray(self._tree.query_ball_point(x[i], best[i] + self._rad), np.int64)
-            if cand.size:
-                consider(np.full(cand.size, i), cand)
-        return bidx, bcp, best
+        return self._set.closest(x, normals=self._nrm)
 
     def signed_distance(self, x: np.ndarray) -> np.ndarray:
         """Exact signed distance to the facets of Γ (positive on the + side)."""
@@ -394,6 +372,116 @@ def _closest_on_triangles(p, a, b, c):
 def point_triangle_distance(p, a, b, c):
     """Exact distances from points ``p`` to triangles ``(a, b, c)``, all shape ``(N, 3)``."""
     return np.sqrt(((p - _closest_on_triangles(p, a, b, c)) ** 2).sum(-1))
+
+
+class TriangleSet:
+    """Exact closest points on a set of triangles, shortlisted by a KD-tree on their centroids.
+
+    Parameters
+    ----------
+    tri
+        Triangle vertices, shape ``(nf, 3 vertices, 3 coordinates)``.
+
+    Notes
+    -----
+    For each point the ``k`` triangles with the nearest centroids are measured
+    exactly (:func:`point_triangle_distance`); any other triangle is at least
+    ``(k-th centroid distance) − radius`` away (``radius`` = the largest
+    vertex–centroid distance), so the points where that bound is below the best
+    distance so far are queried again with ``4k`` triangles, until the answer is
+    certain.  The result is exact, and costs ``O(k)`` triangles per point.
+    """
+
+    def __init__(self, tri):
+        from scipy.spatial import cKDTree
+
+        tri = np.asarray(tri, dtype=float)
+        if tri.ndim != 3 or tri.shape[1:] != (3, 3):
+            raise ValueError(f"triangles must have shape (n, 3, 3), got {tri.shape}")
+        self.tri = np.ascontiguousarray(tri)
+        self.n = tri.shape[0]
+        cent = tri.mean(axis=1)
+        self.radius = float(np.sqrt(((tri - cent[:, None]) ** 2).sum(-1)).max()) if self.n else 0.0
+        self._tree = cKDTree(cent) if self.n else None
+
+    def closest(self, x, normals=None, cutoff: float = np.inf):
+        """Closest triangle, closest point and distance for points ``x`` of shape ``(N, 3)``.
+
+        Parameters
+        ----------
+        x
+            The points, shape ``(N, 3)``.
+        normals
+            Optional unit normals ``(nf, 3)``: among triangles at the same distance
+            (within ``1e-12`` of the radius) the one with the largest
+            ``|n·(x − c)|`` wins (the facet "facing" the point, for signs).
+        cutoff
+            Distances above ``cutoff`` are only known to be larger; they are
+            returned as ``inf`` (the search stops early for them).
+
+        Returns
+        -------
+        (index (N,), closest point (N, 3), distance (N,))
+            Index 0, point ``x`` and distance ``inf`` where nothing is within ``cutoff``
+            (or the set is empty).
+        """
+        x = np.ascontiguousarray(np.asarray(x, dtype=float).reshape(-1, 3))
+        N = x.shape[0]
+        best = np.full(N, np.inf)
+        bidx = np.zeros(N, np.int64)
+        bcp = x.copy()
+        if self.n == 0 or N == 0:
+            return bidx, bcp, best
+        bdot = np.zeros(N)
+        tol = 1e-12 * max(self.radius, 1e-300)
+        tri = self.tri
+
+        def consider(rows, fac):
+            cp = _closest_on_triangles(x[rows], tri[fac, 0], tri[fac, 1], tri[fac, 2])
+            d = np.sqrt(((x[rows] - cp) ** 2).sum(-1))
+            if normals is None:
+                better = d < best[rows]
+                dot = bdot[rows]
+            else:
+                dot = np.abs(((x[rows] - cp) * normals[fac]).sum(-1))
+                better = (d < best[rows] - tol) | ((np.abs(d - best[rows]) <= tol)
+                                                   & (dot > bdot[rows]))
+            r = rows[better]
+            best[r], bidx[r], bcp[r], bdot[r] = d[better], fac[better], cp[better], dot[better]
+
+        todo = np.arange(N)
+        k = min(16, self.n)
+        while todo.size:
+            dc, idx = self._tree.query(x[todo], k=k)
+            dc, idx = dc.reshape(todo.size, k), idx.reshape(todo.size, k)
+            for j in range(k):
+                consider(todo, idx[:, j])
+            if k == self.n:
+                break
+            bound = dc[:, -1] - self.radius      # no triangle left out is closer than this
+            todo = todo[(bound < best[todo]) & (bound <= cutoff)]
+            k = min(self.n, 4 * k)
+        far = best > cutoff
+        best[far], bidx[far], bcp[far] = np.inf, 0, x[far]
+        return bidx, bcp, best
+
+    def distance(self, x, cutoff: float = np.inf) -> np.ndarray:
+        """Exact distances from points ``x`` (N, 3) to the union of the triangles."""
+        return self.closest(x, cutoff=cutoff)[2]
+
+
+def distance_to_facets(points: np.ndarray, mesh, facets: np.ndarray,
+                       cutoff: float | None = None) -> np.ndarray:
+    """Exact distance of ``points`` (shape ``(3, N)``) to the union of mesh ``facets``.
+
+    With ``cutoff``, distances larger than it are only known to be larger and
+    are returned as ``inf`` (faster: the search stops early for them).
+    """
+    points = np.asarray(points, dtype=float)
+    facets = np.asarray(facets, dtype=np.int64)
+    tri = np.transpose(mesh.p[:, mesh.facets[:, facets]], (2, 1, 0))   # (nf, 3 verts, 3)
+    return TriangleSet(tri).distance(points.reshape(3, -1).T,
+                                     np.inf if cutoff is None else float(cutoff))
 
 
 def _barycentric_on_triangle(q, a, b, c):

@@ -26,6 +26,7 @@ from numbers import Real
 
 import numpy as np
 
+from ..core.model import check_number_or_callable
 from .quadrature import frame_from_normal
 
 __all__ = ["gradient", "divergence", "sigma", "navier", "navier_parts", "one_sided_gradient",
@@ -65,15 +66,13 @@ def _field(v):
 
 
 def _coef(c, name):
+    c = check_number_or_callable(name, c)
     if callable(c):
         def call(y):
             val = np.asarray(c(y), dtype=float)
             return np.broadcast_to(val, y.shape[1:])
         return call
-    if isinstance(c, bool) or not isinstance(c, (Real, np.floating, np.integer)):
-        raise ValueError(f"{name} must be a number or a callable f(x), got {c!r}")
-    cv = float(c)
-    return lambda y: np.full(y.shape[1:], cv)
+    return lambda y: np.full(y.shape[1:], c)
 
 
 def _step(h):

@@ -53,7 +53,10 @@ __all__ = ["OPERATORS", "evaluate", "nonlocal_gradient", "dilatation", "interfac
            "GAMMA", "psi"]
 
 OPERATORS = ("Ls", "Ld", "L", "L1", "L2", "LGamma", "Lstar")
-_NEEDS_NORMAL = ("L2", "LGamma")
+#: operators evaluated on request only (not in the default set): ``Lstar_corrected`` is the
+#: corrected interface operator of :mod:`nlfem.interface.corrected`
+EXTRA_OPERATORS = ("Lstar_corrected",)
+_NEEDS_NORMAL = ("L2", "LGamma", "Lstar_corrected")
 
 #: the defect constant γ = 9/2 ∫₀¹ η log(1/η) (1 − ψ(η)) dη = 333/2000 of the dilatation
 #: next to an interface (see :func:`psi` and ``docs/verification.md``)
@@ -129,9 +132,9 @@ def _check_operators(operators, interface) -> tuple:
     ops = tuple(operators)
     if not ops:
         raise ValueError("operators must name at least one of " + ", ".join(OPERATORS))
-    bad = [o for o in ops if o not in OPERATORS]
+    bad = [o for o in ops if o not in OPERATORS + EXTRA_OPERATORS]
     if bad:
-        raise ValueError(f"unknown operator(s) {bad}; choose from {OPERATORS}")
+        raise ValueError(f"unknown operator(s) {bad}; choose from {OPERATORS + EXTRA_OPERATORS}")
     if interface is None:
         if ops == OPERATORS:          # the default set: drop what needs a normal
             ops = tuple(o for o in ops if o not in _NEEDS_NORMAL)
@@ -336,7 +339,9 @@ def evaluate(u, x, model, interface=None, operators=OPERATORS, rtol: float = 1e-
     operators : sequence of str
         Any of ``"Ls", "Ld", "L", "L1", "L2", "LGamma", "Lstar"`` (module docstring
         gives the formulas: eqs. Ldel_s_2, Ldel_d_2/Ldel_d_3, L*decompose2,
-        L*decompose3, L_Gamma, L*).
+        L*decompose3, L_Gamma, L*), or ``"Lstar_corrected"`` (the corrected
+        interface operator ``L*_c`` of :mod:`nlfem.interface.corrected`; not in the
+        default set, needs ``interface``).
     rtol : float
         Target relative accuracy.  Quadrature orders are raised until two successive
         levels differ by at most ``rtol · max(|value|, ∫|integrand|)`` at every point
@@ -371,6 +376,18 @@ def evaluate(u, x, model, interface=None, operators=OPERATORS, rtol: float = 1e-
     if not (isinstance(rtol, Real) and np.isfinite(rtol) and rtol > 0):
         raise ValueError(f"rtol must be a positive number, got {rtol!r}")
     rtol = max(float(rtol), 1e-14)
+    if "Lstar_corrected" in ops:
+        # L*_c u = L(u − Π_x u) + κ/δ [σ(Π_x u)]n on |d| < 2δ (nlfem.interface.corrected)
+        from ..interface.corrected import evaluate_corrected
+
+        rest = tuple(o for o in ops if o != "Lstar_corrected")
+        res = evaluate(u, x, model, interface, rest, rtol, max_level=max_level,
+                       full_output=True) if rest else ({}, {})
+        vals = dict(res[0])
+        vals["Lstar_corrected"] = evaluate_corrected(v, x, model, interface, rtol=rtol,
+                                                     max_level=max_level)
+        vals = {o: vals[o] for o in ops}
+        return (vals, res[1]) if full_output else vals
     S = _Setup(v, model, interface)
     M = x.shape[1]
     vx = v(x)

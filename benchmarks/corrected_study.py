@@ -1,0 +1,277 @@
+"""The corrected interface model (``variant="corrected"``) against plain LPS and the paper's model.
+
+Two studies (issue 9, items 3 and 4), tables written into ``docs/interfaces.md``
+between ``<!-- corrected:start -->`` and ``<!-- corrected:end -->`` with ``--write``:
+
+* **bar**: the bimaterial bar of ``benchmarks/interface_study.py`` (bar
+  [−0.6, 0.6] × [0, 6δ]², Γ: x = 0, μ₋ = 1, ν₋ = 0.45, μ₊ = contrast, ν₊ = 0.2,
+  h = δ/2, u prescribed on the 2δ layer) with two exact local solutions:
+  ``linear`` (piecewise linear, traction (1, 0.5, 0), b = 0) and ``smooth``
+  (u = (S(x)/(λ+2μ), T(x)/μ, 0) on each side, S' = 1 + ½ sin 3x, T' = ½ + ¼ cos 3x,
+  b = −(S'', T'', 0), continuous u and traction, [div u] ≠ 0);
+* **sphere**: tutorial 5's Gmsh sphere inclusion through the scene pipeline
+  (``model.variant``), difference to the scikit-fem local P1 solution in the whole
+  body and in the band |d| < 2δ.
+
+    python benchmarks/corrected_study.py --write              # ≈ 15 min on 2 shared cores
+    python benchmarks/corrected_study.py --part sphere --write   # one part; the other's saved
+    python benchmarks/corrected_study.py --part none --write     # numbers (JSON) are reused
+    python benchmarks/corrected_study.py --quick                 # δ ∈ {0.2, 0.1}, contrast 10
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import os
+import pathlib
+import sys
+import tempfile
+import time
+
+import numpy as np
+import skfem
+
+import nlfem
+from nlfem.interface import interface_matrix, side_materials
+from nlfem.interface.corrected import corrected_matrix
+from nlfem.solve import body_force, interpolate, l2_error, layer_dofs, local_stiffness, solve
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+START, END = "<!-- corrected:start -->", "<!-- corrected:end -->"
+
+
+def lame(E, nu):
+    return E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
+
+
+def _gmres(K, F, D, x0, free, tol=1e-10):
+    import scipy.sparse.linalg as spla
+
+    A = K[free][:, free].tocsc()
+    rhs = F[free] - K[free][:, D] @ x0[D]
+    ilu = spla.spilu(A, drop_tol=1e-4, fill_factor=10)
+    count = [0]
+    _, flag = spla.gmres(A, rhs, rtol=tol, M=spla.LinearOperator(A.shape, ilu.solve), restart=100,
+                         maxiter=20, callback=lambda _: count.__setitem__(0, count[0] + 1),
+                         callback_type="pr_norm")
+    return count[0] if flag == 0 else -1
+
+
+def bar_fields(lp, mp, lm, mm):
+    """``{name: (exact u, body force b)}`` for the bar (module docstring)."""
+    a_p, a_m, s_p, s_m = 1 / (lp + 2 * mp), 1 / (lm + 2 * mm), 0.5 / mp, 0.5 / mm
+
+    def linear(x):
+        X = x[0]
+        return np.stack([np.where(X >= 0, a_p, a_m) * X, np.where(X >= 0, s_p, s_m) * X, 0 * X])
+
+    def smooth(x):
+        X = x[0]
+        S = X + 0.5 / 3 * (1 - np.cos(3 * X))
+        T = 0.5 * X + 0.25 / 3 * np.sin(3 * X)
+        return np.stack([np.where(X >= 0, a_p, a_m) * S, np.where(X >= 0, 2 * s_p, 2 * s_m) * T,
+                         0 * X])
+
+    def b_smooth(x):
+        return np.stack([-1.5 * np.cos(3 * x[0]), 0.75 * np.sin(3 * x[0]), 0 * x[0]])
+
+    return {"linear": (linear, None), "smooth": (smooth, b_smooth)}
+
+
+def bar_case(delta, contrast, ratio=2, length=1.2, width_factor=6, nu_minus=0.45, nu_plus=0.2,
+             published=True):
+    h = delta / ratio
+    W = width_factor * delta
+    gx = np.linspace(-length / 2, length / 2, int(round(length / h)) + 1)
+    gy = np.linspace(0, W, int(round(W / h)) + 1)
+    mesh = skfem.MeshTet.init_tensor(gx, gy, gy)
+    plane = nlfem.Plane((1.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    lm, mm = lame(2 * (1 + nu_minus) * 1.0, nu_minus)
+    lp, mp = lame(2 * (1 + nu_plus) * contrast, nu_plus)
+    lam, mu = side_materials(mesh, plane, plus=(lp, mp), minus=(lm, mm))
+    model = nlfem.LPS(delta, lam, mu)
+    basis = skfem.Basis(mesh, skfem.ElementVector(skfem.ElementTetP1()))
+    D = layer_dofs(basis, 2 * delta)
+    free = np.setdiff1d(np.arange(basis.N), D)
+    t0 = time.perf_counter()
+    K0 = nlfem.assemble(basis, model)
+    t_core = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    Kc = (K0 + corrected_matrix(basis, model, plane, K=K0)).tocsr()
+    t_corr = time.perf_counter() - t0
+    mats = {"plain": (K0, t_core), "corrected": (Kc, t_core + t_corr)}
+    if published:
+        t0 = time.perf_counter()
+        mats["alali-gunzburger"] = ((K0 + interface_matrix(basis, model, plane)).tocsr(),
+                                    t_core + time.perf_counter() - t0)
+    Kloc = local_stiffness(basis, lam, mu)
+    cen = mesh.p[:, mesh.t].mean(axis=1)
+    band = np.flatnonzero(np.abs(cen[0]) < 2 * delta)
+    out = []
+    for field, (exact, b) in bar_fields(lp, mp, lm, mm).items():
+        uI = interpolate(basis, exact)
+        F = np.zeros(basis.N) if b is None else body_force(basis, b)
+        ref = l2_error(basis, 0 * uI, exact)
+        uloc, _ = solve(Kloc, F, D, uI, method="direct")
+        for var, (K, t_as) in mats.items():
+            Fv = F
+            if var == "alali-gunzburger" and b is not None:
+                from nlfem.interface import interface_load
+                Fv = interface_load(basis, b, plane, delta=delta)
+            uh, info = solve(K, Fv, D, uI, method="direct", symmetric=(var == "plain"))
+            r_ex = K @ uI - Fv
+            row = dict(field=field, delta=delta, h=h, contrast=contrast, variant=var,
+                       dofs=basis.N, free=int(free.size),
+                       l2=l2_error(basis, uh, exact) / ref,
+                       l2_band=l2_error(basis, uh, exact, elements=band) / ref,
+                       l2_local=l2_error(basis, uloc, exact) / ref,
+                       res_exact=float(np.linalg.norm(r_ex[free]) / np.linalg.norm((K @ uI)[D])),
+                       res=info["residual"], gmres=_gmres(K, Fv, D, uI, free),
+                       nan=bool(np.any(~np.isfinite(uh))), t_assemble=t_as)
+            out.append(row)
+            print("bar", row, flush=True)
+    return out
+
+
+def sphere(hs):
+    sys.path.insert(0, str(ROOT / "examples"))
+    from step5_sphere import RADIUS, SCENE
+
+    from nlfem.app import meshes
+    from nlfem.app.io import read_mesh
+    from nlfem.app.scene import parse_scene
+    from nlfem.app.study import make_basis, run
+    from nlfem.interface.geometry import FacetInterface
+
+    rows = []
+    for h in hs:
+        folder = pathlib.Path(tempfile.mkdtemp(prefix="nlfem-corr-"))
+        msh = folder / "inclusion.msh"
+        meshes.sphere_inclusion(h=h, radius=RADIUS, msh_file=msh)
+        mesh = read_mesh(msh)
+        gam = FacetInterface(mesh)
+        cen = mesh.p[:, mesh.t].mean(axis=1)
+        dcen = np.asarray(gam.signed_distance(cen))
+        for variant in ("plain", "alali-gunzburger", "corrected"):
+            sc = copy.deepcopy(SCENE)
+            sc["model"] = {"variant": variant}
+            scene = parse_scene(sc, base_dir=folder)
+            t0 = time.perf_counter()
+            res = run(scene, progress=False, write=False, mesh=mesh)
+            dt = time.perf_counter() - t0
+            eb = make_basis(res.mesh, "P1", intorder=4)
+            zero = lambda x: np.zeros_like(x)  # noqa: E731
+            band = np.flatnonzero(np.abs(dcen) < 2 * res.delta)
+            diff = res.u_nonlocal - res.u_local
+            nrm = l2_error(eb, res.u_local, zero)
+            row = dict(h=res.h, delta=res.delta, tets=int(mesh.t.shape[1]), variant=variant,
+                       rel=l2_error(eb, diff, zero) / nrm,
+                       rel_band=(l2_error(eb, diff, zero, elements=band)
+                                 / l2_error(eb, res.u_local, zero, elements=band)),
+                       residual=res.summary["solver"]["nonlocal"]["residual"], time=dt)
+            rows.append(row)
+            print("sphere", row, flush=True)
+    return rows
+
+
+def report(bar_data, sph_data):
+    L = ["<!-- generated by benchmarks/corrected_study.py; edit the script, not this block -->",
+         "### Measured: corrected vs plain vs published", ""]
+    bar = bar_data["rows"] if bar_data else []
+    sph = sph_data["rows"] if sph_data else []
+    for name, dat in (("bar", bar_data), ("sphere", sph_data)):
+        if dat:
+            L.append(f"{name}: `{dat['command']}` ({dat['seconds']:.0f} s on 2 shared cores, "
+                     f"numbers in `benchmarks/corrected_study_{name}.json`).")
+            L.append("")
+    if bar:
+        L += ["#### Bimaterial bar (h = δ/2, bar [−0.6, 0.6] × [0, 6δ]², ν₋ = 0.45, ν₊ = 0.2)", "",
+              "L² errors against the exact local solution, relative to ‖u‖_{L²}; `band` = elements "
+              "with |x| < 2δ; `local FE` = scikit-fem P1 on the same mesh and layer; `res_exact` = "
+              "‖(K I u − F)_free‖ / ‖(K I u)_constrained‖; `rate` = observed order of the L² error "
+              "from the previous δ; `gmres` = GMRES(100)+ILU iterations to 1e-10.", "",
+              "| field | μ₊/μ₋ | δ | dofs | variant | L² | rate | L² band | local FE L² | res_exact | "
+              "res | gmres |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in bar:
+            prev = [q for q in bar if q["field"] == r["field"] and q["contrast"] == r["contrast"]
+                    and q["variant"] == r["variant"] and q["delta"] > r["delta"]]
+            rate = ""
+            if prev and r["l2"] > 1e-12:
+                q = min(prev, key=lambda q: q["delta"])
+                rate = f"{np.log(q['l2'] / r['l2']) / np.log(q['delta'] / r['delta']):.2f}"
+            L.append(f"| {r['field']} | {r['contrast']:g} | {r['delta']:g} | {int(r['dofs'])} | "
+                     f"{r['variant']} | {r['l2']:.3e} | {rate} | {r['l2_band']:.3e} | "
+                     f"{r['l2_local']:.3e} | {r['res_exact']:.1e} | {r['res']:.1e} | {r['gmres']} |")
+        L.append("")
+    if sph:
+        L += ["#### Sphere inclusion (Gmsh, tutorial 5's scene, δ = 1.5 h)", "",
+              "Relative L² difference to the local P1 solution on the same mesh, whole body and "
+              "in the band |d| < 2δ (elements by centroid, relative to the local solution there).",
+              "", "| h | δ | tets | variant | whole body | band \\|d\\| < 2δ | residual | s |",
+              "|---|---|---|---|---|---|---|---|"]
+        for r in sph:
+            L.append(f"| {r['h']:.4f} | {r['delta']:.4f} | {r['tets']} | {r['variant']} | "
+                     f"{r['rel']:.3e} | {r['rel_band']:.3e} | {r['residual']:.1e} | "
+                     f"{r['time']:.0f} |")
+        L.append("")
+        L.append("![sphere: difference to local FE against δ](img/corrected_vs_delta.png)")
+        L.append("")
+    return "\n".join(L)
+
+
+def _saved(part):
+    path = ROOT / "benchmarks" / f"corrected_study_{part}.json"
+    return path, (json.loads(path.read_text()) if path.exists() else None)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--part", choices=("all", "bar", "sphere", "none"), default="all",
+                    help="what to run; the other part's saved numbers "
+                         "(benchmarks/corrected_study_{bar,sphere}.json) enter the report")
+    ap.add_argument("--write", action="store_true", help="update docs/interfaces.md")
+    ap.add_argument("--sphere-h", type=float, nargs="+", default=[0.2, 0.15, 0.1])
+    args = ap.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    t0 = time.perf_counter()
+    parts = {}
+    for part in ("bar", "sphere"):
+        if args.part not in ("all", part):
+            parts[part] = _saved(part)[1]
+            continue
+        if part == "bar":
+            rows = []
+            deltas = (0.2, 0.1) if args.quick else (0.2, 0.1, 0.05)
+            for c in ((10,) if args.quick else (2, 10, 100)):
+                for d in deltas:
+                    rows += bar_case(d, c)
+        else:
+            rows = sphere(args.sphere_h[:2] if args.quick else args.sphere_h)
+        elapsed = time.perf_counter() - t0
+        data = {"command": f"python benchmarks/corrected_study.py {' '.join(argv)}".strip(),
+                "seconds": elapsed, "rows": rows}
+        _saved(part)[0].write_text(json.dumps(data, indent=1, default=float))
+        parts[part] = data
+    text = report(parts.get("bar"), parts.get("sphere"))
+    print(text)
+    if args.write and parts.get("sphere"):
+        sys.path.insert(0, str(ROOT / "examples"))
+        from step6_corrected import figure
+
+        figure([dict(r, rel_diff=r["rel"], rel_diff_band=r["rel_band"])
+                for r in parts["sphere"]["rows"]], ROOT / "docs" / "img" / "corrected_vs_delta.png")
+    if args.write:
+        doc = ROOT / "docs" / "interfaces.md"
+        page = doc.read_text()
+        if START in page and END in page:
+            page = page[:page.index(START) + len(START)] + "\n" + text + "\n" + page[page.index(END):]
+        else:
+            page = page.rstrip("\n") + f"\n\n{START}\n{text}\n{END}\n"
+        doc.write_text(page)
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("NLFEM_NUM_THREADS", "1")
+    main()

@@ -1,0 +1,21 @@
+r"""Local–nonlocal coupling: ``nlfem.assemble(basis, model, region=R)``.
+
+The nonlocal (LPS) model is used only where a scene needs it (near material
+interfaces, defects); the classical (local) elasticity of scikit-fem with the same
+λ(x), μ(x) is used elsewhere, joined by the splice construction
+(:mod:`nlfem.coupling.splice`).  Regions (:mod:`nlfem.coupling.regions`): a boolean
+element mask, element indices, a callable ``x ↦ bool``, :func:`near` (a shell
+around an interface) or :func:`box`.
+
+Importing this package registers :func:`splice_matrix` with
+:func:`nlfem.core.assembly.register_region`.
+"""
+from ..core.assembly import register_region
+from .regions import Box, Near, Region, box, element_mask, near, nonlocal_dofs
+from .splice import CouplingPlan, check_constraints, outer_elements_for, plan, row_mask, \
+    splice, splice_matrix
+
+register_region(splice_matrix)
+
+__all__ = ["Region", "Near", "Box", "near", "box", "element_mask", "nonlocal_dofs", "plan",
+           "CouplingPlan", "splice_matrix", "check_constraints", "outer_elements_for", "row_mask", "splice"]

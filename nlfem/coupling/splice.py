@@ -1,0 +1,243 @@
+r"""Splice coupling of the nonlocal (LPS) and the local (Navier) model.
+
+With ``N`` the nonlocal rows (scalar dofs of the region's elements, all three
+components) and ``P_N`` the diagonal selection of those rows, the coupled matrix is
+
+.. math::
+    K = P_N\,K_{\mathrm{nl}} + (I - P_N)\,K_{\mathrm{loc}},\qquad
+    (K_{\mathrm{loc}})_{ij} = \int_\Omega \lambda\,\operatorname{tr}\varepsilon(\varphi_j)
+        \operatorname{tr}\varepsilon(\varphi_i) + 2\mu\,\varepsilon(\varphi_j):\varepsilon(\varphi_i)\,dx
+
+(the splice method, Jiang & Glusa 2024): every row is the equation of one model
+tested with one basis function, and the nonlocal rows reach across the coupling
+surface into the local dofs, which act as their volume constraint.  Both models
+are consistent for the fields they reproduce exactly, so the coupled system is
+too (no ghost forces): for a homogeneous medium, ``K I u = F`` row by row for
+affine ``u`` (and for cubic ``u`` wherever each model is nodally exact).  ``K``
+is **not symmetric**.
+
+Only the nonlocal work the rows ``N`` need is done: row ``g`` of the LPS form gets
+contributions from the outer points ``x`` with ``φ_g(x) ≠ 0`` (x–x and x–y shear
+terms) and from those whose ball ``B_δ(x)`` meets ``supp φ_g`` (y–y terms, the
+dilatation), so assembling with the outer points of the elements within ``δ`` of
+``⋃_{g∈N} supp φ_g`` gives rows ``N`` exactly (:func:`outer_elements_for`).
+
+With an interface variant (``variant="alali-gunzburger"``, ``interface=Γ``) the
+interface form ``a_Γ`` of :func:`nlfem.interface.forms.interface_matrix` is
+assembled once and its rows ``N`` are added; the band ``Γ_w`` must lie inside the
+region (its rows are interface equations), which is checked.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..core.assembly import Quadrature, element_degree, outer_points, scalar_dofs
+from .regions import unwrap, element_mask, element_radius, nonlocal_dofs
+
+__all__ = ["CouplingPlan", "plan", "outer_elements_for", "splice_matrix", "check_constraints",
+           "row_mask", "splice"]
+
+
+@dataclass(frozen=True)
+class CouplingPlan:
+    """What a region needs on a mesh.
+
+    Attributes
+    ----------
+    region_elements
+        Boolean mask of the nonlocal elements ``Ω_n``.
+    nonlocal_rows
+        Sorted scalar dofs whose rows come from the nonlocal form.
+    outer_elements
+        Sorted elements whose outer points are assembled (within ``δ`` of the rows' supports).
+    share, outer_share
+        Fraction of the elements in ``Ω_n`` and of the elements assembled nonlocally;
+        ``outer_share`` is the predicted nonlocal assembly cost relative to the fully
+        nonlocal model (the cost is proportional to the outer points assembled).
+    """
+
+    region_elements: np.ndarray
+    nonlocal_rows: np.ndarray
+    outer_elements: np.ndarray
+    share: float
+    outer_share: float
+
+
+def outer_elements_for(mesh, rows_support: np.ndarray, delta: float, X: np.ndarray) -> np.ndarray:
+    """Elements with an outer point within ``δ`` of the elements ``rows_support`` (a mask).
+
+    Conservative (a superset): an outer point ``x`` is kept when the nearest
+    centroid of a support element is closer than ``δ + ρ`` (``ρ`` the largest
+    centroid-to-vertex distance of the support elements), which holds whenever
+    ``dist(x, supp) < δ``.  ``X``: outer points ``(nelems, nq, 3)``.
+    """
+    from scipy.spatial import cKDTree
+
+    c = mesh.p[:, mesh.t].mean(axis=1).T
+    rho = float(element_radius(mesh)[rows_support].max())
+    tree = cKDTree(c[rows_support])
+    ne, nq, _ = X.shape
+    dist, _ = tree.query(X.reshape(-1, 3), k=1, distance_upper_bound=delta + rho * (1 + 1e-9))
+    keep = np.isfinite(dist).reshape(ne, nq).any(axis=1)
+    return np.flatnonzero(keep)
+
+
+def plan(basis, model, region, quadrature: Quadrature | None = None) -> CouplingPlan:
+    """Resolve ``region`` on ``basis``: nonlocal elements, rows and the outer elements to assemble."""
+    mesh = basis.mesh
+    deg = element_degree(basis)
+    quad = quadrature or Quadrature()
+    order = quad.resolved(deg)[0]
+    mask = element_mask(mesh, region)
+    edofs = scalar_dofs(basis)
+    rows = nonlocal_dofs(edofs, mask)
+    is_row = np.zeros(basis.N // 3, dtype=bool)
+    is_row[rows] = True
+    support = is_row[edofs].any(axis=1)
+    X, _, _ = outer_points(mesh, order)
+    outer = outer_elements_for(mesh, support, model.horizon, X)
+    ne = mesh.t.shape[1]
+    return CouplingPlan(region_elements=mask, nonlocal_rows=rows, outer_elements=outer,
+                        share=float(mask.sum() / ne), outer_share=float(outer.size / ne))
+
+
+def row_mask(basis, rows: np.ndarray) -> np.ndarray:
+    """Vector-dof mask (length ``basis.N``) of the scalar dofs ``rows`` (all 3 components)."""
+    m = np.zeros(basis.N, dtype=bool)
+    for k in range(3):
+        m[3 * rows + k] = True
+    return m
+
+
+def check_constraints(basis, model, rows: np.ndarray, constrained, X=None) -> None:
+    """Raise when a free nonlocal row needs ``u`` beyond a prescribed boundary.
+
+    The prescribed boundary is the set of boundary facets all of whose vertex dofs
+    are in ``constrained``.  A nonlocal row that is free (a component not prescribed)
+    evaluates ``u`` on the balls ``B_δ(x)`` of the outer points ``x`` of its support;
+    if such a ball reaches through a prescribed facet (``x`` lies in front of the
+    facet, closer than δ to its plane), the data there are only a surface condition
+    and ``u`` beyond it is undefined: a nonlocal row needs a *volume* constraint of
+    width δ.  Balls that leave the mesh beside a prescribed facet (through a free
+    surface) are the free-surface truncation of the nonlocal model and allowed.
+    ``X``: outer points ``(nelems, nq, 3)`` (default: the degree-2 rule).
+    """
+    from scipy.spatial import cKDTree
+
+    mesh = basis.mesh
+    D = np.asarray(constrained, dtype=np.int64).ravel()
+    if D.size and (D.min() < 0 or D.max() >= basis.N):
+        raise ValueError(f"region constrained dofs must lie in [0, {basis.N}), got "
+                         f"{D.min()}..{D.max()}")
+    fixed = np.zeros(basis.N, dtype=bool)
+    fixed[D] = True
+    bf = mesh.boundary_facets()
+    fv = mesh.facets[:, bf]                                         # (3, nbf)
+    nd = basis.nodal_dofs                                           # (3, nverts)
+    dir_f = bf[fixed[nd[:, fv]].all(axis=(0, 1))]
+    free_rows = rows[~fixed[3 * rows[:, None] + np.arange(3)].all(axis=1)]
+    if dir_f.size == 0 or free_rows.size == 0:
+        return
+    edofs = scalar_dofs(basis)
+    is_free_row = np.zeros(basis.N // 3, dtype=bool)
+    is_free_row[free_rows] = True
+    if X is None:
+        X = outer_points(mesh, 2)[0]
+    delta = model.horizon
+    tri = mesh.p[:, mesh.facets[:, dir_f]]                         # (3, 3 verts, nf)
+    a, b, c = tri[:, 0].T, tri[:, 1].T, tri[:, 2].T
+    nrm = np.cross(b - a, c - a)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    cent = tri.mean(axis=1).T
+    rad = float(np.sqrt(((tri - tri.mean(axis=1, keepdims=True)) ** 2).sum(axis=0)).max())
+    tree = cKDTree(cent)
+    els = np.flatnonzero(is_free_row[edofs].any(axis=1))
+    pts = X[els].reshape(-1, 3)
+    owner = np.repeat(els, X.shape[1])
+    bad_el = np.zeros(mesh.t.shape[1], dtype=bool)
+    for k, cand in enumerate(tree.query_ball_point(pts, delta + rad)):
+        if not cand or bad_el[owner[k]]:
+            continue
+        f = np.asarray(cand)
+        q = pts[k]
+        dist = np.abs(((q - a[f]) * nrm[f]).sum(axis=1))
+        proj = q - ((q - a[f]) * nrm[f]).sum(axis=1)[:, None] * nrm[f]
+        v0, v1, v2 = b[f] - a[f], c[f] - a[f], proj - a[f]
+        d00, d01, d11 = (v0 * v0).sum(1), (v0 * v1).sum(1), (v1 * v1).sum(1)
+        d20, d21 = (v2 * v0).sum(1), (v2 * v1).sum(1)
+        den = d00 * d11 - d01 * d01
+        v = (d11 * d20 - d01 * d21) / den
+        w = (d00 * d21 - d01 * d20) / den
+        inside = (v >= -1e-9) & (w >= -1e-9) & (v + w <= 1 + 1e-9)
+        if np.any(inside & (dist < delta * (1 - 1e-12))):
+            bad_el[owner[k]] = True
+    if bad_el.any():
+        nbad = int(is_free_row[np.unique(edofs[bad_el])].sum())
+        raise ValueError(f"region: {nbad} free nonlocal rows have horizons (delta={delta:g}) that "
+                         "reach past the prescribed boundary, where u is undefined; widen the "
+                         "constraint layer to at least delta there or keep the region delta away "
+                         "from it")
+
+
+def splice_matrix(basis, model, region, strategy: str = "rays", *, outer_order=None,
+                  directions=None, radial_points=None, quadrature=None, threads=None,
+                  progress=False, chunk=None, group_size=None, interface=None,
+                  variant: str = "plain", band_halfwidth=None, elements=None) -> sp.csr_matrix:
+    r"""The spliced local–nonlocal matrix ``P_N K_nl + (I − P_N) K_loc`` (handler of ``region=``).
+
+    Called by :func:`nlfem.assemble` with ``region=R``; the other keywords are
+    assemble's.  ``K_nl`` is assembled on the outer elements of :func:`plan`
+    only, ``K_loc`` is :func:`nlfem.solve.local_stiffness` with the model's λ, μ.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix
+        **Non-symmetric** (unless the region covers every row).  ``K r = 0`` for
+        the rigid motions ``r`` (both forms annihilate them row by row).
+    """
+    from ..core.assembly import assemble
+    from ..solve import local_stiffness
+
+    if elements is not None:
+        raise ValueError("region= and elements= cannot be combined (the region chooses the "
+                         "outer elements)")
+    quad = quadrature or Quadrature(strategy=strategy, outer_order=outer_order,
+                                    directions=directions, radial_points=radial_points)
+    pl = plan(basis, model, region, quad)
+    _, constrained = unwrap(region)
+    if constrained is not None:
+        check_constraints(basis, model, pl.nonlocal_rows, constrained,
+                          outer_points(basis.mesh, quad.resolved(element_degree(basis))[0])[0])
+    rows = row_mask(basis, pl.nonlocal_rows)
+    K_nl = assemble(basis, model, quadrature=quad, threads=threads, progress=progress,
+                    chunk=chunk, group_size=group_size, elements=pl.outer_elements)
+    if variant != "plain":
+        from ..interface.forms import band_dofs, interface_matrix, resolve_halfwidth
+
+        if interface is None:
+            raise ValueError(f"variant {variant!r} needs an interface (nlfem.Plane, ...)")
+        w = resolve_halfwidth(band_halfwidth, model.horizon)
+        band = band_dofs(basis, interface, w)
+        outside = band[~rows[band]]
+        if outside.size:
+            raise ValueError(f"region must contain the interface band Γ_w (half-width {w:g}): "
+                             f"{outside.size // 3 or 1} of its dofs are local rows; enlarge the "
+                             "region (e.g. near(interface, r) with r > w + h)")
+        K_nl = K_nl + interface_matrix(basis, model, interface, variant=variant,
+                                       halfwidth=band_halfwidth, quadrature=quad)
+    return splice(K_nl, local_stiffness(basis, model.lam, model.mu), rows)
+
+
+def splice(K_nl, K_loc, rows: np.ndarray) -> sp.csr_matrix:
+    """``P K_nl + (I − P) K_loc`` with ``P = diag(rows)`` (``rows``: vector-dof mask)."""
+    rows = np.asarray(rows, dtype=bool)
+    if rows.all():
+        return sp.csr_matrix(K_nl)
+    P = sp.diags(rows.astype(float))
+    Q = sp.diags((~rows).astype(float))
+    K = (P @ sp.csr_matrix(K_nl) + Q @ sp.csr_matrix(K_loc)).tocsr()
+    K.eliminate_zeros()
+    return K

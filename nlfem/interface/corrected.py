@@ -1,0 +1,479 @@
+r"""A corrected interface model: ``variant="corrected"`` (nonlocal fluctuation + local reconstruction).
+
+Why
+---
+For a continuous, piecewise-affine field ``u`` with gradient jump ``a ⊗ n`` across a
+plane Γ, the LPS operator is ``O(1/δ)`` on the whole layer ``|d| < 2δ`` (the
+dilatation reaches ``2δ``), and the published operator ``L*`` of Alali & Gunzburger
+has the wrong limit on Γ (``δ L* u → 45/32 [σ]n − 333/1600 (λ₊+λ₋)[div u] n``,
+``docs/verification.md``) and does not vanish at the other depths of ``Γ_δ``.
+
+The operator
+------------
+For ``x`` with ``|d(x)| < 2δ`` let ``Π_x u`` be the weighted least-squares
+projection of ``u`` over ``B_R(x)`` (``R = max(2δ, |d(x)| + δ)``) onto the
+15-dimensional space of **continuous piecewise-affine fields kinked at Γ**
+
+.. math::
+    V = \{\, y \mapsto c + G\,(y - x) + a\,d_+(y) \,\},\qquad d_+ = \max(d, 0),
+
+(``d`` the signed distance to Γ; for a plane ``∇u`` jumps by ``a ⊗ n``), or, with
+``degree=2`` (the default), onto the 42-dimensional space ``V₂`` of continuous
+piecewise quadratics kinked at Γ (``V`` plus ``ξ_iξ_j`` and ``d_+ ξ_j``, ``ξ = y − x``);
+``G = ∇Π_x u`` on the − side and ``a`` are then taken at the closest point of Γ.  Then
+
+.. math::
+    L^*_c u(x) = L\big(u - \Pi_x u\big)(x) + N_x(\Pi_x u)(x)
+        + \frac{\kappa}{\delta}\,[\sigma(\Pi_x u)]\,n ,\qquad |d(x)| < 2\delta,
+
+and ``L*_c = L`` elsewhere, with ``N_x = μ Δ + (λ+μ)∇div`` the one-sided Navier
+operator at ``x`` (zero for ``degree=1``; constant for the quadratic fit), ``κ = 1/4`` (so that ``(κ/δ) 1_{|d|<2δ}`` has unit
+integral across the band: the band average of the surface delta, see below) and
+
+.. math::
+    [\sigma(\Pi_x u)]n = (\lambda_+ - \lambda_-)\,\mathrm{tr}\,G\,n + (\mu_+ - \mu_-)(G + G^T)n
+        + \lambda_+ (a\cdot n)\,n + \mu_+ (a + (a\cdot n)\,n).
+
+Every field of ``V`` is reproduced by the projection, so ``L*_c u = (κ/δ)[σ(u)]n``
+exactly for continuous piecewise-affine ``u`` at every depth ``|d| < 2δ``: it
+vanishes for the exact bimaterial solutions (``[σ]n = 0``, with or without
+``[div u]``) and is a non-zero multiple of ``[σ]n`` otherwise; ``L*_c u = −b``
+therefore imposes traction continuity up to ``O(δ)`` through the reconstruction,
+while ``L(u − Π_x u)`` carries the smooth (``N u``-like) part.  The space ``V`` is
+used instead of two independent one-sided affine fits because its members are
+continuous (they lie in the finite-element space, which makes the discrete form
+below exact) and they are exactly the local solutions of the transmission problem
+with unknown traction.
+
+Weak form (``nlfem.assemble(..., variant="corrected")``, P1)
+-----------------------------------------------------------
+In the weak form the traction term is taken in its exact distributional form:
+``(κ/δ) 1_{|d|<2δ} [σ(Π u)]n`` (with ``κ = 1/4`` it integrates to ``[σ]n`` across the
+band) is the band average of ``[σ(Π u)]n δ_Γ = N(Π u)``, the local Navier operator
+of the kinked reconstruction, and ``−∫ N(Π u)·v`` is the local elasticity form
+``∫ σ(Π u) : ε(v)``.  Row ``i = 3g + k`` of the LPS matrix ``K`` is
+``a_h(u, φ_g e_k) ≈ −∫ L u · φ_g e_k``; for every vertex ``g`` with
+``|d(x_g)| < 2δ + h`` (the rows whose stencil reaches Γ; ``h`` the largest edge) it
+is replaced by
+
+.. math::
+    a_h\big(u - \Pi^{(g)} u,\ \varphi_g e_k\big)
+        + a_{\rm loc}\big(\Pi^{(g)} u,\ \varphi_g e_k\big),\qquad
+    a_{\rm loc}(w, v) = \int \sigma(w) : \varepsilon(v)\,dx ,
+
+i.e. ``K[i] − (K − K_loc)[i] P^{(g)}`` with ``K_loc`` the scikit-fem P1 elasticity
+matrix (:func:`nlfem.solve.local_stiffness`) and ``P^{(g)} u`` the nodal values of
+``Π^{(g)} u ∈ V``: the least-squares fit to the nodal values of ``u`` at the
+vertices in ``B_{R_g}(x_g)`` (the discrete analogue of ``Π_x``, one fit per test
+function), evaluated at every vertex of the row's stencil.  The nonlocal operator
+acts on the fluctuation, the local one on the reconstruction, so
+
+* ``Π^{(g)} u = u`` for ``u ∈ V``, and ``K_loc`` is exact for continuous
+  piecewise-affine fields on a conforming mesh: the interpolant of an exact
+  piecewise-linear bimaterial solution satisfies these rows to round-off (rows
+  farther from Γ are plain LPS rows, exact for affine fields on
+  translation-invariant meshes);
+* next to a free surface the local form keeps the traction-free condition for the
+  reconstructed part (subtracting ``K Π u`` alone would remove it: ``K(I − Π)``
+  annihilates every affine field).
+
+The load is the ordinary body force ``∫ b·φ`` on every row (``L*_c u = −b``
+everywhere).  The matrix is **non-symmetric**.
+
+Curved Γ: ``d`` is the exact signed distance of the interface object, ``n_g`` its
+normal at the closest point, ``V`` is then exact only to ``O(R²/ρ)`` (curvature
+radius ``ρ``).
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..core.assembly import Quadrature, element_degree, mesh_data
+from ..core.model import LPS, coefficient_at_points, coefficient_per_element
+from .forms import check_interface
+
+__all__ = ["KAPPA", "DEGREE", "corrected_matrix", "fit_radius", "corrected_nodes", "evaluate_corrected",
+           "navier_of_fit", "basis_values", "gradient_maps", "basis_size",
+           "traction_jump_matrix", "check_band"]
+
+#: coefficient of the band-regularised traction term of the pointwise operator: (κ/δ) 1_{|d|<2δ}
+#: integrates to 1 across the band, i.e. it is the band average of the surface delta δ_Γ
+KAPPA = 0.25
+#: default degree of the reconstruction space V
+DEGREE = 2
+
+_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+
+
+def basis_size(degree: int) -> int:
+    """Scalar functions of V per component: 5 (degree 1) or 14 (degree 2)."""
+    return 5 if degree == 1 else 14
+
+
+def basis_values(xi, dp, R, degree: int) -> np.ndarray:
+    r"""Scalar basis of V at offsets ``xi = y − x`` (3, N) with ``dp = d_+(y)``: (nb, N).
+
+    Degree 1: ``1, ξ_j/R, d_+/R``.  Degree 2 adds ``ξ_iξ_j/R²`` (i ≤ j) and
+    ``d_+ ξ_j/R²`` (continuous piecewise quadratics kinked at Γ).
+    """
+    xi = np.asarray(xi, dtype=float) / R
+    dp = np.asarray(dp, dtype=float) / R
+    rows = [np.ones(xi.shape[1]), xi[0], xi[1], xi[2], dp]
+    if degree == 2:
+        rows += [xi[i] * xi[j] for i, j in _PAIRS] + [dp * xi[j] for j in range(3)]
+    return np.stack(rows)
+
+
+def gradient_maps(xi_p, n, R, degree: int):
+    r"""``(Bg, Ba)``: ``∇Πu_l(p⁻) = Bg c_l`` (3, nb) and ``a_l(p) = Ba c_l`` (nb,) at the foot ``p``.
+
+    ``xi_p = p − x`` is the offset of the closest point of Γ (where ``d_+ = 0``), so
+    ``∇Πu(p⁺) = ∇Πu(p⁻) + a ⊗ n``.
+    """
+    nb = basis_size(degree)
+    Bg = np.zeros((3, nb))
+    Ba = np.zeros(nb)
+    Bg[:, 1:4] = np.eye(3) / R
+    Ba[4] = 1.0 / R
+    if degree == 2:
+        z = np.asarray(xi_p, dtype=float) / R
+        for s_, (i, j) in enumerate(_PAIRS):
+            Bg[i, 5 + s_] += z[j] / R
+            Bg[j, 5 + s_] += z[i] / R
+        Ba[11:14] = z / R
+    return Bg, Ba
+
+
+def fit_radius(d, delta: float) -> np.ndarray:
+    """Radius ``R = max(2δ, |d| + δ)`` of the reconstruction ball at signed distance ``d``.
+
+    ``2δ`` is the reach of ``L``; beyond ``|d| = δ`` the ball is widened so that it
+    always reaches at least ``δ`` across a plane Γ (the kink coefficient stays
+    determined).  In the weak form a ball that still holds no vertex of one phase
+    (the convex side of a curved Γ on a coarse mesh) is widened by ``h`` up to 3 times.
+    """
+    return np.maximum(2.0 * delta, np.abs(np.asarray(d, dtype=float)) + delta)
+
+
+def traction_jump_matrix(n, R, lam_p, mu_p, lam_m, mu_m, xi_p=None, degree: int = 1):
+    r"""``S`` (3 × 3nb) with ``[σ(Πu)]n = S c`` at the foot point, ``c[nb l + f]`` per component.
+
+    With ``G = ∇Πu(p⁻)``, ``a`` from :func:`gradient_maps` (module docstring for the
+    formula of ``[σ]n``); degree 1: ``G_{lj} = c[5l+1+j]/R``, ``a_l = c[5l+4]/R``.
+    """
+    n = np.asarray(n, dtype=float)
+    Bg, Ba = gradient_maps(np.zeros(3) if xi_p is None else xi_p, n, R, degree)
+    nb = Bg.shape[1]
+    S = np.zeros((3, 3, nb))                        # [k, l, f]
+    I = np.eye(3)
+    nBg = n @ Bg
+    for k in range(3):
+        for l in range(3):
+            S[k, l] = ((lam_p - lam_m) * n[k] * Bg[l] + (mu_p - mu_m) * (I[l, k] * nBg + n[l] * Bg[k])
+                       + lam_p * n[k] * n[l] * Ba + mu_p * (I[l, k] + n[l] * n[k]) * Ba)
+    return S.reshape(3, 3 * nb)
+
+
+def _element_values(spec, mesh, cen, name):
+    arr = coefficient_per_element(spec, mesh.t.shape[1], name)
+    if arr is not None:
+        return np.asarray(arr, dtype=float)
+    return coefficient_at_points(spec, cen, name)
+
+
+def corrected_nodes(mesh, interface, delta: float) -> np.ndarray:
+    """Vertices whose rows the corrected model replaces: ``|d(x_g)| < 2δ + h``."""
+    d = np.asarray(interface.signed_distance(mesh.p), dtype=float)
+    return np.flatnonzero(np.abs(d) < 2.0 * delta + mesh_data(mesh).h)
+
+
+def _fits(mesh, interface, delta, nodes, d, degree):
+    """Least-squares fits onto V for every vertex in ``nodes``: (neighbours, P, R, normal)."""
+    from scipy.spatial import cKDTree
+
+    p = mesh.p
+    tol = 1e-9 * mesh_data(mesh).h
+    dp = np.maximum(d, 0.0)
+    R = fit_radius(d[nodes], delta)
+    tree = cKDTree(p.T)
+    nbrs = tree.query_ball_point(p[:, nodes].T, R * (1 + 1e-12))
+    nrm = np.asarray(interface.normal_at(p[:, nodes]), dtype=float)
+    out = []
+    hmax = mesh_data(mesh).h
+    curved_ok = bool(getattr(interface, "constant_normal", False))   # planes: no widening
+    for k, g in enumerate(nodes):
+        J = np.asarray(nbrs[k], dtype=np.int64)
+        side_p, side_m = np.any(d[J] > tol), np.any(d[J] < -tol)
+        grow = 0
+        while not (side_p and side_m) and grow < 3 and not curved_ok:
+            # curved Γ (convex side): widen the ball by h until it sees both phases
+            grow += 1
+            J = np.asarray(tree.query_ball_point(p[:, g], (R[k] + hmax) * (1 + 1e-12)),
+                           dtype=np.int64)
+            R[k] += hmax
+            side_p, side_m = np.any(d[J] > tol), np.any(d[J] < -tol)
+        outer = abs(d[g]) >= 2.0 * delta      # sees Γ only through the outermost dilatation tail
+        if not (side_p and side_m) and outer:
+            out.append((J, np.zeros((basis_size(degree), J.size)), 0))
+            continue
+        if not (side_p and side_m):
+            which = "+" if not side_p else "−"
+            raise ValueError(
+                f"Γ is too close to the mesh boundary for the one-sided fits: the fit ball of "
+                f"radius R = max(2δ, |d| + δ) = {R[k]:.4g} around the vertex "
+                f"{np.array2string(p[:, g], precision=4)} (distance {d[g]:+.4g} to Γ) holds no "
+                f"mesh vertex on the {which} side; the mesh must extend at least "
+                f"{R[k] - abs(d[g]):.4g} beyond Γ on each side within {2 * delta:.4g} + h of Γ")
+        nb = basis_size(degree)
+        P = np.zeros((nb, J.size))
+        for deg in range(degree, 0, -1):     # quadratic where determined, else kinked affine
+            F = basis_values(p[:, J] - p[:, [g]], dp[J], R[k], deg).T
+            U, s, Vt = np.linalg.svd(F, full_matrices=False)
+            if s[-1] >= 1e-8 * s[0]:
+                P[:F.shape[1]] = (Vt.T / s) @ U.T           # pseudo-inverse
+                break
+        else:
+            if outer:
+                out.append((J, np.zeros((basis_size(degree), J.size)), 0))
+                continue
+            raise ValueError(
+                f"Γ is too close to the mesh boundary (or the mesh too coarse) for the one-sided "
+                f"fits: the vertices within R = {R[k]:.4g} of "
+                f"{np.array2string(p[:, g], precision=4)} (distance {d[g]:+.4g} to Γ) do not "
+                f"determine even the kinked affine fit (singular values {s[-1]:.1e}/{s[0]:.1e}); "
+                f"the mesh must extend at least {R[k] - abs(d[g]):.4g} beyond Γ on each side, "
+                "with vertices off Γ and off a single plane")
+        out.append((J, P, deg))
+    return out, R, nrm
+
+
+def _side_materials(mesh, model, interface, nodes, d, nrm, R):
+    """λ±, μ± next to the closest point of every node in ``nodes`` (nearest element per side)."""
+    from scipy.spatial import cKDTree
+
+    cen = mesh.p[:, mesh.t].mean(axis=1)
+    lam = _element_values(model.lam, mesh, cen, "lam")
+    mu = _element_values(model.mu, mesh, cen, "mu")
+    side = np.asarray(interface.signed_distance(cen), dtype=float) >= 0.0
+    out = np.empty((nodes.size, 4))
+    for s_, col in ((True, 0), (False, 2)):
+        idx = np.flatnonzero(side == s_)
+        tree = cKDTree(cen[:, idx].T)
+        foot = mesh.p[:, nodes] - d[nodes] * nrm
+        _, j = tree.query(foot.T)
+        out[:, col] = lam[idx[j]]
+        out[:, col + 1] = mu[idx[j]]
+    return out                                            # λ₊, μ₊, λ₋, μ₋
+
+
+def check_band(basis, interface, delta: float, D) -> None:
+    """Raise ``ValueError`` when the corrected band leaves a side of Γ without free plain rows.
+
+    The interface rows (``|d| < 2δ + h``) must not reach the constraint layer ``D``
+    across the whole of one phase: each side of Γ needs free vertices outside the band,
+    otherwise the band has swallowed that phase up to the constraint layer (make Γ
+    farther from the boundary, or δ smaller).
+    """
+    mesh = basis.mesh
+    d = np.asarray(interface.signed_distance(mesh.p), dtype=float)
+    free = np.ones(mesh.p.shape[1], bool)
+    free[np.asarray(D, dtype=np.int64) // 3] = False
+    w = 2.0 * delta + mesh_data(mesh).h
+    for sgn, name in ((1, "+"), (-1, "−")):
+        if not np.any(free & (sgn * d >= w)):
+            raise ValueError(f"the corrected band |d| < 2δ + h = {w:.4g} reaches the constraint "
+                             f"layer on the {name} side of Γ: no free vertex of that phase lies "
+                             f"outside it; Γ must be at least {w:.4g} + the layer width inside "
+                             "the free region")
+
+
+def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", halfwidth=None,
+                     quadrature: Quadrature | None = None, K=None, K_local=None,
+                     degree: int = DEGREE, parts: bool = False):
+    r"""The correction ``M = −(K − K_loc)_{rows} P`` with ``K + M`` the corrected system.
+
+    See the module docstring (weak form).
+
+    Parameters
+    ----------
+    basis, model
+        As for :func:`nlfem.assemble` (P1 only).
+    interface
+        :class:`nlfem.Plane` (exact) or a curved interface object; the mesh must conform.
+    halfwidth
+        Must be ``None``: the band of the corrected model is fixed (``|d| < 2δ`` for the
+        traction term, ``2δ + h`` for the fluctuation rows).
+    quadrature
+        Quadrature of the LPS rows (as for :func:`nlfem.assemble`).
+    K
+        The plain LPS matrix, if already assembled (otherwise the needed rows are
+        assembled from the outer elements near Γ with ``assemble(elements=)``).
+    K_local
+        The local P1 stiffness with the same λ, μ (:func:`nlfem.solve.local_stiffness`),
+        if already assembled.
+    degree
+        Polynomial degree of the reconstruction space V (1: kinked affine, 15 fields;
+        2: kinked quadratic, 42 fields; default 2).  A vertex whose fit ball does not
+        determine the quadratic fit (e.g. a single layer of vertices beyond Γ) uses the
+        affine one; both reproduce every continuous piecewise-affine field.
+    parts
+        Also return ``{"nodes", "rows", "degrees"}`` (the replaced vertices, their vector
+        rows and the degree each fit used: 2 where the vertices in ``B_R`` determine the
+        quadratic fit, else 1; 0: a vertex with ``2δ ≤ |d| < 2δ + h`` whose ball does
+        not determine even the affine fit keeps its plain row, e.g. far corners on
+        coarse meshes of curved Γ).
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix
+        ``M`` (N × N, non-zero only on the replaced rows): ``(K + M)[i] =
+        K[i] (I − P^{(g)}) + K_loc[i] P^{(g)}``.
+    """
+    from ..core.assembly import assemble
+
+    if variant != "corrected":
+        raise ValueError(f"corrected_matrix builds variant 'corrected', got {variant!r}")
+    if not isinstance(model, LPS):
+        raise ValueError(f"model must be an nlfem.LPS, got {type(model).__name__}")
+    if interface is None:
+        raise ValueError("variant 'corrected' needs an interface (nlfem.Plane, ...)")
+    if halfwidth is not None:
+        raise ValueError("variant 'corrected' has a fixed band (|d| < 2δ); band_halfwidth "
+                         f"must be None, got {halfwidth!r}")
+    if degree not in (1, 2):
+        raise ValueError(f"degree must be 1 or 2, got {degree!r}")
+    if element_degree(basis) != 1:
+        raise ValueError("variant 'corrected' supports P1 (ElementVector(ElementTetP1())) only")
+    mesh = basis.mesh
+    delta = model.horizon
+    d_all, _ = check_interface(mesh, interface, delta, 2.0 * delta)
+    d = np.asarray(d_all, dtype=float)
+    N = basis.N
+    nodes = corrected_nodes(mesh, interface, delta)
+    if nodes.size == 0:                                   # pragma: no cover - Γ meets the mesh
+        return sp.csr_matrix((N, N))
+    fits, R, nrm = _fits(mesh, interface, delta, nodes, d, degree)
+    nb = basis_size(degree)
+    md = mesh_data(mesh)
+    rows = (3 * nodes[:, None] + np.arange(3)[None, :]).ravel()
+    if K is None:
+        dt = np.abs(d[mesh.t]).min(axis=0)
+        els = np.flatnonzero(dt < 3.0 * delta + 3.0 * md.h)
+        K = assemble(basis, model, elements=els, quadrature=quadrature)
+    if K_local is None:
+        from ..solve import local_stiffness
+
+        K_local = local_stiffness(basis, model.lam, model.mu)
+    KC = (sp.csr_matrix(K)[rows] - sp.csr_matrix(K_local)[rows]).tocoo()
+    r, c, v = KC.row, KC.col, KC.data
+    k_of = r // 3                                          # index into nodes
+    g_of = nodes[k_of]
+    hh, ll = c // 3, c % 3
+    Rr = R[k_of]
+    fvals = basis_values(mesh.p[:, hh] - mesh.p[:, g_of], np.maximum(d[hh], 0.0), Rr, degree)
+    Q = np.zeros((rows.size * 3 * nb))
+    for f in range(nb):
+        Q += np.bincount(r * (3 * nb) + nb * ll + f, weights=v * fvals[f], minlength=Q.size)
+    Z = -Q.reshape(nodes.size, 3, 3 * nb)                  # [node, k, (l, f)]
+    ri, ci, vi = [], [], []
+    for k, (J, P, deg) in enumerate(fits):
+        if deg == 0:
+            continue
+        Zk = Z[k].reshape(3, 3, nb)                        # [k, l, f]
+        blk = np.einsum("klf,fj->klj", Zk, P)              # (3, 3, |J|)
+        g = nodes[k]
+        ri.append(np.broadcast_to((3 * g + np.arange(3))[:, None, None], blk.shape).ravel())
+        ci.append(np.broadcast_to(3 * J[None, None, :] + np.arange(3)[None, :, None],
+                                  blk.shape).ravel())
+        vi.append(blk.ravel())
+    M = sp.csr_matrix((np.concatenate(vi), (np.concatenate(ri), np.concatenate(ci))),
+                      shape=(N, N))
+    M.sum_duplicates()
+    if parts:
+        return M, {"nodes": nodes, "rows": rows,
+                   "degrees": np.array([f[2] for f in fits], dtype=np.int64)}
+    return M
+
+
+# --------------------------------------------------------------------------- pointwise
+def navier_of_fit(C, n, R, plus: bool, lam, mu) -> np.ndarray:
+    r"""``N(Π u) = μ ΔΠu + (λ+μ) ∇ div Πu`` of a quadratic fit ``C (3, 14)`` on one side.
+
+    Hessians: ``ξ_iξ_j/R²`` gives ``(e_i e_jᵀ + e_j e_iᵀ)/R²``; on the + side
+    ``d_+ ξ_j/R²`` gives ``(n e_jᵀ + e_j nᵀ)/R²`` (plane Γ).
+    """
+    n = np.asarray(n, dtype=float)
+    H = np.zeros((3, 3, 3))                              # [component, a, b]
+    I = np.eye(3)
+    for l in range(3):
+        for s_, (i, j) in enumerate(_PAIRS):
+            H[l] += C[l, 5 + s_] * (np.outer(I[i], I[j]) + np.outer(I[j], I[i])) / R ** 2
+        if plus:
+            for j in range(3):
+                H[l] += C[l, 11 + j] * (np.outer(n, I[j]) + np.outer(I[j], n)) / R ** 2
+    lap = np.einsum("laa->l", H)
+    graddiv = np.einsum("mmk->k", H)
+    return mu * lap + (lam + mu) * graddiv
+
+
+def _ball_fit(u, x, d, interface, R, degree, orders=(24, 24, 24)):
+    """Continuous least-squares projection of ``u`` onto V over ``B_R(x)`` (ball split at Γ).
+
+    Returns the coefficients ``(3, nb)`` of :func:`basis_values` for every component.
+    """
+    from ..pointwise.quadrature import ball_rule, frame_from_normal
+
+    n = np.asarray(interface.n, dtype=float)
+    rule = ball_rule(np.array([d]), R, frame_from_normal(n), (0.0,), (False,), orders)
+    y = x[:, None] + rule.xi
+    dy = np.asarray(interface.signed_distance(y), dtype=float)
+    F = basis_values(rule.xi, np.maximum(dy, 0.0), R, degree)                      # (nb, N)
+    Gm = (F * rule.w) @ F.T
+    rhs = (F * rule.w) @ np.asarray(u(y), dtype=float).T                           # (nb, 3)
+    return np.linalg.solve(Gm, rhs).T
+
+
+def evaluate_corrected(u, x, model: LPS, interface, rtol: float = 1e-10, kappa: float = KAPPA,
+                       degree: int = DEGREE, max_level=None):
+    r"""``L*_c u`` at points ``x`` (3, M) for a plane interface (module docstring).
+
+    ``Π_x u`` is the continuous least-squares projection over ``B_R(x)`` (uniform
+    weight, ball split exactly at Γ), and ``L(u − Π_x u)(x) = L u(x) − L(Π_x u)(x)``
+    with both terms from :func:`nlfem.pointwise.evaluate` (one call for ``L u``, one
+    per point with ``|d| < 2δ`` for ``L(Π_x u)``).
+    """
+    from ..pointwise.operators import evaluate
+    from .geometry import Plane
+
+    if not isinstance(interface, Plane):
+        raise ValueError("Lstar_corrected needs interface=nlfem.Plane(...) (pointwise balls "
+                         "are split at planes only)")
+    if degree not in (1, 2):
+        raise ValueError(f"degree must be 1 or 2, got {degree!r}")
+    x = np.asarray(x, dtype=float)
+    delta = model.horizon
+    n = np.asarray(interface.n, dtype=float)
+    d = np.asarray(interface.signed_distance(x), dtype=float)
+    kw = dict(rtol=rtol, max_level=max_level)
+    Lu = evaluate(u, x, model, interface, operators=("L",), **kw)["L"]
+    out = Lu.copy()
+    for k in np.flatnonzero(np.abs(d) < 2.0 * delta):
+        xk = x[:, k]
+        R = float(fit_radius(d[k], delta))
+        C = _ball_fit(u, xk, d[k], interface, R, degree)
+
+        def pi(y, C=C, xk=xk, R=R):
+            dp = np.maximum(interface.signed_distance(y), 0.0)
+            return C @ basis_values(y - xk[:, None], dp, R, degree)
+
+        LPi = evaluate(pi, xk[:, None], model, interface, operators=("L",), **kw)["L"][:, 0]
+        eps = 1e-7 * delta
+        foot = (xk - d[k] * n)[:, None]
+        mats = [float(f(foot + sgn * eps * n[:, None])[0]) for sgn in (1, -1)
+                for f in (model.lam_at, model.mu_at)]
+        S = traction_jump_matrix(n, R, *mats, xi_p=-d[k] * n, degree=degree)
+        lam_x, mu_x = (mats[0], mats[1]) if d[k] >= 0 else (mats[2], mats[3])
+        Nvol = navier_of_fit(C, n, R, d[k] >= 0, lam_x, mu_x) if degree == 2 else 0.0
+        out[:, k] = Lu[:, k] - LPi + Nvol + (kappa / delta) * (S @ C.ravel())
+    return out

@@ -1,0 +1,200 @@
+"""Property tests (hypothesis): mutated input either works or gives a one-line ValueError.
+
+* the scene parser: any mutated scene dict parses or raises ``SceneError`` (a
+  ``ValueError``) with a one-line message naming a field;
+* ``nlfem run`` with random ``--set`` overrides of a tiny scene: exit status 0, or 1 with
+  exactly one line ``nlfem: error: ...`` (never a traceback);
+* ``nlfem.LPS`` and ``nlfem.assemble`` arguments: a model/matrix with finite entries, or
+  a one-line ``ValueError``.
+
+Examples are kept small (tiny meshes, few examples) so the file runs in well under a minute.
+"""
+import copy
+import math
+
+import numpy as np
+import pytest
+
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+import nlfem  # noqa: E402
+from nlfem.app import cli  # noqa: E402
+from nlfem.app.scene import Scene, SceneError, parse_scene  # noqa: E402
+
+from core_helpers import box_mesh, vector_basis  # noqa: E402
+
+FAST = settings(max_examples=60, deadline=None, database=None,
+                suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                       HealthCheck.too_slow])
+
+BASE = {
+    "title": "tiny",
+    "mesh": {"generator": "box", "n": 2, "pad": "auto", "element": "P1"},
+    "materials": {"all": {"E": 1.0, "nu": 0.25}},
+    "horizon": {"delta_over_h": 1.0},
+    "model": {"variant": "plain"},
+    "constraints": {"layer": 2.0, "where": "boundary", "value": "exact"},
+    "load": {"solution": "cubic"},
+    "quadrature": {"strategy": "rays", "options": {}},
+    "solver": {"method": "auto"},
+    "output": {"formats": ["vtu"], "summary": True},
+}
+
+PATHS = [("title",), ("mesh",), ("mesh", "generator"), ("mesh", "n"), ("mesh", "pad"),
+         ("mesh", "element"), ("mesh", "size"), ("mesh", "jitter"), ("mesh", "file"),
+         ("mesh", "radius"), ("materials",), ("materials", "all"), ("materials", "all", "E"),
+         ("materials", "all", "nu"), ("materials", "all", "lam"), ("materials", "soft"),
+         ("horizon",), ("horizon", "delta_over_h"), ("horizon", "delta"), ("model", "variant"),
+         ("constraints", "layer"), ("constraints", "where"), ("constraints", "value"),
+         ("constraints", "subdomain"), ("load",), ("load", "solution"), ("load", "body_force"),
+         ("quadrature", "strategy"), ("quadrature", "options"),
+         ("quadrature", "options", "directions"), ("quadrature", "options", "outer_order"),
+         ("solver", "method"), ("output", "formats"), ("output", "name"),
+         ("output", "summary"), ("bogus",), ("mesh", "bogus")]
+
+WORDS = st.sampled_from(["box", "box_interface", "sphere_inclusion", "P1", "P2", "P3", "rays",
+                         "indicator", "exact", "zero", "boundary", "xmin", "auto", "cg",
+                         "plain", "alali-gunzburger", "cubic", "vtu", "all", "", "a/b"])
+SCALARS = st.one_of(st.none(), st.booleans(), st.integers(-3, 4),
+                    st.floats(-2.0, 4.0, allow_nan=False), st.sampled_from([math.nan, math.inf]),
+                    WORDS)
+VALUES = st.one_of(SCALARS, st.lists(SCALARS, max_size=4),
+                   st.dictionaries(WORDS, SCALARS, max_size=2))
+
+
+def _mutate(data, path, value, delete):
+    node = data
+    for key in path[:-1]:
+        if not isinstance(node, dict):
+            return data
+        node = node.setdefault(key, {})
+    if not isinstance(node, dict):
+        return data
+    if delete:
+        node.pop(path[-1], None)
+    else:
+        node[path[-1]] = value
+    return data
+
+
+MUTATIONS = st.lists(st.tuples(st.sampled_from(PATHS), VALUES, st.booleans()), min_size=1,
+                     max_size=3)
+
+
+def _one_line(msg):
+    assert msg and "\n" not in msg and "Traceback" not in msg, msg
+
+
+@FAST
+@given(MUTATIONS)
+def test_mutated_scene_parses_or_names_the_problem(mutations):
+    data = copy.deepcopy(BASE)
+    for path, value, delete in mutations:
+        data = _mutate(data, path, value, delete)
+    try:
+        scene = parse_scene(data)
+    except (SceneError, FileNotFoundError) as err:
+        _one_line(str(err))
+        return
+    assert isinstance(scene, Scene)
+
+
+# tiny TOML values for ``--set`` (keys whose valid values keep the run small)
+OVERRIDES = st.sampled_from([
+    "mesh.n=1", "mesh.n=3", "mesh.n=0", "mesh.n=[2, 2, 3]", "mesh.n='x'", "mesh.element='P2'",
+    "mesh.element='P3'", "mesh.jitter=0.2", "mesh.jitter=0.3", "mesh.pad=0", "mesh.pad=-1",
+    "mesh.size=[1.0, 2.0, 1.0]", "mesh.size=0", "mesh.generator='box_interface'",
+    "mesh.generator='nope'", "mesh.file='missing.msh'", "materials.all.nu=0.49",
+    "materials.all.nu=0.5", "materials.all.E=-1", "materials.all={lam=1.0, mu=1.0}",
+    "materials.all={lam=-1.0, mu=1.0}", "materials.soft={E=1.0, nu=0.3}",
+    "horizon.delta_over_h=0.5", "horizon.delta_over_h=1.5", "horizon.delta_over_h=0",
+    "horizon.delta=0.4", "horizon.delta=30.0", "model.variant='alali-gunzburger'",
+    "model.variant='natural'", "constraints.layer=0.5", "constraints.layer=50.0",
+    "constraints.where=['xmin', 'xmax']", "constraints.where=['top']",
+    "constraints.value='zero'", "constraints.value=[0.0, 0.0, 1.0]",
+    "constraints.subdomain='body'", "load.solution='quadratic'", "load.solution='quartic'",
+    "load.body_force=[0.0, 0.0, -1.0]", "quadrature.strategy='indicator'",
+    "quadrature.options={directions=[2, 4]}", "quadrature.options={directions=[0, 4]}",
+    "quadrature.options={outer_order=1}", "quadrature.options={radial_points=0}",
+    "quadrature.options={threads=1}", "quadrature.options={group_size=2}",
+    "quadrature.options={bogus=1}", "solver.method='cg'", "solver.method='gmres'",
+    "solver.method='magic'", "output.formats=['xdmf']", "output.summary=false",
+    "output.name='a/b'", "bogus.key=1", "mesh.n=[1, 2]"])
+
+
+@pytest.mark.slow
+@settings(max_examples=30, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(st.lists(OVERRIDES, min_size=1, max_size=3))
+def test_nlfem_run_with_mutated_scene_runs_or_says_one_line(tmp_path_factory, capsys, overrides):
+    tmp = tmp_path_factory.mktemp("run")
+    scene = tmp / "tiny.toml"
+    scene.write_text('[mesh]\ngenerator = "box"\nn = 2\npad = "auto"\n'
+                     '[materials.all]\nE = 1.0\nnu = 0.25\n[horizon]\ndelta_over_h = 1.0\n'
+                     '[load]\nsolution = "cubic"\n')
+    argv = ["run", str(scene), "-o", str(tmp / "out"), "-q", "--force"]
+    for o in overrides:
+        argv += ["--set", o]
+    capsys.readouterr()
+    rc = cli.main(argv)
+    err = capsys.readouterr().err.strip()
+    if rc == 0:
+        assert (tmp / "out").is_dir()
+        return
+    assert rc == 1, (overrides, err)
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("nlfem: error: "), (overrides, err)
+
+
+# --------------------------------------------------------------------------- LPS, assemble
+NUMBERS = st.one_of(st.floats(-1.0, 3.0, allow_nan=False), st.integers(-1, 3),
+                    st.sampled_from([math.nan, math.inf, -math.inf, 0.0, True, None, "1.0",
+                                     (1.0, 2.0), [[1.0]]]))
+
+
+@FAST
+@given(NUMBERS, NUMBERS, NUMBERS)
+def test_lps_validates_its_arguments(horizon, lam, mu):
+    try:
+        model = nlfem.LPS(horizon, lam, mu)
+    except ValueError as err:
+        _one_line(str(err))
+        return
+    assert model.horizon > 0 and math.isfinite(model.horizon)
+
+
+@pytest.fixture(scope="module")
+def tiny_basis():
+    return vector_basis(box_mesh(2))
+
+
+# valid values repeated so that about a third of the examples assemble
+SMALL_INT = st.sampled_from([None, None, None, 1, 2, 3, 0, -1, 1.5, "2", True])
+DIRS = st.sampled_from([None, None, None, (2, 4), (1, 1), (0, 4), (2,), (2, 4, 1), "24",
+                        (1.5, 2)])
+
+
+@FAST
+@given(horizon=st.sampled_from([0.3, 0.6, 2.0]),
+       lam=st.sampled_from([1.0, 2.0, 1.0, 2.0, -0.5, -1.0, np.full(3, 1.0), np.full(48, 2.0),
+                            lambda x: 1 + x[0], lambda x: np.nan * x[0]]),
+       strategy=st.sampled_from(["rays", "rays", "rays", "indicator", "monte-carlo", 3]),
+       outer_order=SMALL_INT, directions=DIRS, radial_points=SMALL_INT,
+       threads=st.sampled_from([None, 1, 2]),
+       variant=st.sampled_from(["plain", "plain", "plain", "natural"]),
+       elements=st.sampled_from([None, None, None, [0, 1, 2], np.ones(48, bool), [], [47, 48],
+                                 np.ones(5, bool), [0.5]]))
+def test_assemble_validates_its_arguments(tiny_basis, horizon, lam, strategy, outer_order,
+                                          directions, radial_points, threads, variant, elements):
+    try:
+        model = nlfem.LPS(horizon, lam, 1.0)
+        K = nlfem.assemble(tiny_basis, model, strategy, outer_order=outer_order,
+                           directions=directions, radial_points=radial_points, threads=threads,
+                           variant=variant, elements=elements)
+    except ValueError as err:
+        _one_line(str(err))
+        return
+    assert K.shape == (tiny_basis.N, tiny_basis.N)
+    assert np.all(np.isfinite(K.data))
