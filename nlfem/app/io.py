@@ -250,8 +250,8 @@ def write_summary(path, summary: dict) -> Path:
 
 
 #: memory model of the assembly (see :func:`cost_estimate`): bytes per nonzero of K and a base
-ASSEMBLY_BYTES_PER_NNZ = 18.5
-ASSEMBLY_BASE_MIB = 40.0
+ASSEMBLY_BYTES_PER_NNZ = 12.5
+ASSEMBLY_BASE_MIB = 80.0
 
 
 def cost_estimate(mesh: MeshTet, delta: float, element: str = "P1", dilatation: bool = True,
@@ -284,11 +284,11 @@ def cost_estimate(mesh: MeshTet, delta: float, element: str = "P1", dilatation: 
         ``nnz_estimate``, ``memory_mib`` (CSR storage of K: 12 bytes per
         nonzero), ``assembly_peak_mib`` (the predicted rise of the resident
         memory while :func:`nlfem.assemble` runs on 2 threads: about
-        ``ASSEMBLY_BYTES_PER_NNZ`` bytes per nonzero — the CSR arrays, the block
-        pattern's 14 % of pattern entries no bond reaches, the rows two threads
-        share and the reach sets — plus ``ASSEMBLY_BASE_MIB``; fitted to
-        ``benchmarks/bench_assembly.py scale``, where the table compares it with
-        the measured peak) and ``nnz_local`` (the local stiffness matrix, for
+        ``ASSEMBLY_BYTES_PER_NNZ`` bytes per nonzero — the CSR arrays (12 bytes),
+        the pattern entries no bond reaches and the rows two threads share, most
+        of it released before the CSR index arrays are made — plus
+        ``ASSEMBLY_BASE_MIB``; fitted to ``benchmarks/bench_assembly.py scale``
+        (16³–32³ cells, δ = 2h), whose table compares it with the measured peak) and ``nnz_local`` (the local stiffness matrix, for
         comparison).
     """
     from scipy.spatial import cKDTree
