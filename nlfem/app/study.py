@@ -32,7 +32,7 @@ from .io import atomic_path, check_outputs, read_mesh, vertex_values, write_resu
 from .scene import MANUFACTURED, Scene, SceneError, scene_to_dict
 
 __all__ = ["build_mesh", "material_fields", "make_basis", "constrained_dofs",
-           "prescribed_values", "load_function", "l2_norm", "run", "RunResult", "study",
+           "prescribed_values", "load_function", "l2_norm", "field_errors", "run", "RunResult", "study",
            "StudyResult", "write_study", "rates", "Progress", "scene_for_delta"]
 
 
@@ -135,6 +135,33 @@ def material_fields(scene: Scene, mesh):
     if scene.homogeneous:
         return mid, float(lam_v[0]), float(mu_v[0])
     return mid, lam_v[mid], mu_v[mid]
+
+
+def field_errors(basis, scene, u_nl, u_loc, D):
+    """L² norms of the nonlocal and local solutions, their difference and (with a
+    manufactured solution) their errors, on the whole mesh and on the elements whose
+    dofs are all free; returns ``(errors, free_elements)``."""
+    mesh = basis.mesh
+    sol = scene.load.manufactured
+    eb = make_basis(mesh, scene.mesh.element, intorder=6 if scene.mesh.element == "P2" else 4)
+    errors = {
+        "l2_nonlocal_minus_local": l2_norm(eb, u_nl - u_loc),
+        "l2_local": l2_norm(eb, u_loc),
+        "l2_nonlocal": l2_norm(eb, u_nl),
+    }
+    errors["relative_nonlocal_minus_local"] = (errors["l2_nonlocal_minus_local"]
+                                               / max(errors["l2_local"], 1e-300))
+    constrained_v = np.zeros(basis.N, dtype=bool)
+    constrained_v[D] = True
+    free_elems = np.nonzero(~constrained_v[basis.element_dofs].any(axis=0))[0]
+    if sol is not None:
+        errors["l2_nonlocal_vs_exact"] = l2_norm(eb, u_nl, sol.u)
+        errors["l2_local_vs_exact"] = l2_norm(eb, u_loc, sol.u)
+        errors["l2_exact"] = l2_norm(eb, None, lambda xx: -sol.u(xx))
+        # on the elements away from the layer (all their dofs free)
+        errors["l2_nonlocal_vs_exact_free"] = l2_norm(eb, u_nl, sol.u, free_elems)
+        errors["l2_local_vs_exact_free"] = l2_norm(eb, u_loc, sol.u, free_elems)
+    return errors, free_elems
 
 
 def make_basis(mesh, element: str = "P1", intorder: int | None = None):
@@ -400,25 +427,9 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
         u_loc, info_loc = solve(K_loc, f, D=D, x=x, method=scene.solver.method,
                               basis=basis)
 
-    sol = scene.load.manufactured
-    eb = make_basis(mesh, scene.mesh.element, intorder=6 if scene.mesh.element == "P2" else 4)
-    errors = {
-        "l2_nonlocal_minus_local": l2_norm(eb, u_nl - u_loc),
-        "l2_local": l2_norm(eb, u_loc),
-        "l2_nonlocal": l2_norm(eb, u_nl),
-    }
-    errors["relative_nonlocal_minus_local"] = (errors["l2_nonlocal_minus_local"]
-                                               / max(errors["l2_local"], 1e-300))
+    errors, free_elems = field_errors(basis, scene, u_nl, u_loc, D)
     constrained_v = np.zeros(basis.N, dtype=bool)
     constrained_v[D] = True
-    free_elems = np.nonzero(~constrained_v[basis.element_dofs].any(axis=0))[0]
-    if sol is not None:
-        errors["l2_nonlocal_vs_exact"] = l2_norm(eb, u_nl, sol.u)
-        errors["l2_local_vs_exact"] = l2_norm(eb, u_loc, sol.u)
-        errors["l2_exact"] = l2_norm(eb, None, lambda xx: -sol.u(xx))
-        # on the elements away from the layer (all their dofs free)
-        errors["l2_nonlocal_vs_exact_free"] = l2_norm(eb, u_nl, sol.u, free_elems)
-        errors["l2_local_vs_exact_free"] = l2_norm(eb, u_loc, sol.u, free_elems)
     n_mat = len(np.unique(mid))
     gamma = meshes.interface_band(mesh, mid, delta) if n_mat > 1 else None
     summary = {

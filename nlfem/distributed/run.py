@@ -57,8 +57,8 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
     from ..app import meshes
     from ..app.io import check_outputs, write_summary
     from ..app.scene import SceneError, scene_to_dict
-    from ..app.study import (Progress, RunResult, build_mesh, constrained_dofs, l2_norm,
-                             load_function, make_basis, material_fields, output_paths,
+    from ..app.study import (Progress, RunResult, build_mesh, constrained_dofs,
+                             field_errors, load_function, make_basis, material_fields, output_paths,
                              prescribed_values, write_run)
     from ..core.model import LPS
     from ..solve import body_force, local_stiffness, solve
@@ -133,21 +133,9 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
         K_loc = local_stiffness(basis, lam, mu)
     with prog.step("solve_local", "solving the local system"):
         u_loc, info_loc = solve(K_loc, f, D=D, x=x, method=scene.solver.method, basis=basis)
-    sol = scene.load.manufactured
-    eb = make_basis(mesh, scene.mesh.element, intorder=6 if scene.mesh.element == "P2" else 4)
-    errors = {"l2_nonlocal_minus_local": l2_norm(eb, u_nl - u_loc),
-              "l2_local": l2_norm(eb, u_loc), "l2_nonlocal": l2_norm(eb, u_nl)}
-    errors["relative_nonlocal_minus_local"] = (errors["l2_nonlocal_minus_local"]
-                                               / max(errors["l2_local"], 1e-300))
+    errors, free_elems = field_errors(basis, scene, u_nl, u_loc, D)
     constrained_v = np.zeros(basis.N, dtype=bool)
     constrained_v[D] = True
-    free_elems = np.nonzero(~constrained_v[basis.element_dofs].any(axis=0))[0]
-    if sol is not None:
-        errors["l2_nonlocal_vs_exact"] = l2_norm(eb, u_nl, sol.u)
-        errors["l2_local_vs_exact"] = l2_norm(eb, u_loc, sol.u)
-        errors["l2_exact"] = l2_norm(eb, None, lambda xx: -sol.u(xx))
-        errors["l2_nonlocal_vs_exact_free"] = l2_norm(eb, u_nl, sol.u, free_elems)
-        errors["l2_local_vs_exact_free"] = l2_norm(eb, u_loc, sol.u, free_elems)
     gamma = meshes.interface_band(mesh, mid, delta) if len(np.unique(mid)) > 1 else None
     keep = (int, float, str, bool, np.integer, np.floating)
     summary = {
