@@ -1,6 +1,6 @@
 """The corrected interface model (``variant="corrected"``) against plain LPS and the paper's model.
 
-Two studies (issue 9, items 3 and 4), tables written into ``docs/interfaces.md``
+Three studies (issue 9, items 3 and 4), tables written into ``docs/interfaces.md``
 between ``<!-- corrected:start -->`` and ``<!-- corrected:end -->`` with ``--write``:
 
 * **bar**: the bimaterial bar of ``benchmarks/interface_study.py`` (bar
@@ -11,10 +11,13 @@ between ``<!-- corrected:start -->`` and ``<!-- corrected:end -->`` with ``--wri
   b = −(S'', T'', 0), continuous u and traction, [div u] ≠ 0);
 * **sphere**: tutorial 5's Gmsh sphere inclusion through the scene pipeline
   (``model.variant``), difference to the scikit-fem local P1 solution in the whole
-  body and in the band |d| < 2δ.
+  body and in the band |d| < 2δ;
+* **sphere-exact**: a Gmsh sphere inclusion (ρ = 0.25, contrast 10) in a box large
+  enough for the band, with the exact radial solution prescribed on the constraint
+  layer (no free surface), errors against it (:func:`radial_solution`).
 
     python benchmarks/corrected_study.py --write              # ≈ 15 min on 2 shared cores
-    python benchmarks/corrected_study.py --part sphere --write   # one part; the other's saved
+    python benchmarks/corrected_study.py --part sphere --write   # one part; the others' saved
     python benchmarks/corrected_study.py --part none --write     # numbers (JSON) are reused
     python benchmarks/corrected_study.py --quick                 # δ ∈ {0.2, 0.1}, contrast 10
 """
@@ -175,7 +178,85 @@ def sphere(hs):
     return rows
 
 
-def report(bar_data, sph_data):
+def radial_solution(rho, inside, outside):
+    r"""Exact local solution of a sphere ``r < ρ`` (``inside = (λ, μ)``) in an infinite matrix.
+
+    ``u = A x`` for ``r < ρ`` and ``u = (1 + C/r³) x`` outside (hydrostatic far field
+    ``u → x``); continuity ``A = 1 + C/ρ³`` and traction continuity
+    ``(3λ₋ + 2μ₋) A = (3λ₊ + 2μ₊) − 4μ₊ C/ρ³`` fix ``A`` and ``C``.  ``[div u] = 3(1 − A)``.
+    """
+    (l1, m1), (l2, m2) = inside, outside
+    A, C = np.linalg.solve([[1.0, -1.0 / rho ** 3], [3 * l1 + 2 * m1, 4 * m2 / rho ** 3]],
+                           [1.0, 3 * l2 + 2 * m2])
+
+    def exact(x):
+        r = np.sqrt((x ** 2).sum(axis=0))
+        return np.where(r < rho, A, 1.0 + C / np.maximum(r, 1e-300) ** 3) * x
+
+    return exact, A, C
+
+
+def sphere_exact_case(h, rho=0.25, ratio=1.5, E_in=10.0, E_out=1.0, nu=0.3):
+    """Gmsh sphere inclusion, exact radial solution on the 2δ layer of a box large enough
+    for the band: box side ``2ρ + 8δ + 2h``; errors against the exact solution."""
+    from nlfem.app import meshes
+    from nlfem.interface.geometry import FacetInterface
+
+    delta = ratio * h
+    S = 2 * rho + 8 * delta + 2 * h
+    mesh = meshes.sphere_inclusion(h=h, size=S, radius=rho, origin=-S / 2)
+    inside, outside = lame(E_in, nu), lame(E_out, nu)
+    exact, A, _ = radial_solution(rho, inside, outside)
+    gam = FacetInterface(mesh, minus="inclusion", plus="matrix")
+    lam, mu = side_materials(mesh, gam, plus=outside, minus=inside)
+    model = nlfem.LPS(delta, lam, mu)
+    basis = skfem.Basis(mesh, skfem.ElementVector(skfem.ElementTetP1()), intorder=4)
+    D = layer_dofs(basis, 2 * delta)
+    free = np.setdiff1d(np.arange(basis.N), D)
+    uI = interpolate(basis, exact)
+    t0 = time.perf_counter()
+    K0 = nlfem.assemble(basis, model)
+    t_core = time.perf_counter() - t0
+    Kloc = local_stiffness(basis, lam, mu)
+    t0 = time.perf_counter()
+    Kc = (K0 + corrected_matrix(basis, model, gam, K=K0, K_local=Kloc)).tocsr()
+    t_corr = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    Kag = (K0 + interface_matrix(basis, model, gam)).tocsr()
+    t_ag = time.perf_counter() - t0
+    cen = mesh.p[:, mesh.t].mean(axis=1)
+    dc = np.asarray(gam.signed_distance(cen))
+    free_el = np.flatnonzero(~np.isin(mesh.t, D // 3).any(axis=0))
+    band = np.intersect1d(np.flatnonzero(np.abs(dc) < 2 * delta), free_el)
+    ball = np.flatnonzero(np.sqrt((cen ** 2).sum(axis=0)) < 2 * rho)
+    zero = lambda x: np.zeros_like(x)  # noqa: E731
+    ref_body = l2_error(basis, 0 * uI, exact, elements=ball)
+    ref_band = l2_error(basis, 0 * uI, exact, elements=band)
+    F = np.zeros(basis.N)
+    uloc, _ = solve(Kloc, F, D, uI, method="direct")
+    out = []
+    for var, K, t_as in (("local FE", Kloc, 0.0), ("plain", K0, t_core),
+                         ("alali-gunzburger", Kag, t_core + t_ag),
+                         ("corrected", Kc, t_core + t_corr)):
+        sym = var in ("local FE", "plain")
+        uh = uloc if var == "local FE" else solve(K, F, D, uI, method="direct", symmetric=sym)[0]
+        ug, gi = solve(K, F, D, uI, method="cg" if sym else "gmres", basis=basis, model=model,
+                       symmetric=sym, tol=1e-10)
+        dl = (l2_error(basis, uh - uloc, zero, elements=band)
+              / l2_error(basis, uloc, zero, elements=band))
+        row = dict(h=h, delta=delta, size=S, tets=int(mesh.t.shape[1]), dofs=basis.N,
+                   free=int(free.size), jump_div=float(3 * (1 - A)), variant=var,
+                   l2_body=l2_error(basis, uh, exact, elements=free_el) / ref_body,
+                   l2_band=l2_error(basis, uh, exact, elements=band) / ref_band,
+                   diff_local_band=dl, krylov=int(gi.get("iterations", -1)),
+                   krylov_agrees=float(np.abs(ug - uh).max() / np.abs(uh).max()),
+                   nan=bool(np.any(~np.isfinite(uh))), t_assemble=t_as)
+        out.append(row)
+        print("sphere-exact", row, flush=True)
+    return out
+
+
+def report(bar_data, sph_data, exact_data=None):
     L = ["<!-- generated by benchmarks/corrected_study.py; edit the script, not this block -->",
          "### Measured: corrected vs plain vs published", ""]
     bar = bar_data["rows"] if bar_data else []
@@ -217,6 +298,35 @@ def report(bar_data, sph_data):
         L.append("")
         L.append("![sphere: difference to local FE against δ](img/corrected_vs_delta.png)")
         L.append("")
+    ex = exact_data["rows"] if exact_data else []
+    if ex:
+        L += [f"sphere-exact: `{exact_data['command']}` ({exact_data['seconds']:.0f} s on 2 "
+              "cores, numbers in `benchmarks/corrected_study_sphere-exact.json`).", "",
+              "#### Sphere inclusion with an exact solution (Gmsh, δ = 1.5 h)", "",
+              "Sphere of radius ρ = 0.25, E = 10 inside, 1 outside, ν = 0.3, centred in a box of "
+              "side 2ρ + 8δ + 2h; the exact radial solution u = A x inside, (1 + C/r³) x outside "
+              "(far field u → x, [div u] ≠ 0) is prescribed on the 2δ constraint layer, b = 0, so "
+              "no free surface enters. `body` = L² error on the free elements relative to "
+              "‖u‖ on the ball r < 2ρ (a fixed normaliser: the box grows with δ); `band` = L² "
+              "error on the free elements with |d| < 2δ relative to ‖u‖ there; `vs local` = "
+              "‖u_δ − u_local‖ / ‖u_local‖ in that band; `krylov` = iterations of "
+              "`nlfem.solve(method=\"cg\"|\"gmres\")` (AMG from local elasticity) to 1e-10, "
+              "`agrees` = its max difference to the direct solve relative to max |u|.", "",
+              "| h | δ | tets | [div u] | variant | body | rate | band | rate | vs local | krylov "
+              "| agrees |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in ex:
+            prev = [q for q in ex if q["variant"] == r["variant"] and q["delta"] > r["delta"]]
+            rb = rn = ""
+            if prev:
+                q = min(prev, key=lambda q: q["delta"])
+                lg = np.log(q["delta"] / r["delta"])
+                rb = f"{np.log(q['l2_body'] / r['l2_body']) / lg:.2f}"
+                rn = f"{np.log(q['l2_band'] / r['l2_band']) / lg:.2f}"
+            vl = "" if r["variant"] == "local FE" else f"{r['diff_local_band']:.3e}"
+            L.append(f"| {r['h']:g} | {r['delta']:.4g} | {r['tets']} | {r['jump_div']:.3f} | "
+                     f"{r['variant']} | {r['l2_body']:.3e} | {rb} | {r['l2_band']:.3e} | {rn} | "
+                     f"{vl} | {r['krylov']} | {r['krylov_agrees']:.0e} |")
+        L.append("")
     return "\n".join(L)
 
 
@@ -228,16 +338,19 @@ def _saved(part):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--part", choices=("all", "bar", "sphere", "none"), default="all",
-                    help="what to run; the other part's saved numbers "
-                         "(benchmarks/corrected_study_{bar,sphere}.json) enter the report")
+    ap.add_argument("--part", choices=("all", "bar", "sphere", "sphere-exact", "none"),
+                    default="all",
+                    help="what to run; the other parts' saved numbers "
+                         "(benchmarks/corrected_study_{bar,sphere,sphere-exact}.json) enter "
+                         "the report")
+    ap.add_argument("--exact-h", type=float, nargs="+", default=[0.1, 0.075, 0.06])
     ap.add_argument("--write", action="store_true", help="update docs/interfaces.md")
-    ap.add_argument("--sphere-h", type=float, nargs="+", default=[0.2, 0.15, 0.1])
+    ap.add_argument("--sphere-h", type=float, nargs="+", default=[0.15, 0.1, 0.075, 0.06])
     args = ap.parse_args(argv)
     argv = sys.argv[1:] if argv is None else argv
     t0 = time.perf_counter()
     parts = {}
-    for part in ("bar", "sphere"):
+    for part in ("bar", "sphere", "sphere-exact"):
         if args.part not in ("all", part):
             parts[part] = _saved(part)[1]
             continue
@@ -247,14 +360,17 @@ def main(argv=None):
             for c in ((10,) if args.quick else (2, 10, 100)):
                 for d in deltas:
                     rows += bar_case(d, c)
-        else:
+        elif part == "sphere":
             rows = sphere(args.sphere_h[:2] if args.quick else args.sphere_h)
+        else:
+            rows = [r for h in (args.exact_h[:1] if args.quick else args.exact_h)
+                    for r in sphere_exact_case(h)]
         elapsed = time.perf_counter() - t0
         data = {"command": f"python benchmarks/corrected_study.py {' '.join(argv)}".strip(),
                 "seconds": elapsed, "rows": rows}
         _saved(part)[0].write_text(json.dumps(data, indent=1, default=float))
         parts[part] = data
-    text = report(parts.get("bar"), parts.get("sphere"))
+    text = report(parts.get("bar"), parts.get("sphere"), parts.get("sphere-exact"))
     print(text)
     if args.write and parts.get("sphere"):
         sys.path.insert(0, str(ROOT / "examples"))

@@ -268,3 +268,21 @@ def test_error_band_reaches_constraint_layer():
     D = np.union1d(layer_dofs(basis, 2 * DELTA), near)
     with pytest.raises(ValueError, match="reaches the constraint layer on the \\+ side"):
         check_band(basis, plane, DELTA, D)
+
+
+def test_curved_interface_defaults_degree_one_and_band_rows():
+    """On a curved Γ the fits are kinked affine and only rows with |d| < 2δ are replaced."""
+    from nlfem.interface.corrected import corrected_nodes, default_degree
+    from nlfem.interface.geometry import Sphere
+
+    mesh = skfem.MeshTet.init_tensor(*(np.linspace(-1, 1, 9),) * 3)
+    sph, plane = Sphere((0.0, 0.0, 0.0), 0.5), nlfem.Plane((1.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    assert default_degree(sph) == 1 and default_degree(plane) == 2
+    delta = 0.3
+    d = np.abs(np.sqrt((mesh.p ** 2).sum(axis=0)) - 0.5)
+    np.testing.assert_array_equal(corrected_nodes(mesh, sph, delta), np.flatnonzero(d < 2 * delta))
+    from nlfem.core.assembly import mesh_data
+
+    h = mesh_data(mesh).h
+    np.testing.assert_array_equal(corrected_nodes(mesh, plane, delta),
+                                  np.flatnonzero(np.abs(mesh.p[0]) < 2 * delta + h))

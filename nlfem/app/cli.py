@@ -65,12 +65,20 @@ def build_parser() -> argparse.ArgumentParser:
                                    "errors, rates, times, nnz and iterations (Markdown, CSV) "
                                    "and a plot (PNG). With horizon.delta_over_h and a built-in "
                                    "mesh, the mesh is refined with delta (h = delta / ratio); "
-                                   "otherwise the mesh is fixed.")
+                                   "otherwise the mesh is fixed. With --variants, every delta "
+                                   "is solved once per model variant on the same mesh (a "
+                                   "'variant' column, rates per variant, and err_band: the "
+                                   "relative L2 error in the band |d| < 2 delta around the "
+                                   "interface).")
     p.add_argument("scene", type=Path, help="scene file (TOML)")
     p.add_argument("--delta", type=float, nargs="+", required=True, metavar="DELTA",
                    help="the horizons, e.g. --delta 0.2 0.1 0.05")
     p.add_argument("--fixed-mesh", action="store_true",
                    help="keep the scene's mesh for every delta")
+    p.add_argument("--variants", nargs="+", default=None, metavar="VARIANT",
+                   help="compare model variants, e.g. --variants plain alali-gunzburger "
+                        "corrected (default: the scene's model.variant); a variant other "
+                        "than plain needs a mesh with two subdomains")
     p.add_argument("-o", "--out", type=Path, default=None,
                    help="output folder (default: the scene's output.directory)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
@@ -146,7 +154,8 @@ def _cmd_study(args) -> int:
 
     scene = load_scene(args.scene, args.overrides)
     res = study(scene, args.delta, out_dir=args.out, progress=not args.quiet,
-                refine=False if args.fixed_mesh else None, force=args.force)
+                refine=False if args.fixed_mesh else None, force=args.force,
+                variants=args.variants)
     print(study_markdown(res))
     for f in res.files:
         print(f"wrote {f}")

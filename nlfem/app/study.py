@@ -33,7 +33,8 @@ from .scene import MANUFACTURED, Scene, SceneError, scene_to_dict
 
 __all__ = ["build_mesh", "material_fields", "make_basis", "constrained_dofs",
            "prescribed_values", "load_function", "l2_norm", "field_errors", "run", "RunResult", "study",
-           "StudyResult", "write_study", "rates", "Progress", "scene_for_delta"]
+           "StudyResult", "write_study", "rates", "Progress", "scene_for_delta", "study_columns",
+           "check_variants", "interface_of", "band_elements", "band_error"]
 
 
 # --------------------------------------------------------------------------- progress
@@ -317,6 +318,24 @@ def coupling_region(scene: Scene, mesh, delta: float, D: np.ndarray):
     return coupling.Region(where, constrained=D)
 
 
+def interface_of(variant: str, mesh):
+    """Γ of an interface variant: the :class:`~nlfem.interface.geometry.FacetInterface`
+    between the two subdomains of ``mesh``.
+
+    Raises
+    ------
+    SceneError
+        When the mesh does not have exactly two subdomains (``variant`` is named).
+    """
+    from ..interface.geometry import FacetInterface
+
+    if len(mesh.subdomains or {}) != 2:
+        raise SceneError(f"model.variant: {variant!r} needs a mesh with exactly two "
+                         f"subdomains (the two materials); this mesh has "
+                         f"{len(mesh.subdomains or {})}")
+    return FacetInterface(mesh)
+
+
 def _nnz(A) -> int:
     return int(A.nnz)
 
@@ -390,14 +409,9 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
     f_nl = f
     if scene.model.variant != "plain":
         # interface model: Γ = the facets between the mesh's two subdomains
-        from ..interface.geometry import FacetInterface
         from ..interface.forms import interface_load
 
-        if len(mesh.subdomains or {}) != 2:
-            raise SceneError(f"model.variant: {scene.model.variant!r} needs a mesh with exactly two "
-                             f"subdomains (the two materials); this mesh has "
-                             f"{len(mesh.subdomains or {})}")
-        gamma_i = FacetInterface(mesh)
+        gamma_i = interface_of(scene.model.variant, mesh)
         options.update(variant=scene.model.variant, interface=gamma_i)
         symmetric = False
         if bfun is not None:
@@ -545,23 +559,128 @@ def rates(x: Sequence[float], e: Sequence[float], floor: float = 0.0) -> list[fl
     return out
 
 
+COLUMNS = ("delta", "h", "delta_over_h", "nelems", "ndofs", "nnz", "err_nonlocal", "rate",
+           "err_local", "rate_local", "diff_nonlocal_local", "rate_diff", "t_assemble",
+           "t_solve", "iterations")
+
+#: half-width of the interface band of ``err_band``, in units of δ (|d| < 2δ)
+BAND_WIDTH = 2.0
+
+
+def study_columns(variants: bool = False, band: bool = False) -> tuple:
+    """The columns of a study table: :data:`COLUMNS`, plus ``variant`` (after ``delta``)
+    for a study over several variants and ``err_band``, ``rate_band`` (after
+    ``rate_diff``) when the scene has an interface."""
+    cols = list(COLUMNS)
+    if band:
+        i = cols.index("rate_diff") + 1
+        cols[i:i] = ["err_band", "rate_band"]
+    if variants:
+        cols.insert(1, "variant")
+    return tuple(cols)
+
+
 @dataclass
 class StudyResult:
-    """The rows of a convergence study and the files written."""
+    """The rows of a convergence study and the files written.
+
+    ``columns`` are the keys of the rows written to the table (see
+    :func:`study_columns`); ``variants`` the model variants compared (None: the
+    scene's own variant, no ``variant`` column).
+    """
 
     scene: Scene
     mode: str
     rows: list
     files: list = field(default_factory=list)
+    columns: tuple = COLUMNS
+    variants: tuple | None = None
 
 
-COLUMNS = ("delta", "h", "delta_over_h", "nelems", "ndofs", "nnz", "err_nonlocal", "rate",
-           "err_local", "rate_local", "diff_nonlocal_local", "rate_diff", "t_assemble",
-           "t_solve", "iterations")
+def check_variants(variants) -> tuple:
+    """``variants`` as a tuple of names this installation can assemble.
+
+    Raises
+    ------
+    SceneError
+        For a string instead of a list, an empty list, an unknown name (named in
+        the message, with the allowed ones) or a name given twice.
+    """
+    from .scene import available_variants
+
+    allowed = available_variants()
+    if isinstance(variants, (str, bytes)):
+        raise SceneError(f"--variants: give a list of variant names, not the string "
+                         f"{variants!r}; choose from {', '.join(allowed)}")
+    names = tuple(variants)
+    if not names:
+        raise SceneError(f"--variants: give at least one variant; choose from {', '.join(allowed)}")
+    for v in names:
+        if not isinstance(v, str) or v not in allowed:
+            raise SceneError(f"--variants: unknown variant {v!r}; choose from {', '.join(allowed)}")
+        if names.count(v) > 1:
+            raise SceneError(f"--variants: {v!r} is given twice")
+    return names
+
+
+def band_elements(gamma, mesh, delta: float, width: float = BAND_WIDTH) -> np.ndarray:
+    """The elements T whose centroid c_T lies in the band ``|d(c_T)| < width · δ``,
+    with d the signed distance to Γ."""
+    dcen = np.asarray(gamma.signed_distance(mesh.p[:, mesh.t].mean(axis=1)))
+    return np.flatnonzero(np.abs(dcen) < width * delta)
+
+
+def band_error(res: RunResult, elements: np.ndarray, basis=None) -> float | None:
+    r"""Relative L² error of the nonlocal solution on the interface band B.
+
+    .. math::
+
+        \mathrm{err\_band} = \frac{\|u_\delta - u_\mathrm{ref}\|_{L^2(B)}}
+                                  {\|u_\mathrm{ref}\|_{L^2(B)}},
+
+    B the union of ``elements`` (:func:`band_elements`), u_δ the nonlocal
+    solution, u_ref the exact solution where the scene has one and otherwise the
+    local FE solution on the same mesh and constraints.  ``basis`` is the error
+    basis (default: the scene's element with ``intorder`` 4, 6 for P2).  None
+    when B is empty or ‖u_ref‖_B = 0 (no relative error to report).
+    """
+    elements = np.asarray(elements)
+    if elements.size == 0:
+        return None
+    el = res.scene.mesh.element
+    eb = basis if basis is not None else make_basis(res.mesh, el,
+                                                    intorder=6 if el == "P2" else 4)
+    sol = res.scene.load.manufactured
+    if sol is not None:
+        err = l2_norm(eb, res.u_nonlocal, sol.u, elements)
+        ref = l2_norm(eb, None, lambda xx: -sol.u(xx), elements)
+    else:
+        err = l2_norm(eb, res.u_nonlocal - res.u_local, None, elements)
+        ref = l2_norm(eb, res.u_local, None, elements)
+    return err / ref if ref > 0 else None
+
+
+def _study_row(res: RunResult) -> dict:
+    """The row of one solve (``_norm``: ‖u_local‖, popped for the round-off floor)."""
+    s = res.summary
+    e = s["errors"]
+    exact = "l2_nonlocal_vs_exact" in e
+    return {
+        "delta": res.delta, "h": res.h, "delta_over_h": res.delta / res.h,
+        "nelems": s["mesh"]["nelems"], "ndofs": s["ndofs"], "nnz": s["nnz"],
+        "err_nonlocal": (e["l2_nonlocal_vs_exact_free"] if exact
+                         else e["l2_nonlocal_minus_local"]),
+        "err_local": e["l2_local_vs_exact_free"] if exact else None,
+        "diff_nonlocal_local": e["l2_nonlocal_minus_local"],
+        "t_assemble": s["times"].get("assemble"), "t_solve": s["times"].get("solve"),
+        "iterations": s["solver"]["nonlocal"].get("iterations"),
+        "_norm": e["l2_local"],
+    }
 
 
 def study(scene: Scene, deltas: Sequence[float], out_dir=None, progress: bool = True,
-          refine: bool | None = None, write: bool = True, force: bool = True) -> StudyResult:
+          refine: bool | None = None, write: bool = True, force: bool = True,
+          variants: Sequence[str] | None = None) -> StudyResult:
     """A convergence study over horizons ``deltas``.
 
     Parameters
@@ -583,13 +702,31 @@ def study(scene: Scene, deltas: Sequence[float], out_dir=None, progress: bool = 
     force
         Overwrite existing study files (otherwise ``FileExistsError`` before any
         point is solved).
+    variants
+        Model variants to compare (e.g. ``["plain", "alali-gunzburger",
+        "corrected"]``, names from :func:`nlfem.app.scene.available_variants`):
+        every δ is solved once per variant on one mesh built per δ, and each
+        row gets a ``variant`` column; rates are computed over the rows of each
+        variant.  None (default): the scene's ``model.variant``, one row per δ.
 
     Returns
     -------
     StudyResult
-        ``rows`` holds one dict per δ with the keys of :data:`COLUMNS`;
-        ``err_nonlocal`` is measured against the exact solution where the
-        scene has one and against the local solution otherwise.
+        ``rows`` holds one dict per δ (and variant) with the keys of
+        ``result.columns`` (:data:`COLUMNS`, see :func:`study_columns`), in the
+        order of ``deltas``, then of ``variants``; ``err_nonlocal`` is measured
+        against the exact solution where the scene has one and against the local
+        solution otherwise.  When the scene has an interface (``variants`` given
+        or ``model.variant`` not "plain"), ``err_band`` is :func:`band_error` on
+        the elements with ``|d(centroid)| < 2δ`` (d the signed distance to Γ,
+        the facets between the mesh's two subdomains).
+
+    Raises
+    ------
+    SceneError
+        For a bad horizon or variant name, and when a variant other than
+        "plain" meets a mesh without exactly two subdomains (before that δ is
+        solved).
     """
     from tqdm.auto import tqdm
 
@@ -598,6 +735,8 @@ def study(scene: Scene, deltas: Sequence[float], out_dir=None, progress: bool = 
     for d in deltas:
         if not (isinstance(d, (int, float)) and math.isfinite(d) and d > 0):
             raise SceneError(f"--delta: every horizon must be > 0, got {d!r}")
+    names = check_variants(variants) if variants is not None else (scene.model.variant,)
+    band = variants is not None or scene.model.variant != "plain"
     can_refine = scene.horizon.delta_over_h is not None and scene.mesh.generator is not None
     if refine is None:
         refine = can_refine
@@ -608,36 +747,53 @@ def study(scene: Scene, deltas: Sequence[float], out_dir=None, progress: bool = 
         out = Path(out_dir if out_dir is not None else scene.output.directory)
         stem = f"{scene.output.name}_study"
         check_outputs([out / f"{stem}.{ext}" for ext in ("md", "csv", "png")], force)
-    rows = []
-    bar = tqdm(list(deltas), desc="study", disable=not progress, file=sys.stderr)
-    for d in bar:
-        bar.set_postfix_str(f"delta={d:g}")
-        sc = scene_for_delta(scene, d, refine)
-        res = run(sc, progress=False, write=False)
-        s = res.summary
-        e = s["errors"]
-        exact = "l2_nonlocal_vs_exact" in e
-        rows.append({
-            "delta": res.delta, "h": res.h, "delta_over_h": res.delta / res.h,
-            "nelems": s["mesh"]["nelems"], "ndofs": s["ndofs"], "nnz": s["nnz"],
-            "err_nonlocal": (e["l2_nonlocal_vs_exact_free"] if exact
-                             else e["l2_nonlocal_minus_local"]),
-            "err_local": e["l2_local_vs_exact_free"] if exact else None,
-            "diff_nonlocal_local": e["l2_nonlocal_minus_local"],
-            "t_assemble": s["times"].get("assemble"), "t_solve": s["times"].get("solve"),
-            "iterations": s["solver"]["nonlocal"].get("iterations"),
-            "_norm": e["l2_local"],
-        })
-    x = [r["delta"] for r in rows]
+    interface_variant = next((v for v in names if v != "plain"), None)
+    rows, row_variant = [], []
+    with tqdm(total=len(deltas) * len(names), desc="study", disable=not progress,
+              file=sys.stderr) as bar:
+        for d in deltas:
+            sc = scene_for_delta(scene, d, refine)
+            mesh = build_mesh(sc)                    # one mesh per δ, shared by the variants
+            gamma = None
+            if interface_variant is not None:   # the one-line error before any solve
+                gamma = interface_of(interface_variant, mesh)
+            elif band and len(mesh.subdomains or {}) == 2:
+                gamma = interface_of("plain", mesh)
+            eb = elems = None
+            for v in names:
+                bar.set_postfix_str(f"delta={d:g}" + (f", {v}" if variants is not None else ""))
+                sv = sc if v == sc.model.variant else replace(
+                    sc, model=replace(sc.model, variant=v))
+                res = run(sv, progress=False, write=False, mesh=mesh)
+                row = _study_row(res)
+                if variants is not None:
+                    row["variant"] = v
+                if band:
+                    if gamma is not None and elems is None:
+                        el = sc.mesh.element
+                        eb = make_basis(mesh, el, intorder=6 if el == "P2" else 4)
+                        elems = band_elements(gamma, mesh, res.delta)
+                    row["err_band"] = band_error(res, elems, eb) if gamma is not None else None
+                rows.append(row)
+                row_variant.append(v)
+                bar.update()
     floor = 1e-10 * max(r.pop("_norm") for r in rows)   # round-off level
-    for key, rkey in (("err_nonlocal", "rate"), ("err_local", "rate_local"),
-                      ("diff_nonlocal_local", "rate_diff")):
-        vals = [r[key] for r in rows]
-        rr = rates(x, vals, floor) if all(v is not None for v in vals) else [None] * len(rows)
-        for r, v in zip(rows, rr):
-            r[rkey] = v
+    keys = [("err_nonlocal", "rate", floor), ("err_local", "rate_local", floor),
+            ("diff_nonlocal_local", "rate_diff", floor)]
+    if band:
+        keys.append(("err_band", "rate_band", 1e-10))      # a relative error
+    for v in names:                                          # rates per variant
+        grp = [r for r, rv in zip(rows, row_variant) if rv == v]
+        x = [r["delta"] for r in grp]
+        for key, rkey, fl in keys:
+            vals = [r[key] for r in grp]
+            rr = rates(x, vals, fl) if all(val is not None for val in vals) else [None] * len(grp)
+            for r, val in zip(grp, rr):
+                r[rkey] = val
     mode = "h proportional to delta" if refine else "fixed mesh"
-    result = StudyResult(scene=scene, mode=mode, rows=rows)
+    result = StudyResult(scene=scene, mode=mode, rows=rows,
+                         columns=study_columns(variants is not None, band),
+                         variants=None if variants is None else names)
     if write:
         out = Path(out_dir if out_dir is not None else scene.output.directory)
         result.files = write_study(result, out)
@@ -660,14 +816,25 @@ def study_markdown(result: StudyResult) -> str:
     """The study table as Markdown."""
     exact = result.scene.load.solution is not None
     title = result.scene.title or result.scene.output.name
-    lines = [f"# Convergence study: {title}", "",
-             f"Mode: {result.mode}; element {result.scene.mesh.element}; strategy "
-             f"{result.scene.quadrature.strategy}; err_nonlocal is the L2 error against "
-             + ("the exact solution on the elements away from the constraint layer"
-                if exact else "the local FE solution") + ".", "",
-             "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    cols = result.columns
+    header = (f"Mode: {result.mode}; element {result.scene.mesh.element}; strategy "
+              f"{result.scene.quadrature.strategy}; err_nonlocal is the L2 error against "
+              + ("the exact solution on the elements away from the constraint layer"
+                 if exact else "the local FE solution") + ".")
+    if "variant" in cols:
+        header += (f" Variants: {', '.join(result.variants)}; one row per delta and variant "
+                   "(in the order of the horizons, then of the variants), the same mesh for "
+                   "every variant of a delta; rates over the rows of each variant.")
+    if "err_band" in cols:
+        ref = "the exact solution" if exact else "the local FE solution on the same mesh"
+        header += (" err_band = ||u_nonlocal - u_ref||_L2(B) / ||u_ref||_L2(B), relative to the "
+                   f"same norm of u_ref = {ref}, on the band B of the elements whose centroid "
+                   f"has |d| < {BAND_WIDTH:g} delta (d the signed distance to the interface "
+                   "between the two subdomains); rate_band is its observed order.")
+    lines = [f"# Convergence study: {title}", "", header, "",
+             "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in result.rows:
-        lines.append("| " + " | ".join(_fmt(r.get(c)) for c in COLUMNS) + " |")
+        lines.append("| " + " | ".join(_fmt(r.get(c)) for c in cols) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -682,9 +849,9 @@ def write_study(result: StudyResult, out_dir) -> list[Path]:
     cs = out / f"{stem}.csv"
     with atomic_path(cs) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(COLUMNS)
+        w.writerow(result.columns)
         for r in result.rows:
-            w.writerow(["" if r.get(c) is None else r.get(c) for c in COLUMNS])
+            w.writerow(["" if r.get(c) is None else r.get(c) for c in result.columns])
     png = out / f"{stem}.png"
     with atomic_path(png) as tmp:
         plot_study(result, tmp)
@@ -692,32 +859,61 @@ def write_study(result: StudyResult, out_dir) -> list[Path]:
 
 
 def plot_study(result: StudyResult, path) -> Path:
-    """Errors against δ (log-log) and assembly time against δ, as a PNG."""
+    """Errors against δ (log-log, one line per variant), the band error (when the
+    table has ``err_band``) and assembly/solve time against δ, as a PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     rows = result.rows
-    d = [r["delta"] for r in rows]
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.6))
+    multi = "variant" in result.columns
+    has_band = "err_band" in result.columns
+    if multi:
+        groups = [(v, [r for r in rows if r["variant"] == v]) for v in result.variants]
+    else:
+        groups = [(None, rows)]
     exact = result.scene.load.solution is not None
-    ax1.loglog(d, [r["err_nonlocal"] for r in rows], "o-",
-               label="nonlocal vs exact" if exact else "nonlocal vs local")
+    if has_band:
+        fig, (ax1, ax3, ax2) = plt.subplots(1, 3, figsize=(13, 3.6))
+    else:
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.6))
+    nan = lambda vals: [np.nan if v is None else v for v in vals]  # noqa: E731
+    style = lambda i: {"color": f"C{i}"} if multi else {}  # noqa: E731  (a colour per variant)
+    for i, (v, rs) in enumerate(groups):
+        d = [r["delta"] for r in rs]
+        ax1.loglog(d, [r["err_nonlocal"] for r in rs], "o-", **style(i),
+                   label=v if multi else ("nonlocal vs exact" if exact else "nonlocal vs local"))
+        if has_band:
+            ax3.loglog(d, nan([r["err_band"] for r in rs]), "o-", **style(i),
+                       label=v or "nonlocal")
+    rs = groups[0][1]
+    d = [r["delta"] for r in rs]
     if exact:
-        ax1.loglog(d, [r["err_local"] for r in rows], "s--", label="local vs exact")
-    if len(d) > 1 and rows[0]["err_nonlocal"] > 0:
-        ref = [rows[0]["err_nonlocal"] * (x / d[0]) ** 2 for x in d]
+        ax1.loglog(d, [r["err_local"] for r in rs], "s--", label="local vs exact",
+                   **({"color": "k"} if multi else {}))
+    if len(d) > 1 and rs[0]["err_nonlocal"] > 0:
+        ref = [rs[0]["err_nonlocal"] * (x / d[0]) ** 2 for x in d]
         ax1.loglog(d, ref, ":", color="gray", label="slope 2")
     ax1.set_xlabel("horizon δ")
     ax1.set_ylabel("L² error")
     ax1.set_title(f"errors ({result.mode})", fontsize=9)
     ax1.legend(fontsize=8)
     ax1.grid(True, which="both", alpha=0.3)
-    ta = [r["t_assemble"] or 0.0 for r in rows]
-    ts = [r["t_solve"] or 0.0 for r in rows]
-    ax2.loglog(d, [max(t, 1e-4) for t in ta], "o-", label="assembly")
-    ax2.loglog(d, [max(t, 1e-4) for t in ts], "s--", label="solve")
+    if has_band:
+        ax3.set_xlabel("horizon δ")
+        ax3.set_ylabel("relative L² error")
+        ax3.set_title(f"band |d| < {BAND_WIDTH:g}δ vs "
+                      + ("exact" if exact else "local"), fontsize=9)
+        ax3.legend(fontsize=8)
+        ax3.grid(True, which="both", alpha=0.3)
+    for i, (v, rs) in enumerate(groups):
+        d = [r["delta"] for r in rs]
+        ta = [r["t_assemble"] or 0.0 for r in rs]
+        ts = [r["t_solve"] or 0.0 for r in rs]
+        tag = f" ({v})" if multi else ""
+        ax2.loglog(d, [max(t, 1e-4) for t in ta], "o-", label="assembly" + tag, **style(i))
+        ax2.loglog(d, [max(t, 1e-4) for t in ts], "s--", label="solve" + tag, **style(i))
     ax2.set_xlabel("horizon δ")
     ax2.set_ylabel("time [s]")
     ax2.legend(fontsize=8)

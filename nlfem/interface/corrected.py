@@ -53,8 +53,8 @@ band) is the band average of ``[σ(Π u)]n δ_Γ = N(Π u)``, the local Navier o
 of the kinked reconstruction, and ``−∫ N(Π u)·v`` is the local elasticity form
 ``∫ σ(Π u) : ε(v)``.  Row ``i = 3g + k`` of the LPS matrix ``K`` is
 ``a_h(u, φ_g e_k) ≈ −∫ L u · φ_g e_k``; for every vertex ``g`` with
-``|d(x_g)| < 2δ + h`` (the rows whose stencil reaches Γ; ``h`` the largest edge) it
-is replaced by
+``|d(x_g)| < 2δ + h`` (the rows whose stencil reaches Γ; ``h`` the largest edge; on a
+curved Γ ``|d(x_g)| < 2δ``, see :func:`corrected_nodes`) it is replaced by
 
 .. math::
     a_h\big(u - \Pi^{(g)} u,\ \varphi_g e_k\big)
@@ -82,7 +82,8 @@ everywhere).  The matrix is **non-symmetric**.
 
 Curved Γ: ``d`` is the exact signed distance of the interface object, ``n_g`` its
 normal at the closest point, ``V`` is then exact only to ``O(R²/ρ)`` (curvature
-radius ``ρ``).
+radius ``ρ``); the default degree there is 1 (:func:`default_degree`), and the model
+needs ``2δ`` well below ``ρ`` (measured in ``docs/interfaces.md``).
 """
 from __future__ import annotations
 
@@ -94,13 +95,15 @@ from ..core.model import LPS, coefficient_at_points, coefficient_per_element
 from .forms import check_interface
 
 __all__ = ["KAPPA", "DEGREE", "corrected_matrix", "fit_radius", "corrected_nodes", "evaluate_corrected",
+           "is_planar", "default_degree",
            "navier_of_fit", "basis_values", "gradient_maps", "basis_size",
            "traction_jump_matrix", "check_band"]
 
 #: coefficient of the band-regularised traction term of the pointwise operator: (κ/δ) 1_{|d|<2δ}
 #: integrates to 1 across the band, i.e. it is the band average of the surface delta δ_Γ
 KAPPA = 0.25
-#: default degree of the reconstruction space V
+#: degree of the reconstruction space V on a plane (and of the pointwise operator);
+#: ``corrected_matrix(degree=None)`` uses :func:`default_degree` (1 on a curved Γ)
 DEGREE = 2
 
 _PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
@@ -182,10 +185,38 @@ def _element_values(spec, mesh, cen, name):
     return coefficient_at_points(spec, cen, name)
 
 
+def is_planar(interface) -> bool:
+    """Whether Γ is a plane (constant normal): the fits are then exact for every kinked field."""
+    return bool(getattr(interface, "constant_normal", False))
+
+
+def default_degree(interface) -> int:
+    """Reconstruction degree used when ``degree=None``: 2 on a plane, 1 on a curved Γ.
+
+    On a plane V₂ (kinked quadratics) is exact for the kink and gives the local P1
+    error in the bar study; on a curved Γ the kink of the solution is not a
+    polynomial in ``d_+`` over a fit ball of radius ``2δ`` comparable to the
+    curvature radius, and the quadratic fit extrapolates it badly onto the row's
+    stencil (sphere of radius 0.25, exact radial solution, δ = 1.5h = 0.15: difference
+    to local FE in the band 10.3 % with degree 2, 3.3 % with degree 1;
+    ``benchmarks/corrected_study.py --part sphere-exact``).
+    """
+    return 2 if is_planar(interface) else 1
+
+
 def corrected_nodes(mesh, interface, delta: float) -> np.ndarray:
-    """Vertices whose rows the corrected model replaces: ``|d(x_g)| < 2δ + h``."""
+    """Vertices whose rows the corrected model replaces.
+
+    On a plane: ``|d(x_g)| < 2δ + h`` (every row whose stencil reaches Γ through the
+    dilatation; needed for the round-off patch test).  On a curved Γ: ``|d(x_g)| < 2δ``
+    (the rows whose own point lies in the band; the rows beyond see Γ only through the
+    outermost dilatation tail, and their fit balls, ``R = |d| + δ ≥ 3δ``, would span a
+    large part of a curved interface; measured: the tutorial-5 sphere at h = 0.1
+    differs from local FE by 4.50 % with these rows, 4.96 % with the ``2δ + h`` rows).
+    """
     d = np.asarray(interface.signed_distance(mesh.p), dtype=float)
-    return np.flatnonzero(np.abs(d) < 2.0 * delta + mesh_data(mesh).h)
+    reach = 2.0 * delta + (mesh_data(mesh).h if is_planar(interface) else 0.0)
+    return np.flatnonzero(np.abs(d) < reach)
 
 
 def _fits(mesh, interface, delta, nodes, d, degree):
@@ -201,7 +232,7 @@ def _fits(mesh, interface, delta, nodes, d, degree):
     nrm = np.asarray(interface.normal_at(p[:, nodes]), dtype=float)
     out = []
     hmax = mesh_data(mesh).h
-    curved_ok = bool(getattr(interface, "constant_normal", False))   # planes: no widening
+    curved_ok = is_planar(interface)                    # planes: no widening
     for k, g in enumerate(nodes):
         J = np.asarray(nbrs[k], dtype=np.int64)
         side_p, side_m = np.any(d[J] > tol), np.any(d[J] < -tol)
@@ -290,7 +321,7 @@ def check_band(basis, interface, delta: float, D) -> None:
 
 def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", halfwidth=None,
                      quadrature: Quadrature | None = None, K=None, K_local=None,
-                     degree: int = DEGREE, parts: bool = False):
+                     degree: int | None = None, parts: bool = False):
     r"""The correction ``M = −(K − K_loc)_{rows} P`` with ``K + M`` the corrected system.
 
     See the module docstring (weak form).
@@ -314,7 +345,8 @@ def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", h
         if already assembled.
     degree
         Polynomial degree of the reconstruction space V (1: kinked affine, 15 fields;
-        2: kinked quadratic, 42 fields; default 2).  A vertex whose fit ball does not
+        2: kinked quadratic, 42 fields; None: :func:`default_degree`, 2 on a plane and
+        1 on a curved Γ).  A vertex whose fit ball does not
         determine the quadratic fit (e.g. a single layer of vertices beyond Γ) uses the
         affine one; both reproduce every continuous piecewise-affine field.
     parts
@@ -341,6 +373,8 @@ def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", h
     if halfwidth is not None:
         raise ValueError("variant 'corrected' has a fixed band (|d| < 2δ); band_halfwidth "
                          f"must be None, got {halfwidth!r}")
+    if degree is None:
+        degree = default_degree(interface)
     if degree not in (1, 2):
         raise ValueError(f"degree must be 1 or 2, got {degree!r}")
     if element_degree(basis) != 1:
