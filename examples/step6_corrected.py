@@ -57,22 +57,30 @@ def compare(h: float, folder=None) -> list:
     return rows
 
 
-def figure(rows, path):
+#: line style per variant of the figures (others: dotted gray)
+STYLES = {"plain": ("o-", "C0"), "alali-gunzburger": ("o-", "C1"), "corrected": ("o-", "C2"),
+          "local FE": ("s--", "gray")}
+
+
+def figure(rows, path, panels=(("rel_diff", "whole body"), ("rel_diff_band", "band |d| < 2δ")),
+           ylabel="‖u_δ − u_local‖ / ‖u_local‖"):
+    """One log-log panel per ``(key, title)`` of ``panels``: ``row[key]`` against δ, a line per variant."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axs = plt.subplots(1, 2, figsize=(9, 3.6))
-    for ax, key, title in ((axs[0], "rel_diff", "whole body"),
-                           (axs[1], "rel_diff_band", "band |d| < 2δ")):
-        for v in VARIANTS:
+    fig, axs = plt.subplots(1, len(panels), figsize=(4.5 * len(panels), 3.6))
+    names = list(dict.fromkeys(r["variant"] for r in rows))
+    for ax, (key, title) in zip(axs, panels):
+        for v in names:
             rs = sorted([r for r in rows if r["variant"] == v], key=lambda r: r["delta"])
-            ax.loglog([r["delta"] for r in rs], [r[key] for r in rs], "o-", label=v)
+            fmt, col = STYLES.get(v, (":", "gray"))
+            ax.loglog([r["delta"] for r in rs], [r[key] for r in rs], fmt, color=col, label=v)
         ax.set_xlabel("δ (= 1.5 h)")
-        ax.set_ylabel("‖u_δ − u_local‖ / ‖u_local‖")
-        ax.set_title(title)
+        ax.set_ylabel(ylabel)
+        ax.set_title(title, fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
-    axs[0].legend()
+    axs[0].legend(fontsize=8)
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

@@ -286,3 +286,25 @@ def test_curved_interface_defaults_degree_one_and_band_rows():
     h = mesh_data(mesh).h
     np.testing.assert_array_equal(corrected_nodes(mesh, plane, delta),
                                   np.flatnonzero(np.abs(mesh.p[0]) < 2 * delta + h))
+
+
+def test_curvature_radius_and_warning():
+    """Sphere: its radius; facets of a Gmsh sphere: within 10 % of it; 2δ ≥ it warns."""
+    import warnings
+
+    from nlfem.interface.corrected import check_curvature
+    from nlfem.interface.geometry import FacetInterface, Sphere
+
+    assert nlfem.Plane((0.0, 0.0, 1.0)).curvature_radius() == np.inf
+    assert Sphere((0.0, 0.0, 0.0), 0.3).curvature_radius() == 0.3
+    meshes = pytest.importorskip("nlfem.app.meshes")
+    pytest.importorskip("gmsh")
+    mesh = meshes.sphere_inclusion(h=0.12, radius=0.3)
+    rc = FacetInterface(mesh).curvature_radius()
+    assert abs(rc - 0.3) < 0.03
+    with pytest.warns(UserWarning, match="reaches the curvature radius"):
+        check_curvature(FacetInterface(mesh), 0.16)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_curvature(FacetInterface(mesh), 0.14)
+        check_curvature(nlfem.Plane((0.0, 0.0, 1.0)), 10.0)

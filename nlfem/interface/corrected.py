@@ -95,7 +95,7 @@ from ..core.model import LPS, coefficient_at_points, coefficient_per_element
 from .forms import check_interface
 
 __all__ = ["KAPPA", "DEGREE", "corrected_matrix", "fit_radius", "corrected_nodes", "evaluate_corrected",
-           "is_planar", "default_degree",
+           "is_planar", "default_degree", "check_curvature",
            "navier_of_fit", "basis_values", "gradient_maps", "basis_size",
            "traction_jump_matrix", "check_band"]
 
@@ -202,6 +202,25 @@ def default_degree(interface) -> int:
     ``benchmarks/corrected_study.py --part sphere-exact``).
     """
     return 2 if is_planar(interface) else 1
+
+
+def check_curvature(interface, delta: float) -> None:
+    """Warn when ``2δ`` reaches the curvature radius of Γ (``interface.curvature_radius()``).
+
+    The reconstruction is kinked at Γ over balls of radius ``2δ``; once that is as
+    large as the curvature radius the ball holds most of a curved Γ and the model
+    loses to plain LPS (tutorial 5's sphere, radius 0.25: 6.9 % against 5.8 % at
+    2δ = 0.44, equal at 2δ = 0.31, better below; ``docs/interfaces.md``).
+    """
+    import warnings
+
+    get = getattr(interface, "curvature_radius", None)
+    rc = get() if callable(get) else None
+    if rc is not None and np.isfinite(rc) and 2.0 * delta >= rc:
+        warnings.warn(f"variant 'corrected': 2δ = {2 * delta:.4g} reaches the curvature radius "
+                      f"of Γ (≈ {rc:.4g}); the kinked reconstruction over balls of radius 2δ "
+                      "cannot follow Γ and the model may be less accurate than plain LPS; use "
+                      f"δ < {rc / 2:.4g} (docs/interfaces.md, curved Γ)", stacklevel=3)
 
 
 def corrected_nodes(mesh, interface, delta: float) -> np.ndarray:
@@ -381,6 +400,7 @@ def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", h
         raise ValueError("variant 'corrected' supports P1 (ElementVector(ElementTetP1())) only")
     mesh = basis.mesh
     delta = model.horizon
+    check_curvature(interface, delta)
     d_all, _ = check_interface(mesh, interface, delta, 2.0 * delta)
     d = np.asarray(d_all, dtype=float)
     N = basis.N

@@ -68,6 +68,10 @@ class Plane:
         x = np.asarray(x, dtype=float)
         return np.tensordot(self.n, x - self.p.reshape((3,) + (1,) * (x.ndim - 1)), axes=1)
 
+    def curvature_radius(self) -> float:
+        """``inf``: a plane is flat."""
+        return float("inf")
+
     def normal_at(self, x: np.ndarray) -> np.ndarray:
         """Unit normal of the closest point of Γ, shape ``(3, ...)`` like ``x``."""
         x = np.asarray(x, dtype=float)
@@ -112,6 +116,10 @@ class _Interface:
         """Membership of ``Γ_w = {x : dist(x, Γ) < w}``."""
         w = _check_halfwidth(halfwidth)
         return np.abs(self.signed_distance(x)) < w
+
+    def curvature_radius(self) -> float | None:
+        """A typical radius of curvature of Γ (``inf`` for a plane); None when unknown."""
+        return None
 
 
 # --------------------------------------------------------------------------- level sets
@@ -208,6 +216,10 @@ class Sphere(_Interface):
         r = np.sqrt(((x - self.center.reshape((3,) + (1,) * (x.ndim - 1))) ** 2).sum(axis=0))
         return self._s * (r - self.radius)
 
+    def curvature_radius(self) -> float:
+        """The radius ``R``."""
+        return self.radius
+
     def normal_at(self, x: np.ndarray) -> np.ndarray:
         """``±(x − c)/|x − c|`` (at the centre itself: e₃)."""
         x = _points(x)
@@ -301,6 +313,22 @@ class FacetInterface(_Interface):
         ln = np.sqrt((vn ** 2).sum(axis=0))
         self._vnorm = np.where(ln > 0, vn / np.where(ln > 0, ln, 1), 0.0)
         self._fv = fv
+
+    def curvature_radius(self) -> float:
+        r"""Median over the edges ``(i, j)`` of Γ of ``|x_i − x_j| / |n_i − n_j|``.
+
+        ``n`` are the area-weighted vertex normals; for a sphere of radius ``R``
+        every edge gives ``≈ R``, for a plane ``inf``.  Sharp edges and corners of
+        Γ give small values on few edges (the median ignores them unless they are
+        most of Γ).
+        """
+        fv = self._fv
+        a = np.concatenate([fv[0], fv[1], fv[2]])
+        b = np.concatenate([fv[1], fv[2], fv[0]])
+        dx = np.sqrt(((self.mesh.p[:, a] - self.mesh.p[:, b]) ** 2).sum(axis=0))
+        dn = np.sqrt(((self._vnorm[:, a] - self._vnorm[:, b]) ** 2).sum(axis=0))
+        k = float(np.median(dn / np.maximum(dx, 1e-300)))
+        return float("inf") if k <= 1e-12 / max(float(dx.max()), 1e-300) else 1.0 / k
 
     def element_side(self) -> np.ndarray:
         """Per element: +1 (plus group), −1 (minus group), 0 (neither)."""
