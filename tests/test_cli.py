@@ -269,3 +269,26 @@ solution = "quadratic"
     assert s["free_elements"] > 0
     e = s["errors"]
     assert e["l2_nonlocal_vs_exact_free"] < 2 * e["l2_local_vs_exact_free"] + 1e-12
+
+
+def test_warning_is_one_line(monkeypatch, capsys):
+    """A warning raised by a command is printed as one ``nlfem: warning:`` line."""
+    import warnings
+
+    from nlfem.app import cli
+
+    def noisy(args):
+        warnings.warn("first part\n   second part", UserWarning)
+        return 0
+
+    monkeypatch.setitem(cli.COMMANDS, "demo", noisy)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        # print through formatwarning, as Python does outside pytest's recorder
+        warnings.showwarning = lambda m, c, f, n, file=None, line=None: sys.stderr.write(
+            warnings.formatwarning(m, c, f, n, line))
+        before = warnings.formatwarning
+        assert cli.main(["demo"]) == 0
+        assert warnings.formatwarning is before                  # restored
+    err = capsys.readouterr().err
+    assert err == "nlfem: warning: first part second part\n"

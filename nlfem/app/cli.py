@@ -13,6 +13,7 @@ import argparse
 import json
 import sys
 import time
+import warnings
 from pathlib import Path
 
 __all__ = ["main", "build_parser", "demo_scene"]
@@ -328,6 +329,11 @@ def _sec(v) -> str:
     return "–" if v is None else f"{v:.2f} s"
 
 
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    """``nlfem: warning: MESSAGE`` on one line (``warnings.formatwarning`` of the command)."""
+    return "nlfem: warning: " + " ".join(str(message).split()) + "\n"
+
+
 COMMANDS = {"run": _cmd_run, "study": _cmd_study, "info": _cmd_info, "demo": _cmd_demo}
 
 
@@ -338,6 +344,17 @@ def main(argv=None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    previous = warnings.formatwarning
+    if not args.debug:     # warnings as one line each, like the errors (no source line)
+        warnings.formatwarning = _one_line_warning
+    try:
+        return _dispatch(args)
+    finally:
+        warnings.formatwarning = previous
+
+
+def _dispatch(args) -> int:
+    """Run the command; bad input and Ctrl-C become one line and an exit status."""
     try:
         return COMMANDS[args.command](args)
     except (ValueError, KeyError, FileNotFoundError, TypeError, RuntimeError, ImportError,
