@@ -285,3 +285,28 @@ def test_crude_indicator_rule_is_not_asymptotically_compatible():
     assert max(rays) < 1e-12
     assert min(ind) > 1e-2
     assert ind[1] > 0.5 * ind[0]
+
+
+@pytest.mark.parametrize("full", [True, False])
+def test_block_pattern_threads_and_brute_force(full):
+    """The row ranges built on threads give the pattern of the definition (any thread count)."""
+    from nlfem.core.assembly import block_pattern
+
+    rng = np.random.default_rng(3)
+    n, ng = 1500, 300
+    own = [rng.choice(n, 4, replace=False) for _ in range(ng)]
+    reach = [np.unique(np.concatenate([o, rng.choice(n, 30)])) for o in own]
+    ptr = lambda sets: np.concatenate([[0], np.cumsum([s.size for s in sets])]).astype(np.int64)  # noqa: E731
+    cat = lambda sets: np.concatenate(sets).astype(np.int64)  # noqa: E731
+    want = [set() for _ in range(n)]
+    for o, r in zip(own, reach):
+        for a in (r if full else o):
+            want[a].update(r.tolist())
+        if not full:
+            for a in r:
+                want[a].update(o.tolist())
+    ref = [sorted(w) for w in want]
+    for nt in (1, 2, 3):
+        bptr, bind = block_pattern(n, ptr(own), cat(own), ptr(reach), cat(reach), full, nt)
+        got = [bind[bptr[g]:bptr[g + 1]].tolist() for g in range(n)]
+        assert got == ref

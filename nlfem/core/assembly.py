@@ -353,12 +353,14 @@ def segment_capacity(md: MeshData, delta: float) -> int:
     return int(min(200000, 64 + 16 * np.ceil(delta / md.inradius)))
 
 
-def block_pattern(nsdofs, own_ptr, own_sets, lptr, lsets, full: bool):
+def block_pattern(nsdofs, own_ptr, own_sets, lptr, lsets, full: bool, nthreads: int = 1):
     """Block sparsity (3×3 blocks on scalar dofs) of the nonlocal form.
 
     ``full``: all pairs within each group's reach set (the dilatation couples
     everything a ball sees); otherwise own dofs × reach set and its transpose
     (shear form only).  ``own_ptr, own_sets``: the own dofs of each group.
+    The rows are built in ranges of about equal work on ``nthreads`` threads and
+    concatenated in order (the same pattern for any thread count).
     """
     ng = lptr.shape[0] - 1
     if full:
@@ -373,9 +375,24 @@ def block_pattern(nsdofs, own_ptr, own_sets, lptr, lsets, full: bool):
     order = np.argsort(rows, kind="stable")
     inc_el = np.ascontiguousarray(els[order].astype(np.int64))
     inc_ptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=nsdofs))]).astype(np.int64)
-    indptr, indices = _kernels.build_pattern(nsdofs, rptr, rsets, lptr, lsets, inc_ptr, inc_el,
-                                             not full)
-    return indptr, indices
+    # work of a row ~ the reach entries it scans: cut the rows into ranges of equal work
+    len_c, len_r = np.diff(lptr), np.diff(rptr)
+    size = np.where(inc_el < ng, len_c[np.minimum(inc_el, ng - 1)], len_r[np.maximum(inc_el - ng, 0)])
+    cum = np.concatenate([[0], np.cumsum(size)])[inc_ptr]
+    nparts = max(1, 4 * int(nthreads)) if nsdofs > 1000 else 1
+    cuts = np.searchsorted(cum, cum[-1] * np.arange(1, nparts) / nparts)
+    bounds = np.unique(np.concatenate([[0], cuts, [nsdofs]])).astype(np.int64)
+    jobs = list(zip(bounds[:-1], bounds[1:]))
+
+    def build(_w, job):
+        return _kernels.build_pattern(job[0], job[1], nsdofs, rptr, rsets, lptr, lsets, inc_ptr,
+                                      inc_el, not full)
+
+    parts = run_threads(jobs, build, nthreads, False, "pattern") if len(jobs) > 1 else \
+        [build(0, jobs[0])]
+    indptr = np.concatenate([[0], np.cumsum(np.concatenate([p[0] for p in parts]))])
+    indices = np.concatenate([p[1] for p in parts])
+    return indptr.astype(np.int64), indices
 
 
 def worker_parts(groups, nworkers: int):
@@ -678,7 +695,7 @@ def _finish(basis, rays, forms, groups, with_dil, nthreads, progress, chunk, pai
         eds = np.ascontiguousarray(rays.edofs.ravel()).astype(np.int64)
         optr, osets = np.concatenate([optr, optr[-1] + loc]), np.concatenate([osets, eds])
         lptr, lsets = np.concatenate([lptr, lptr[-1] + loc]), np.concatenate([lsets, eds])
-    bptr, bind = block_pattern(basis.N // 3, optr, osets, lptr, lsets, with_dil)
+    bptr, bind = block_pattern(basis.N // 3, optr, osets, lptr, lsets, with_dil, nthreads)
     return _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chunk, pairs)
 
 

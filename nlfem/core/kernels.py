@@ -194,19 +194,21 @@ def local_sets(g0, g1, gptr, gel, A, nbr, edofs, X, dirs, delta, mark, out_ptr, 
 
 
 @njit(cache=True, nogil=True)
-def build_pattern(nrow, rptr, rsets, cptr, csets, inc_ptr, inc_el, sym):
-    """Row-wise block pattern: row g gets ∪ C_T over elements T with g ∈ R_T.
+def build_pattern(g0, g1, nrow, rptr, rsets, cptr, csets, inc_ptr, inc_el, sym):
+    """Rows ``g0 ≤ g < g1`` of the block pattern: row g gets ∪ C_T over elements T with g ∈ R_T.
 
     ``R_T = rsets[rptr[T]:rptr[T+1]]``, ``C_T`` likewise; ``inc_el[inc_ptr[g]:...]``
     lists the elements whose row set contains ``g``.  With ``sym`` the pattern
     is the union of R×C and C×R given by the second incidence (stored after
     the first in ``inc_*`` with element indices offset by ``nelems``).
-    Returns ``(indptr, indices)`` with sorted columns.
+    Returns ``(counts, indices)``: the ``g1 − g0`` row lengths and the sorted
+    columns of those rows, one after the other (rows of disjoint ranges can be
+    built on separate threads and concatenated).
     """
     ne = rptr.shape[0] - 1
     mark = np.zeros(nrow, np.int64)
-    cnt = np.zeros(nrow + 1, np.int64)
-    for g in range(nrow):
+    cnt = np.zeros(g1 - g0 + 1, np.int64)
+    for g in range(g0, g1):
         n = 0
         for ii in range(inc_ptr[g], inc_ptr[g + 1]):
             T = inc_el[ii]
@@ -219,12 +221,12 @@ def build_pattern(nrow, rptr, rsets, cptr, csets, inc_ptr, inc_el, sym):
                 if mark[c] != g + 1:
                     mark[c] = g + 1
                     n += 1
-        cnt[g + 1] = n
-    indptr = np.cumsum(cnt)
-    indices = np.empty(indptr[-1], np.int64)
+        cnt[g - g0 + 1] = n
+    ptr = np.cumsum(cnt)
+    indices = np.empty(ptr[-1], np.int64)
     mark[:] = 0
-    for g in range(nrow):
-        n = indptr[g]
+    for g in range(g0, g1):
+        n = ptr[g - g0]
         for ii in range(inc_ptr[g], inc_ptr[g + 1]):
             T = inc_el[ii]
             if T < ne:
@@ -237,8 +239,8 @@ def build_pattern(nrow, rptr, rsets, cptr, csets, inc_ptr, inc_el, sym):
                     mark[c] = g + 1
                     indices[n] = c
                     n += 1
-        indices[indptr[g]:indptr[g + 1]] = np.sort(indices[indptr[g]:indptr[g + 1]])
-    return indptr, indices
+        indices[ptr[g - g0]:ptr[g - g0 + 1]] = np.sort(indices[ptr[g - g0]:ptr[g - g0 + 1]])
+    return cnt[1:], indices
 
 
 @njit(cache=True, inline="always")
