@@ -223,6 +223,8 @@ def sphere_exact_case(h, rho=0.25, ratio=1.5, E_in=10.0, E_out=1.0, nu=0.3):
     t0 = time.perf_counter()
     Kc = (K0 + corrected_matrix(basis, model, gam, K=K0, K_local=Kloc)).tocsr()
     t_corr = time.perf_counter() - t0
+    # the degree the default replaces on a curved Γ, for comparison (default_degree)
+    Kc2 = (K0 + corrected_matrix(basis, model, gam, K=K0, K_local=Kloc, degree=2)).tocsr()
     t0 = time.perf_counter()
     Kag = (K0 + interface_matrix(basis, model, gam)).tocsr()
     t_ag = time.perf_counter() - t0
@@ -239,7 +241,8 @@ def sphere_exact_case(h, rho=0.25, ratio=1.5, E_in=10.0, E_out=1.0, nu=0.3):
     out = []
     for var, K, t_as in (("local FE", Kloc, 0.0), ("plain", K0, t_core),
                          ("alali-gunzburger", Kag, t_core + t_ag),
-                         ("corrected", Kc, t_core + t_corr)):
+                         ("corrected", Kc, t_core + t_corr),
+                         ("corrected, degree 2", Kc2, t_core + t_corr)):
         sym = var in ("local FE", "plain")
         uh = uloc if var == "local FE" else solve(K, F, D, uI, method="direct", symmetric=sym)[0]
         ug, gi = solve(K, F, D, uI, method="cg" if sym else "gmres", basis=basis, model=model,
@@ -326,7 +329,9 @@ def report(bar_data, sph_data, exact_data=None):
               "error on the free elements with |d| < 2δ relative to ‖u‖ there; `vs local` = "
               "‖u_δ − u_local‖ / ‖u_local‖ in that band; `krylov` = iterations of "
               "`nlfem.solve(method=\"cg\"|\"gmres\")` (AMG from local elasticity) to 1e-10, "
-              "`agrees` = its max difference to the direct solve relative to max |u|.", "",
+              "`agrees` = its max difference to the direct solve relative to max |u|. "
+              "`corrected, degree 2` forces the kinked quadratic fit that the default "
+              "(`degree=None`: kinked affine on a curved Γ) avoids.", "",
               "| h | δ | tets | [div u] | variant | body | rate | band | rate | vs local | krylov "
               "| agrees |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in ex:

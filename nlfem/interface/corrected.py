@@ -230,8 +230,7 @@ def corrected_nodes(mesh, interface, delta: float) -> np.ndarray:
     dilatation; needed for the round-off patch test).  On a curved Γ: ``|d(x_g)| < 2δ``
     (the rows whose own point lies in the band; the rows beyond see Γ only through the
     outermost dilatation tail, and their fit balls, ``R = |d| + δ ≥ 3δ``, would span a
-    large part of a curved interface; measured: the tutorial-5 sphere at h = 0.1
-    differs from local FE by 4.50 % with these rows, 4.96 % with the ``2δ + h`` rows).
+    large part of a curved interface).
     """
     d = np.asarray(interface.signed_distance(mesh.p), dtype=float)
     reach = 2.0 * delta + (mesh_data(mesh).h if is_planar(interface) else 0.0)
