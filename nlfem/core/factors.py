@@ -109,8 +109,13 @@ def gradient_map(basis, model: LPS, elements=None, *, quadrature: Quadrature | N
                                            oval, loc_of, r.maxseg))
     X, Wq, nsdofs = su.X, su.W, su.nsdofs
     M = els.size * nq
-    rows = np.repeat(3 * np.arange(M), sizes)[:, None] + np.arange(3)[None, :]
-    W = sp.csr_matrix((oval, (rows.ravel(), np.repeat(ocol, 3))), shape=(3 * M, nsdofs))
+    # CSR straight from the kernel's layout (oval reordered in place): memory ~ the result
+    itype = np.int32 if max(oval.size, nsdofs) < 2 ** 31 - 1 else np.int64
+    indptr = np.empty(3 * M + 1, itype)
+    indices = np.empty(oval.size, itype)
+    _kernels.gradient_csr(optr, ocol, oval, indptr, indices)
+    del ocol
+    W = sp.csr_matrix((oval, indices, indptr), shape=(3 * M, nsdofs))
     W.eliminate_zeros()
     return GradientMap(x=X[els].reshape(-1, 3).T.copy(), weights=Wq[els].ravel().copy(),
                        elements=np.repeat(els, nq), W=W)

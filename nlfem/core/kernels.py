@@ -719,6 +719,34 @@ def blocks_to_csr(out, bptr):
 
 
 @njit(cache=True, nogil=True)
+def gradient_csr(optr, ocol, oval, indptr, indices):
+    """CSR of the gradient map from the output of :func:`gradient_weights`, ``oval`` in place.
+
+    Point p owns rows ``3 p + j`` (j = 0, 1, 2), each with the columns
+    ``ocol[optr[p]:optr[p+1]]``; ``oval[3 (optr[p] + k) + j]`` (order [k][j]) is
+    reordered to ``[j][k]`` so that ``oval`` becomes the CSR data, and ``indptr``
+    (3M + 1), ``indices`` (3 nnz) are filled.
+    """
+    M = optr.shape[0] - 1
+    maxl = 0
+    for p in range(M):
+        if optr[p + 1] - optr[p] > maxl:
+            maxl = optr[p + 1] - optr[p]
+    tmp = np.empty(3 * maxl)
+    for p in range(M):
+        L = optr[p + 1] - optr[p]
+        b0 = 3 * optr[p]
+        for i in range(3 * L):
+            tmp[i] = oval[b0 + i]
+        for j in range(3):
+            indptr[3 * p + j] = b0 + j * L
+            for k in range(L):
+                oval[b0 + j * L + k] = tmp[3 * k + j]
+                indices[b0 + j * L + k] = ocol[optr[p] + k]
+    indptr[3 * M] = 3 * optr[M]
+
+
+@njit(cache=True, nogil=True)
 def gradient_weights(els, A, nbr, edofs, deg, lamq, X, dirs, dw, gx, gw, delta, cdil,
                      lptr, lsets, optr, ocol, oval, loc_of, maxseg):
     """Weights of the nonlocal gradient at the outer points of elements ``els``.
