@@ -417,10 +417,12 @@ def render(results, fitted, ex):
              "of K's nonzeros: each node carries 24 outer points (6 tetrahedra × 4) whose θ "
              "rows reach the nodes within about δ, while K's rows reach those within 2δ, and "
              "24·3 ≈ 9·2³ independently of δ/h, so with the order-2 outer rule the "
-             "factors never store less than K.  The build avoids the dilatation assembly, "
-             "but the θ map's construction (`nlfem.core.factors.gradient_map`) peaks at "
-             "several times its result.  The matrix-free operator is therefore not the way to "
-             "a faster or leaner solve at δ = 2h; AMG-CG on the assembled K is.\n")
+             "factors never store less than K.  The build avoids the dilatation assembly "
+             "(its peak memory is in the table above; the θ map itself, "
+             "`nlfem.core.factors.gradient_map`, peaks at about 1.9× its result, "
+             "`benchmarks/profile_gradient_map.py`).  The matrix-free operator is therefore "
+             "not the way to a faster or leaner solve at δ = 2h; AMG-CG on the assembled K "
+             "is.\n")
     L.append("## Cost model and the 32³ extrapolation\n")
     m = ex["model"]
 
