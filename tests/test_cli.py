@@ -109,6 +109,25 @@ def test_info_scene_json(capsys):
     assert info["subdomains"] == {"soft": 256, "stiff": 256} or set(info["subdomains"]) == \
         {"soft", "stiff"}
     assert len(info["cost"]) == 1 and np.isclose(info["cost"][0]["delta_over_h"], 1.5)
+    # the plane x = 1 between the two halves: its facets are the 2·4·4 triangles of the grid
+    from nlfem.app.scene import load_scene
+    from nlfem.app.study import build_mesh
+
+    mesh = build_mesh(load_scene(EXAMPLES / "step4_bimaterial.toml"))
+    on_plane = np.isclose(mesh.p[0, mesh.facets], 1.0).all(axis=0)
+    assert info["interface"]["facets"] == int(on_plane.sum()) > 0
+    assert info["interface"]["curvature_radius"] is None          # flat
+
+
+def test_info_sphere_interface(capsys):
+    pytest.importorskip("gmsh")
+    rc, out, err = call(capsys, "info", EXAMPLES / "step6_corrected.toml", "--json")
+    assert rc == 0, err
+    itf = json.loads(out)["interface"]
+    assert itf["minus"] == "matrix" and itf["plus"] == "inclusion"
+    assert abs(itf["curvature_radius"] - 0.25) < 0.01              # the sphere's radius
+    rc, out, err = call(capsys, "info", EXAMPLES / "step6_corrected.toml")
+    assert "variant 'corrected' needs delta <" in out
 
 
 def test_python_dash_m():

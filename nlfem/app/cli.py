@@ -192,9 +192,10 @@ def _cmd_info(args) -> int:
     costs = [cost_estimate(mesh, d, element, dilatation) for d in deltas]
     coupling = _coupling_info(scene, mesh, element, deltas[0]) if path.suffix == ".toml" \
         else None
+    interface = _interface_info(mesh)
     if args.json:
         print(json.dumps({"file": str(path), **info, "element": element, "cost": costs,
-                          "coupling": coupling}, indent=2))
+                          "coupling": coupling, "interface": interface}, indent=2))
         return 0
     print(f"mesh: {path}")
     print(f"  vertices {info['nverts']}, tetrahedra {info['nelems']}, "
@@ -217,6 +218,12 @@ def _cmd_info(args) -> int:
               f"{c['nnz_per_row']:>9.0f} {c['nnz_estimate']:>12.3g} "
               f"{c['memory_mib']:>7.1f} MiB {c['assembly_peak_mib']:>6.0f} MiB "
               f"{c['nnz_local']:>12.3g}")
+    if interface is not None:
+        rc = interface["curvature_radius"]
+        print(f"interface {interface['minus']} | {interface['plus']}: {interface['facets']} "
+              "facets, " + ("flat" if rc is None else
+                            f"curvature radius ≈ {rc:.4g}; variant 'corrected' needs "
+                            f"delta < {rc / 2:.4g} (2 delta below it)"))
     if coupling is not None:
         print(f"coupling region {coupling['region']} (delta = {coupling['delta']:.4g}):")
         print(f"  {coupling['nonlocal_share']:.1%} of the elements nonlocal "
@@ -224,6 +231,21 @@ def _cmd_info(args) -> int:
         print(f"  predicted nonlocal assembly cost: {coupling['assembled_share']:.1%} of the "
               f"fully nonlocal ({coupling['assembled_elements']} elements' outer points)")
     return 0
+
+
+def _interface_info(mesh):
+    """Γ between the two subdomains of ``mesh`` (None without exactly two): its facets and
+    curvature radius (None when flat), which bounds δ for ``variant="corrected"``."""
+    import math
+
+    from ..interface.geometry import FacetInterface
+
+    if len(getattr(mesh, "subdomains", None) or {}) != 2:
+        return None
+    gam = FacetInterface(mesh)
+    rc = gam.curvature_radius()
+    return {"minus": gam.minus[0], "plus": gam.plus[0], "facets": int(gam.facets.size),
+            "curvature_radius": None if math.isinf(rc) else float(rc)}
 
 
 def _coupling_info(scene, mesh, element: str, delta: float):
