@@ -198,6 +198,21 @@ def radial_solution(rho, inside, outside):
     return exact, A, C
 
 
+def cond2(A):
+    """2-norm condition number of a sparse square matrix: σ_max by ARPACK on A, 1/σ_min by
+    ARPACK on A⁻¹ (one sparse LU, solves with A and Aᵀ); relative accuracy about 1e-3."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    A = sp.csc_matrix(A)
+    lu = spla.splu(A)
+    inv = spla.LinearOperator(A.shape, matvec=lu.solve, rmatvec=lambda x: lu.solve(x, trans="T"),
+                              dtype=float)
+    smax = spla.svds(A, k=1, return_singular_vectors=False, tol=1e-4)[0]
+    sinv = spla.svds(inv, k=1, return_singular_vectors=False, tol=1e-4)[0]
+    return float(smax * sinv), float(1.0 / sinv)
+
+
 def sphere_exact_case(h, rho=0.25, ratio=1.5, E_in=10.0, E_out=1.0, nu=0.3):
     """Gmsh sphere inclusion, exact radial solution on the 2δ layer of a box large enough
     for the band: box side ``2ρ + 8δ + 2h``; errors against the exact solution."""
@@ -249,11 +264,13 @@ def sphere_exact_case(h, rho=0.25, ratio=1.5, E_in=10.0, E_out=1.0, nu=0.3):
                        symmetric=sym, tol=1e-10)
         dl = (l2_error(basis, uh - uloc, zero, elements=band)
               / l2_error(basis, uloc, zero, elements=band))
+        cond, smin = cond2(K[free][:, free])
         row = dict(h=h, delta=delta, size=S, tets=int(mesh.t.shape[1]), dofs=basis.N,
                    free=int(free.size), jump_div=float(3 * (1 - A)), variant=var,
                    l2_body=l2_error(basis, uh, exact, elements=free_el) / ref_body,
                    l2_band=l2_error(basis, uh, exact, elements=band) / ref_band,
                    diff_local_band=dl, krylov=int(gi.get("iterations", -1)),
+                   cond=cond, sigma_min=smin,
                    krylov_agrees=float(np.abs(ug - uh).max() / np.abs(uh).max()),
                    nan=bool(np.any(~np.isfinite(uh))), t_assemble=t_as)
         out.append(row)
@@ -331,9 +348,11 @@ def report(bar_data, sph_data, exact_data=None):
               "`nlfem.solve(method=\"cg\"|\"gmres\")` (AMG from local elasticity) to 1e-10, "
               "`agrees` = its max difference to the direct solve relative to max |u|. "
               "`corrected, degree 2` forces the kinked quadratic fit that the default "
-              "(`degree=None`: kinked affine on a curved Γ) avoids.", "",
+              "(`degree=None`: kinked affine on a curved Γ) avoids. `cond` = 2-norm condition "
+              "number of the free block and `σ_min` its smallest singular value (ARPACK on "
+              "A and A⁻¹, `cond2`).", "",
               "| h | δ | tets | [div u] | variant | body | rate | band | rate | vs local | krylov "
-              "| agrees |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "| agrees | cond | σ_min |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in ex:
             prev = [q for q in ex if q["variant"] == r["variant"] and q["delta"] > r["delta"]]
             rb = rn = ""
@@ -345,7 +364,8 @@ def report(bar_data, sph_data, exact_data=None):
             vl = "" if r["variant"] == "local FE" else f"{r['diff_local_band']:.3e}"
             L.append(f"| {r['h']:g} | {r['delta']:.4g} | {r['tets']} | {r['jump_div']:.3f} | "
                      f"{r['variant']} | {r['l2_body']:.3e} | {rb} | {r['l2_band']:.3e} | {rn} | "
-                     f"{vl} | {r['krylov']} | {r['krylov_agrees']:.0e} |")
+                     f"{vl} | {r['krylov']} | {r['krylov_agrees']:.0e} | "
+                     f"{r.get('cond', float('nan')):.2e} | {r.get('sigma_min', float('nan')):.2e} |")
         L.append("")
         L.append("![sphere with an exact solution: error against δ](img/corrected_sphere_exact.png)")
         L.append("")
