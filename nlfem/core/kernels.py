@@ -699,23 +699,34 @@ def csr_structure(bptr, bind, indptr, indices):
 
 
 @njit(cache=True, nogil=True)
+def segment_transpose(data, ptr, a, b):
+    """Reorder, segment by segment and in place, ``[item k][u][v]`` to ``[u][item k][v]``.
+
+    Segment s holds the items ``ptr[s] ≤ k < ptr[s+1]``, each ``a · b`` values at
+    ``data[a b ptr[s]:]``; u < a, v < b.  This turns per-item blocks into CSR rows.
+    """
+    ns = ptr.shape[0] - 1
+    maxl = 0
+    for g in range(ns):
+        if ptr[g + 1] - ptr[g] > maxl:
+            maxl = ptr[g + 1] - ptr[g]
+    ab = a * b
+    tmp = np.empty(ab * maxl)
+    for g in range(ns):
+        L = ptr[g + 1] - ptr[g]
+        b0 = ab * ptr[g]
+        for i in range(ab * L):
+            tmp[i] = data[b0 + i]
+        for k in range(L):
+            for u in range(a):
+                for v in range(b):
+                    data[b0 + b * L * u + b * k + v] = tmp[ab * k + b * u + v]
+
+
+@njit(cache=True, nogil=True)
 def blocks_to_csr(out, bptr):
     """Reorder block data ``[block k][u][v]`` to CSR ``[u][block k][v]`` in place, row by row."""
-    nb = bptr.shape[0] - 1
-    maxl = 0
-    for g in range(nb):
-        if bptr[g + 1] - bptr[g] > maxl:
-            maxl = bptr[g + 1] - bptr[g]
-    tmp = np.empty(9 * maxl)
-    for g in range(nb):
-        L = bptr[g + 1] - bptr[g]
-        b0 = 9 * bptr[g]
-        for i in range(9 * L):
-            tmp[i] = out[b0 + i]
-        for k in range(L):
-            for u in range(3):
-                for v in range(3):
-                    out[b0 + 3 * L * u + 3 * k + v] = tmp[9 * k + 3 * u + v]
+    segment_transpose(out, bptr, 3, 3)
 
 
 @njit(cache=True, nogil=True)
@@ -727,21 +738,14 @@ def gradient_csr(optr, ocol, oval, indptr, indices):
     reordered to ``[j][k]`` so that ``oval`` becomes the CSR data, and ``indptr``
     (3M + 1), ``indices`` (3 nnz) are filled.
     """
+    segment_transpose(oval, optr, 3, 1)
     M = optr.shape[0] - 1
-    maxl = 0
-    for p in range(M):
-        if optr[p + 1] - optr[p] > maxl:
-            maxl = optr[p + 1] - optr[p]
-    tmp = np.empty(3 * maxl)
     for p in range(M):
         L = optr[p + 1] - optr[p]
         b0 = 3 * optr[p]
-        for i in range(3 * L):
-            tmp[i] = oval[b0 + i]
         for j in range(3):
             indptr[3 * p + j] = b0 + j * L
             for k in range(L):
-                oval[b0 + j * L + k] = tmp[3 * k + j]
                 indices[b0 + j * L + k] = ocol[optr[p] + k]
     indptr[3 * M] = 3 * optr[M]
 
