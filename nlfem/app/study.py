@@ -34,7 +34,7 @@ from .scene import MANUFACTURED, Scene, SceneError, scene_to_dict
 __all__ = ["build_mesh", "material_fields", "make_basis", "constrained_dofs",
            "prescribed_values", "load_function", "l2_norm", "field_errors", "run", "RunResult", "study",
            "StudyResult", "write_study", "rates", "Progress", "scene_for_delta", "study_columns",
-           "check_variants", "interface_of", "band_elements", "band_error"]
+           "check_variants", "interface_of", "band_elements", "band_error", "Problem", "set_up"]
 
 
 # --------------------------------------------------------------------------- progress
@@ -318,6 +318,78 @@ def coupling_region(scene: Scene, mesh, delta: float, D: np.ndarray):
     return coupling.Region(where, constrained=D)
 
 
+@dataclass
+class Problem:
+    """What a scene run assembles and solves on ``mesh``: :func:`set_up`.
+
+    ``f`` is the body force ``∫ b·φ`` (local model); ``f_nl`` the load of the
+    nonlocal model (:func:`nlfem.interface.interface_load` for an interface
+    variant); ``options`` the keywords of :func:`nlfem.assemble` (quadrature, and
+    ``variant``/``interface`` for an interface variant, Γ also in ``interface``).
+    """
+
+    h: float
+    delta: float
+    mid: np.ndarray
+    lam: object
+    mu: object
+    basis: object
+    groups: dict
+    D: np.ndarray
+    x: np.ndarray
+    f: np.ndarray
+    model: object
+    options: dict
+    f_nl: np.ndarray
+    interface: object = None
+
+
+def set_up(scene: Scene, mesh, prog: "Progress") -> Problem:
+    """δ, materials, basis, constraints, loads and model of ``scene`` on ``mesh``.
+
+    Shared by :func:`run` and the distributed run (``nlfem.distributed.run``).
+
+    Raises
+    ------
+    SceneError
+        When no dof or every dof is constrained, and for an interface variant on a
+        mesh without exactly two subdomains.
+    """
+    from ..core.model import LPS
+
+    h = meshes.mesh_size(mesh)
+    delta = scene.horizon.value(h)
+    mid, lam, mu = material_fields(scene, mesh)
+    basis = make_basis(mesh, scene.mesh.element)
+    with prog.step("setup", "constraints and load"):
+        groups = constrained_dofs(scene, basis, delta)
+        D = np.unique(np.concatenate(list(groups.values())))
+        if D.size == 0:
+            raise SceneError("constraints: no dof is constrained (the layer is empty); "
+                             "increase constraints.layer or check constraints.where")
+        if D.size >= basis.N:
+            raise SceneError(f"constraints: the constraint layer (width {scene.constraints.layer:g}"
+                             f" x delta = {scene.constraints.layer * delta:.4g}) covers every dof;"
+                             " refine the mesh, make delta smaller, or reduce constraints.layer")
+        x = prescribed_values(scene, basis, groups)
+        bfun = load_function(scene)
+        f = np.zeros(basis.N) if bfun is None else np.asarray(_solve.body_force(basis, bfun))
+    options = dict(scene.quadrature.options)
+    f_nl, gamma_i = f, None
+    if scene.model.variant != "plain":
+        # interface model: Γ = the facets between the mesh's two subdomains
+        from ..interface.forms import interface_load
+
+        gamma_i = interface_of(scene.model.variant, mesh)
+        options.update(variant=scene.model.variant, interface=gamma_i)
+        if bfun is not None:
+            f_nl = np.asarray(interface_load(basis, bfun, gamma_i, delta=delta,
+                                             variant=scene.model.variant))
+    return Problem(h=h, delta=delta, mid=mid, lam=lam, mu=mu, basis=basis, groups=groups, D=D,
+                   x=x, f=f, model=LPS(delta, lam, mu), options=options, f_nl=f_nl,
+                   interface=gamma_i)
+
+
 def interface_of(variant: str, mesh):
     """Γ of an interface variant: the :class:`~nlfem.interface.geometry.FacetInterface`
     between the two subdomains of ``mesh``.
@@ -376,7 +448,7 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
         With ``summary`` holding errors (L² against the exact solution where
         there is one, and nonlocal − local), nnz, dofs, iterations and times.
     """
-    assemble, body_force = _assemble, _solve.body_force
+    assemble = _assemble
     local_stiffness, solve = _solve.local_stiffness, _solve.solve
     if write:
         check_outputs(output_paths(scene, out_dir), force)
@@ -384,39 +456,10 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
     if mesh is None:
         with prog.step("mesh", "building the mesh"):
             mesh = build_mesh(scene)
-    h = meshes.mesh_size(mesh)
-    delta = scene.horizon.value(h)
-    mid, lam, mu = material_fields(scene, mesh)
-    basis = make_basis(mesh, scene.mesh.element)
-    with prog.step("setup", "constraints and load"):
-        groups = constrained_dofs(scene, basis, delta)
-        D = np.unique(np.concatenate(list(groups.values())))
-        if D.size == 0:
-            raise SceneError("constraints: no dof is constrained (the layer is empty); "
-                             "increase constraints.layer or check constraints.where")
-        if D.size >= basis.N:
-            raise SceneError(f"constraints: the constraint layer (width {scene.constraints.layer:g}"
-                             f" x delta = {scene.constraints.layer * delta:.4g}) covers every dof;"
-                             " refine the mesh, make delta smaller, or reduce constraints.layer")
-        x = prescribed_values(scene, basis, groups)
-        bfun = load_function(scene)
-        f = np.zeros(basis.N) if bfun is None else np.asarray(body_force(basis, bfun))
-    from ..core.model import LPS
-
-    model = LPS(delta, lam, mu)
-    options = dict(scene.quadrature.options)
-    symmetric = True
-    f_nl = f
-    if scene.model.variant != "plain":
-        # interface model: Γ = the facets between the mesh's two subdomains
-        from ..interface.forms import interface_load
-
-        gamma_i = interface_of(scene.model.variant, mesh)
-        options.update(variant=scene.model.variant, interface=gamma_i)
-        symmetric = False
-        if bfun is not None:
-            f_nl = np.asarray(interface_load(basis, bfun, gamma_i, delta=delta,
-                                             variant=scene.model.variant))
+    pb = set_up(scene, mesh, prog)
+    h, delta, mid, lam, mu, basis = pb.h, pb.delta, pb.mid, pb.lam, pb.mu, pb.basis
+    D, x, f, model, options, f_nl = pb.D, pb.x, pb.f, pb.model, pb.options, pb.f_nl
+    symmetric = scene.model.variant == "plain"
     region = coupling_region(scene, mesh, delta, D)
     coupling_info = None
     if region is not None:           # local–nonlocal coupling (splice): non-symmetric

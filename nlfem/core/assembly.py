@@ -655,15 +655,24 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
                                   group_size=group_size, interface=interface, variant=variant,
                                   band_halfwidth=band_halfwidth, elements=elements)
     form = variant_form(variant)
+    if form is not None and elements is not None:
+        raise ValueError("elements= with an interface variant is not supported")
     quad = quadrature or Quadrature(strategy=strategy, outer_order=outer_order,
                                     directions=directions, radial_points=radial_points)
-    mesh = basis.mesh
     nthreads = threads or default_threads()
-    B = ball_volume(model.horizon)
-    cshear, cdil = 15.0 / (2.0 * B), 3.0 / B
     if quad.strategy == "indicator":
-        return _assemble_indicator(basis, model, quad, elements, nthreads, progress, chunk,
-                                   form, interface, variant, band_halfwidth)
+        K = _assemble_indicator(basis, model, quad, elements, nthreads, progress, chunk)
+    else:
+        K = _assemble_rays(basis, model, quad, elements, nthreads, progress, chunk, group_size)
+    if form is not None:                               # the interface variant's extra form
+        K = (K + form(basis, model, interface, variant=variant, halfwidth=band_halfwidth,
+                      quadrature=quad)).tocsr()
+    return K
+
+
+def _assemble_rays(basis, model, quad, elements, nthreads, progress, chunk, group_size):
+    """The ray quadrature (``strategy="rays"``, the default) of :func:`assemble`."""
+    mesh = basis.mesh
     mesh_data(mesh)                                    # mesh checks first
     pts = outer_points(mesh, quad.resolved(element_degree(basis))[0])
     muv, cq = _coefficients(model, mesh, pts[0])
@@ -672,14 +681,9 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
         group_size = DEFAULT_GROUP_SIZE
     su = setup(basis, model.horizon, quad, elements, group_size if with_dil else 1, nthreads,
                progress, chunk, points=pts)
-    forms = _kernels.Forms(su.W, cq, muv, cshear, cdil, with_dil)
-    K = _finish(basis, su.rays(), forms, su.groups, with_dil, nthreads, progress, chunk, None)
-    if variant != "plain":
-        if elements is not None:
-            raise ValueError("elements= with an interface variant is not supported")
-        K = (K + form(basis, model, interface, variant=variant, halfwidth=band_halfwidth,
-                      quadrature=quad)).tocsr()
-    return K
+    B = ball_volume(model.horizon)
+    forms = _kernels.Forms(su.W, cq, muv, 15.0 / (2.0 * B), 3.0 / B, with_dil)
+    return _finish(basis, su.rays(), forms, su.groups, with_dil, nthreads, progress, chunk, None)
 
 
 def _finish(basis, rays, forms, groups, with_dil, nthreads, progress, chunk, pairs):
@@ -699,8 +703,7 @@ def _finish(basis, rays, forms, groups, with_dil, nthreads, progress, chunk, pai
     return _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chunk, pairs)
 
 
-def _assemble_indicator(basis, model, quad, elements, nthreads, progress, chunk, form, interface,
-                        variant, band_halfwidth):
+def _assemble_indicator(basis, model, quad, elements, nthreads, progress, chunk):
     """The crude point-pair rule (``strategy="indicator"``), for comparison."""
     mesh = basis.mesh
     md = mesh_data(mesh)
@@ -722,11 +725,5 @@ def _assemble_indicator(basis, model, quad, elements, nthreads, progress, chunk,
     rays = _kernels.Rays(md.A, md.nbr, edofs, deg, lamq, X, empty, np.zeros(0), np.zeros(0),
                          np.zeros(0), float(delta), 1)
     forms = _kernels.Forms(Wq, cq, muv, 15.0 / (2.0 * B), 3.0 / B, with_dil)
-    K = _finish(basis, rays, forms, _kernels.Groups(gptr, gel, lptr, lsets), with_dil, nthreads,
-                progress, chunk, (cptr, cand))
-    if variant != "plain":
-        if elements is not None:
-            raise ValueError("elements= with an interface variant is not supported")
-        K = (K + form(basis, model, interface, variant=variant, halfwidth=band_halfwidth,
-                      quadrature=quad)).tocsr()
-    return K
+    return _finish(basis, rays, forms, _kernels.Groups(gptr, gel, lptr, lsets), with_dil, nthreads,
+                   progress, chunk, (cptr, cand))

@@ -193,6 +193,27 @@ def local_sets(g0, g1, gptr, gel, A, nbr, edofs, X, dirs, delta, mark, out_ptr, 
     return pos, fails, full, maxn
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _row_columns(g, ne, rptr, rsets, cptr, csets, inc_ptr, inc_el, mark, out, n, write):
+    """The distinct columns of block row g (see :func:`build_pattern`): their count, and
+    with ``write`` stored at ``out[n:]``; ``mark[c] == g + 1`` flags the columns seen."""
+    k = 0
+    for ii in range(inc_ptr[g], inc_ptr[g + 1]):
+        T = inc_el[ii]
+        if T < ne:
+            lo, hi, arr = cptr[T], cptr[T + 1], csets
+        else:
+            lo, hi, arr = rptr[T - ne], rptr[T - ne + 1], rsets
+        for j in range(lo, hi):
+            c = arr[j]
+            if mark[c] != g + 1:
+                mark[c] = g + 1
+                if write:
+                    out[n + k] = c
+                k += 1
+    return k
+
+
 @njit(cache=True, nogil=True)
 def build_pattern(g0, g1, nrow, rptr, rsets, cptr, csets, inc_ptr, inc_el, sym):
     """Rows ``g0 ≤ g < g1`` of the block pattern: row g gets ∪ C_T over elements T with g ∈ R_T.
@@ -208,38 +229,17 @@ def build_pattern(g0, g1, nrow, rptr, rsets, cptr, csets, inc_ptr, inc_el, sym):
     ne = rptr.shape[0] - 1
     mark = np.zeros(nrow, np.int64)
     cnt = np.zeros(g1 - g0 + 1, np.int64)
+    none = np.empty(0, np.int64)
     for g in range(g0, g1):
-        n = 0
-        for ii in range(inc_ptr[g], inc_ptr[g + 1]):
-            T = inc_el[ii]
-            if T < ne:
-                lo, hi, arr = cptr[T], cptr[T + 1], csets
-            else:
-                lo, hi, arr = rptr[T - ne], rptr[T - ne + 1], rsets
-            for j in range(lo, hi):
-                c = arr[j]
-                if mark[c] != g + 1:
-                    mark[c] = g + 1
-                    n += 1
-        cnt[g - g0 + 1] = n
+        cnt[g - g0 + 1] = _row_columns(g, ne, rptr, rsets, cptr, csets, inc_ptr, inc_el, mark,
+                                       none, 0, False)
     ptr = np.cumsum(cnt)
     indices = np.empty(ptr[-1], np.int64)
     mark[:] = 0
     for g in range(g0, g1):
-        n = ptr[g - g0]
-        for ii in range(inc_ptr[g], inc_ptr[g + 1]):
-            T = inc_el[ii]
-            if T < ne:
-                lo, hi, arr = cptr[T], cptr[T + 1], csets
-            else:
-                lo, hi, arr = rptr[T - ne], rptr[T - ne + 1], rsets
-            for j in range(lo, hi):
-                c = arr[j]
-                if mark[c] != g + 1:
-                    mark[c] = g + 1
-                    indices[n] = c
-                    n += 1
-        indices[ptr[g - g0]:ptr[g - g0 + 1]] = np.sort(indices[ptr[g - g0]:ptr[g - g0 + 1]])
+        a, b = ptr[g - g0], ptr[g - g0 + 1]
+        _row_columns(g, ne, rptr, rsets, cptr, csets, inc_ptr, inc_el, mark, indices, a, True)
+        indices[a:b] = np.sort(indices[a:b])
     return cnt[1:], indices
 
 

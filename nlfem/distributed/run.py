@@ -57,11 +57,9 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
     from ..app import meshes
     from ..app.io import check_outputs, write_summary
     from ..app.scene import SceneError, scene_to_dict
-    from ..app.study import (Progress, RunResult, build_mesh, constrained_dofs,
-                             field_errors, load_function, make_basis, material_fields, output_paths,
-                             prescribed_values, write_run)
-    from ..core.model import LPS
-    from ..solve import body_force, local_stiffness, solve
+    from ..app.study import (Progress, RunResult, build_mesh, field_errors, output_paths, set_up,
+                             write_run)
+    from ..solve import local_stiffness, solve
     from . import assembly, solver
 
     comm = comm or PETSc.COMM_WORLD
@@ -84,37 +82,9 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
         if err is not None:
             raise err
         mesh = mcomm.bcast(mesh, root=0)
-    h = meshes.mesh_size(mesh)
-    delta = scene.horizon.value(h)
-    mid, lam, mu = material_fields(scene, mesh)
-    basis = make_basis(mesh, scene.mesh.element)
-    with prog.step("setup", "constraints and load"):
-        groups = constrained_dofs(scene, basis, delta)
-        D = np.unique(np.concatenate(list(groups.values())))
-        if D.size == 0:
-            raise SceneError("constraints: no dof is constrained (the layer is empty); "
-                             "increase constraints.layer or check constraints.where")
-        if D.size >= basis.N:
-            raise SceneError("constraints: the constraint layer covers every dof; refine the "
-                             "mesh, make delta smaller, or reduce constraints.layer")
-        x = prescribed_values(scene, basis, groups)
-        bfun = load_function(scene)
-        f = np.zeros(basis.N) if bfun is None else np.asarray(body_force(basis, bfun))
-    model = LPS(delta, lam, mu)
-    options = dict(scene.quadrature.options)
-    f_nl = f
-    if scene.model.variant != "plain":
-        from ..interface.forms import interface_load
-        from ..interface.geometry import FacetInterface
-
-        if len(mesh.subdomains or {}) != 2:
-            raise SceneError(f"model.variant: {scene.model.variant!r} needs a mesh with exactly "
-                             f"two subdomains; this mesh has {len(mesh.subdomains or {})}")
-        gamma_i = FacetInterface(mesh)
-        options.update(variant=scene.model.variant, interface=gamma_i)
-        if bfun is not None:
-            f_nl = np.asarray(interface_load(basis, bfun, gamma_i, delta=delta,
-                                             variant=scene.model.variant))
+    pb = set_up(scene, mesh, prog)
+    h, delta, mid, lam, mu, basis = pb.h, pb.delta, pb.mid, pb.lam, pb.mu, pb.basis
+    D, x, f, model, options, f_nl = pb.D, pb.x, pb.f, pb.model, pb.options, pb.f_nl
     with prog.step("assemble", f"assembling the nonlocal matrix on {comm.getSize()} ranks "
                    f"(delta = {delta:.4g}, {scene.quadrature.strategy})"):
         dA = assembly.assemble(basis, model, comm=comm, strategy=scene.quadrature.strategy,

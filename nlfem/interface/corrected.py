@@ -223,16 +223,17 @@ def check_curvature(interface, delta: float) -> None:
                       f"δ < {rc / 2:.4g} (docs/interfaces.md, curved Γ)", stacklevel=3)
 
 
-def corrected_nodes(mesh, interface, delta: float) -> np.ndarray:
+def corrected_nodes(mesh, interface, delta: float, d=None) -> np.ndarray:
     """Vertices whose rows the corrected model replaces.
 
     On a plane: ``|d(x_g)| < 2δ + h`` (every row whose stencil reaches Γ through the
     dilatation; needed for the round-off patch test).  On a curved Γ: ``|d(x_g)| < 2δ``
     (the rows whose own point lies in the band; the rows beyond see Γ only through the
     outermost dilatation tail, and their fit balls, ``R = |d| + δ ≥ 3δ``, would span a
-    large part of a curved interface).
+    large part of a curved interface).  ``d``: the signed distances of the vertices, if
+    already computed.
     """
-    d = np.asarray(interface.signed_distance(mesh.p), dtype=float)
+    d = np.asarray(interface.signed_distance(mesh.p) if d is None else d, dtype=float)
     reach = 2.0 * delta + (mesh_data(mesh).h if is_planar(interface) else 0.0)
     return np.flatnonzero(np.abs(d) < reach)
 
@@ -250,12 +251,12 @@ def _fits(mesh, interface, delta, nodes, d, degree):
     nrm = np.asarray(interface.normal_at(p[:, nodes]), dtype=float)
     out = []
     hmax = mesh_data(mesh).h
-    curved_ok = is_planar(interface)                    # planes: no widening
+    planar = is_planar(interface)                       # planes: no widening
     for k, g in enumerate(nodes):
         J = np.asarray(nbrs[k], dtype=np.int64)
         side_p, side_m = np.any(d[J] > tol), np.any(d[J] < -tol)
         grow = 0
-        while not (side_p and side_m) and grow < 3 and not curved_ok:
+        while not (side_p and side_m) and grow < 3 and not planar:
             # curved Γ (convex side): widen the ball by h until it sees both phases
             grow += 1
             J = np.asarray(tree.query_ball_point(p[:, g], (R[k] + hmax) * (1 + 1e-12)),
@@ -403,7 +404,7 @@ def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", h
     d_all, _ = check_interface(mesh, interface, delta, 2.0 * delta)
     d = np.asarray(d_all, dtype=float)
     N = basis.N
-    nodes = corrected_nodes(mesh, interface, delta)
+    nodes = corrected_nodes(mesh, interface, delta, d)
     if nodes.size == 0:                                   # pragma: no cover - Γ meets the mesh
         return sp.csr_matrix((N, N))
     fits, R, nrm = _fits(mesh, interface, delta, nodes, d, degree)
