@@ -34,7 +34,7 @@ from .scene import MANUFACTURED, Scene, SceneError, scene_to_dict
 __all__ = ["build_mesh", "material_fields", "make_basis", "constrained_dofs",
            "prescribed_values", "load_function", "l2_norm", "field_errors", "run", "RunResult", "study",
            "StudyResult", "write_study", "rates", "Progress", "scene_for_delta", "study_columns",
-           "check_variants", "interface_of", "band_elements", "band_error", "Problem", "set_up"]
+           "check_variants", "interface_of", "band_elements", "band_error", "Problem", "set_up", "write_outputs"]
 
 
 # --------------------------------------------------------------------------- progress
@@ -390,6 +390,18 @@ def set_up(scene: Scene, mesh, prog: "Progress") -> Problem:
                    interface=gamma_i)
 
 
+def write_outputs(result: "RunResult", out_dir, prog: "Progress") -> None:
+    """Write the fields (:func:`write_run`) and the JSON summary of a run; sets ``result.files``
+    and ``result.summary["files"]``."""
+    scene = result.scene
+    out = Path(out_dir if out_dir is not None else scene.output.directory)
+    with prog.step("write", "writing results"):
+        result.files = write_run(result, out)
+    result.summary["files"] = [str(p) for p in result.files]
+    if scene.output.summary:
+        result.files.append(write_summary(out / f"{scene.output.name}.json", result.summary))
+
+
 def interface_of(variant: str, mesh):
     """Γ of an interface variant: the :class:`~nlfem.interface.geometry.FacetInterface`
     between the two subdomains of ``mesh``.
@@ -513,13 +525,7 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
                        constrained=constrained_v, summary=summary,
                        nonlocal_region=None if region is None else pl.region_elements)
     if write:
-        out = Path(out_dir if out_dir is not None else scene.output.directory)
-        with prog.step("write", "writing results"):
-            result.files = write_run(result, out)
-        summary["files"] = [str(p) for p in result.files]
-        if scene.output.summary:
-            p = write_summary(out / f"{scene.output.name}.json", summary)
-            result.files.append(p)
+        write_outputs(result, out_dir, prog)
     return result
 
 

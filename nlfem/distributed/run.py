@@ -9,7 +9,6 @@ an extra ``distributed`` entry holding every rank's figures.
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -55,10 +54,10 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
     """
     MPI, PETSc = require_petsc()
     from ..app import meshes
-    from ..app.io import check_outputs, write_summary
+    from ..app.io import check_outputs
     from ..app.scene import SceneError, scene_to_dict
     from ..app.study import (Progress, RunResult, build_mesh, field_errors, output_paths, set_up,
-                             write_run)
+                             write_outputs)
     from ..solve import local_stiffness, solve
     from . import assembly, solver
 
@@ -127,10 +126,5 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
                        u_local=u_loc, material_id=mid, gamma_delta=gamma,
                        constrained=constrained_v, summary=summary)
     if write:
-        out = Path(out_dir if out_dir is not None else scene.output.directory)
-        with prog.step("write", "writing results"):
-            result.files = write_run(result, out)
-        summary["files"] = [str(p) for p in result.files]
-        if scene.output.summary:
-            result.files.append(write_summary(out / f"{scene.output.name}.json", summary))
+        write_outputs(result, out_dir, prog)
     return result
