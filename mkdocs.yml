@@ -13,6 +13,14 @@ markdown_extensions:
   - admonition
   - attr_list
   - def_list
+  - pymdownx.arithmatex:       # $...$ and $$...$$, typeset by the KaTeX copy in docs/javascripts
+      generic: true
+extra_javascript:
+  - javascripts/katex/katex.min.js
+  - javascripts/katex-init.js
+extra_css:
+  - javascripts/katex/katex.min.css
+  - stylesheets/extra.css
 exclude_docs: |
   gen_api.py
 nav:
