@@ -27,7 +27,8 @@ import numpy as np
 
 from . import meshes
 from .. import solve as _solve
-from ..core.assembly import assemble as _assemble
+from ..core.assembly import assemble as _assemble, legacy_arguments
+from ..core.options import Interface, Surface
 from .io import atomic_path, check_outputs, read_mesh, vertex_values, write_results, write_summary
 from .scene import MANUFACTURED, Scene, SceneError, scene_to_dict
 
@@ -324,8 +325,9 @@ class Problem:
 
     ``f`` is the body force ``∫ b·φ`` (local model); ``f_nl`` the load of the
     nonlocal model (:func:`nlfem.interface.interface_load` for an interface
-    variant); ``options`` the keywords of :func:`nlfem.assemble` (quadrature, and
-    ``variant``/``interface`` for an interface variant, Γ also in ``interface``).
+    variant); ``options`` the keywords of :func:`nlfem.assemble` (``quadrature``,
+    ``options`` and, for an interface variant or a surface model, ``interface`` /
+    ``surface``: :func:`assembly_arguments`), Γ also in ``interface``.
     """
 
     h: float
@@ -342,6 +344,21 @@ class Problem:
     options: dict
     f_nl: np.ndarray
     interface: object = None
+
+
+def assembly_arguments(scene: Scene, gamma=None) -> dict:
+    """The keywords of :func:`nlfem.assemble` for ``scene``: ``quadrature``, ``options`` and
+    ``interface`` (``Interface(gamma, scene.model.variant)``) / ``surface`` where the scene
+    models them.  ``[quadrature] options`` may hold the quadrature's fields
+    (``outer_order``, ``directions``, ``radial_points``) and the run's (``threads``,
+    ``chunk``, ``group_size``)."""
+    quad, _, opts = legacy_arguments(dict(scene.quadrature.options), scene.quadrature.strategy)
+    out = {"quadrature": quad, "options": opts}
+    if scene.model.variant != "plain":
+        out["interface"] = Interface(gamma, scene.model.variant)
+    if scene.model.surface != "none":
+        out["surface"] = Surface(scene.model.surface)
+    return out
 
 
 def set_up(scene: Scene, mesh, prog: "Progress") -> Problem:
@@ -374,17 +391,16 @@ def set_up(scene: Scene, mesh, prog: "Progress") -> Problem:
         x = prescribed_values(scene, basis, groups)
         bfun = load_function(scene)
         f = np.zeros(basis.N) if bfun is None else np.asarray(_solve.body_force(basis, bfun))
-    options = dict(scene.quadrature.options)
     f_nl, gamma_i = f, None
     if scene.model.variant != "plain":
         # interface model: Γ = the facets between the mesh's two subdomains
         from ..interface.forms import interface_load
 
         gamma_i = interface_of(scene.model.variant, mesh)
-        options.update(variant=scene.model.variant, interface=gamma_i)
         if bfun is not None:
             f_nl = np.asarray(interface_load(basis, bfun, gamma_i, delta=delta,
                                              variant=scene.model.variant))
+    options = assembly_arguments(scene, gamma_i)
     return Problem(h=h, delta=delta, mid=mid, lam=lam, mu=mu, basis=basis, groups=groups, D=D,
                    x=x, f=f, model=LPS(delta, lam, mu), options=options, f_nl=f_nl,
                    interface=gamma_i)
@@ -471,7 +487,7 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
     pb = set_up(scene, mesh, prog)
     h, delta, mid, lam, mu, basis = pb.h, pb.delta, pb.mid, pb.lam, pb.mu, pb.basis
     D, x, f, model, options, f_nl = pb.D, pb.x, pb.f, pb.model, pb.options, pb.f_nl
-    symmetric = scene.model.variant == "plain"
+    symmetric = scene.model.variant == "plain" and scene.model.surface == "none"
     region = coupling_region(scene, mesh, delta, D)
     coupling_info = None
     if region is not None:           # local–nonlocal coupling (splice): non-symmetric
@@ -485,8 +501,8 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
         symmetric = False
     with prog.step("assemble", f"assembling the nonlocal matrix (delta = {delta:.4g}, "
                    f"{scene.quadrature.strategy})"):
-        K = assemble(basis, model, strategy=scene.quadrature.strategy, progress=progress,
-                     **options)
+        options["options"] = replace(options["options"], progress=progress)
+        K = assemble(basis, model, **options)
     with prog.step("solve", "solving the nonlocal system"):
         u_nl, info_nl = solve(K, f_nl, D=D, x=x, method=scene.solver.method, basis=basis,
                               symmetric=symmetric)

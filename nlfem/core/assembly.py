@@ -42,11 +42,14 @@ import scipy.sparse as sp
 from . import kernels as _kernels
 from .model import LPS, ball_volume, coefficient_at_points, coefficient_at_vertices, \
     coefficient_per_element, validate_on_mesh
+from .options import Interface, Options, Surface, as_interface, as_options, as_surface
 from .mesh import barycentric_maps, check_mesh, element_volumes, face_neighbours, longest_edge
 from .quadrature import gauss_legendre_01, outer_rule, sphere_rule
 from .threads import chunks, default_threads, run_partitioned, run_threads
 
 __all__ = ["assemble", "Setup", "setup", "register_variant", "register_region", "variants",
+           "register_surface", "surfaces", "interface_form", "quadrature_of", "legacy_arguments",
+           "lps_matrix", "add_models", "warn_legacy", "Interface", "Surface", "Options",
            "outer_elements", "Quadrature", "outer_points", "scalar_dofs", "element_degree",
            "MeshData", "mesh_data"]
 
@@ -58,21 +61,54 @@ GRADING_WARN = 30.0
 #: outer elements that share one dilatation block when λ ≠ μ (``assemble(group_size=)``)
 DEFAULT_GROUP_SIZE = 1
 
-#: extra forms that ``assemble(..., variant=name)`` adds; :mod:`nlfem.interface` registers its own
+#: extra forms that ``Interface(geometry, variant=name)`` adds; :mod:`nlfem.interface` registers its own
 _VARIANT_FORMS: dict = {}
+#: variants whose form reads the assembled LPS matrix (``form(..., K=K)``) instead of assembling rows again
+_REUSES_MATRIX: set = set()
+#: free-surface models for ``assemble(..., surface=name)``; :mod:`nlfem.surface` registers its own
+_SURFACE_FORMS: dict = {}
 
 
-def register_variant(name: str, form) -> None:
-    """Let ``assemble(..., variant=name)`` add ``form(basis, model, interface, variant=name,
-    halfwidth=band_halfwidth, quadrature=Quadrature)`` (a sparse matrix) to the LPS form."""
+def register_variant(name: str, form, reuses_matrix: bool = False) -> None:
+    """Let ``assemble(..., interface=Interface(geometry, name))`` add ``form(basis, model,
+    geometry, variant=name, halfwidth=band_halfwidth, quadrature=Quadrature)`` (a sparse
+    matrix) to the LPS form.  ``reuses_matrix``: the form also takes ``K=`` (the LPS matrix
+    just assembled, at least its rows near Γ) so that nothing is assembled twice."""
     _VARIANT_FORMS[str(name)] = form
+    if reuses_matrix:
+        _REUSES_MATRIX.add(str(name))
+    else:
+        _REUSES_MATRIX.discard(str(name))
+
+
+def register_surface(name: str, form) -> None:
+    """Let ``assemble(..., surface=name)`` (or ``Surface(name, ...)``) call ``form(basis, model,
+    surface, K=K, quadrature=Quadrature, options=Options)``; it returns the final CSR matrix
+    built from the LPS matrix ``K`` (assembled once, by :func:`assemble`)."""
+    if str(name) == "none":
+        raise ValueError("surface 'none' is the plain model and cannot be registered")
+    _SURFACE_FORMS[str(name)] = form
+
+
+def surfaces() -> tuple:
+    """The surface models :func:`assemble` accepts (``"none"`` first)."""
+    return ("none",) + tuple(_SURFACE_FORMS)
+
+
+def surface_form(name: str):
+    """The registered form of surface model ``name``; ValueError naming the choices."""
+    try:
+        return _SURFACE_FORMS[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown surface model {name!r}; allowed: {', '.join(surfaces())}") from None
 
 
 _REGION_HANDLER: list = [None]
 
 
 def register_region(handler) -> None:
-    """Let ``assemble(..., region=R)`` call ``handler(basis, model, R, **assemble's other keywords)``."""
+    """Let ``assemble(..., region=R)`` call ``handler(basis, model, R, quadrature=Quadrature,
+    interface=Interface | None, surface=Surface | None, options=Options)``."""
     _REGION_HANDLER[0] = handler
 
 
@@ -89,6 +125,22 @@ def variant_form(variant: str):
         return _VARIANT_FORMS[variant]
     except (KeyError, TypeError):
         raise ValueError(f"unknown variant {variant!r}; allowed: {', '.join(variants())}") from None
+
+
+def interface_form(basis, model, interface: Interface, quadrature, K=None):
+    """The extra matrix of ``interface.variant`` (None for ``"plain"``), from the registry.
+
+    One route for every caller (:func:`assemble`, the coupling splice, the distributed
+    assembly): ``K`` is the LPS matrix already assembled, handed to the variants that
+    reuse it (``register_variant(..., reuses_matrix=True)``).
+    """
+    form = variant_form(interface.variant)
+    if form is None:
+        return None
+    kw = dict(variant=interface.variant, halfwidth=interface.band_halfwidth, quadrature=quadrature)
+    if interface.variant in _REUSES_MATRIX and K is not None:
+        kw["K"] = K
+    return form(basis, model, interface.geometry, **kw)
 
 
 @dataclass(frozen=True)
@@ -583,12 +635,81 @@ def setup(basis, delta: float, quadrature: Quadrature | None = None, elements=No
                  _kernels.Groups(gptr, gel, lptr, lsets), int(cap))
 
 
-def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | None = None,
-             directions=None, radial_points: int | None = None, quadrature: Quadrature | None = None,
-             threads: int | None = None, progress: bool = False, chunk: int | None = None,
-             group_size: int | None = None, interface=None, variant: str = "plain",
-             band_halfwidth: float | None = None, elements=None,
-             region=None) -> sp.csr_matrix:
+#: assemble's keywords of release 0.1 and the object that now carries each
+_LEGACY = {"strategy": "quadrature", "outer_order": "quadrature", "directions": "quadrature",
+           "radial_points": "quadrature", "threads": "options", "progress": "options",
+           "chunk": "options", "group_size": "options", "variant": "interface",
+           "band_halfwidth": "interface"}
+
+
+def quadrature_of(quadrature) -> Quadrature:
+    """``None`` → ``Quadrature()``; a strategy name (``"rays"``, ``"indicator"``) → that rule."""
+    if quadrature is None:
+        return Quadrature()
+    if isinstance(quadrature, str):
+        return Quadrature(strategy=quadrature)
+    if not isinstance(quadrature, Quadrature):
+        raise ValueError(f"quadrature must be a strategy name or an nlfem.Quadrature, got "
+                         f"{type(quadrature).__name__}")
+    return quadrature
+
+
+def legacy_arguments(kw: dict, quadrature=None, interface=None, options=None):
+    """``(Quadrature, Interface | None, Options)`` from release 0.1's flat keywords.
+
+    ``kw`` holds any of ``strategy, outer_order, directions, radial_points`` (→
+    :class:`Quadrature`), ``threads, progress, chunk, group_size`` (→ :class:`Options`)
+    and ``variant, band_halfwidth`` (→ :class:`Interface` with ``interface`` as its
+    geometry).  Mixing a flat keyword with the object that now carries it is an error.
+    The scene layer uses this for its ``[quadrature] options`` table.
+    """
+    unknown = sorted(set(kw) - set(_LEGACY))
+    if unknown:
+        raise TypeError(f"assemble() got an unexpected keyword argument {unknown[0]!r}")
+    groups = {g: {k: v for k, v in kw.items() if _LEGACY[k] == g} for g in set(_LEGACY.values())}
+    q, i, o = groups["quadrature"], groups["interface"], groups["options"]
+    if q:
+        if quadrature is not None and not isinstance(quadrature, str):
+            raise ValueError(f"pass {', '.join(sorted(q))} inside quadrature=Quadrature(...), "
+                             "not beside it")
+        if isinstance(quadrature, str):
+            q.setdefault("strategy", quadrature)
+        quadrature = Quadrature(**q)
+    quadrature = quadrature_of(quadrature)
+    if o:
+        if options is not None:
+            raise ValueError(f"pass {', '.join(sorted(o))} inside options=Options(...), not beside it")
+        options = Options(**o)
+    options = as_options(options)
+    if i:
+        if isinstance(interface, Interface):
+            raise ValueError(f"pass {', '.join(sorted(i))} inside interface=Interface(...), "
+                             "not beside it")
+        interface = Interface(interface, i.get("variant", "plain"), i.get("band_halfwidth"))
+    return quadrature, as_interface(interface), options
+
+
+def warn_legacy(kw: dict, stacklevel: int = 3) -> None:
+    """The ``DeprecationWarning`` for release 0.1's flat keywords ``kw``, naming the new spelling."""
+    kw = {k: v for k, v in kw.items() if k in _LEGACY}     # others: TypeError in legacy_arguments
+    if not kw:
+        return
+    spell = {"quadrature": "quadrature=nlfem.Quadrature({})", "options": "options=nlfem.Options({})",
+             "interface": "interface=nlfem.Interface(geometry, {})"}
+    new = []
+    for g in ("quadrature", "options", "interface"):
+        ks = [k for k in kw if _LEGACY[k] == g]
+        if ks:
+            new.append(spell[g].format(", ".join(f"{k}=..." for k in ks)))
+    warnings.warn(f"assemble({', '.join(f'{k}=' for k in kw)}) is deprecated since nlfem 0.2 and "
+                  f"will be removed in 0.3; write {'; '.join(new)} (CHANGELOG.md)",
+                  DeprecationWarning, stacklevel=stacklevel)
+
+
+def assemble(basis, model: LPS, quadrature: Quadrature | str | None = None, *,
+             interface: Interface | None = None, surface: Surface | str | None = None,
+             region=None, elements=None, options: Options | None = None,
+             **deprecated) -> sp.csr_matrix:
     r"""Stiffness matrix of the LPS weak form, ``v @ K @ u == a(u, v)``.
 
     Parameters
@@ -597,40 +718,44 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
         ``skfem.Basis(mesh, skfem.ElementVector(E))`` on a ``skfem.MeshTet`` with
         ``E = ElementTetP1()`` or ``ElementTetP2()``.
     model
-        :class:`nlfem.LPS` (horizon δ, λ, μ).
-    strategy, outer_order, directions, radial_points
-        Quadrature choices, see :class:`Quadrature` (or pass ``quadrature=``).
-    threads
-        Worker threads (default: the CPUs available; env ``NLFEM_NUM_THREADS``).
-    progress
-        Show tqdm progress bars for the two passes.
-    chunk, group_size
-        Tuning: groups per work unit (progress granularity), and neighbouring outer
-        elements that share one reach set and one dilatation block (default
-        ``DEFAULT_GROUP_SIZE`` = 1: larger groups trade fewer scattered writes for
-        more flops and a looser intermediate pattern, about 14 % more entries at 1
-        and 80 % at 8, see ``docs/performance.md``).
-    interface, variant, band_halfwidth
-        Material-interface models (see :mod:`nlfem.interface`): ``variant="plain"``
-        (default) is the LPS form above; other variants add the interface forms
-        on the elements meeting the band ``Γ_w`` (``w = band_halfwidth``, default δ)
-        and return a **non-symmetric** matrix.
+        :class:`nlfem.LPS` (horizon δ, λ, μ): what to model in the bulk.
+    quadrature
+        How to integrate: a :class:`Quadrature` (strategy, outer order, directions,
+        radial points), or the strategy's name (``"rays"``, the default, or
+        ``"indicator"``).
+    interface
+        A material interface and its model: :class:`nlfem.Interface` ``(geometry,
+        variant, band_halfwidth)``.  ``variant="plain"`` is the LPS form above;
+        ``"corrected"`` (recommended) and ``"alali-gunzburger"`` add the interface forms
+        on the elements meeting the band and return a **non-symmetric** matrix
+        (:mod:`nlfem.interface`, ``docs/interfaces.md``).
+    surface
+        The free-surface model: ``None``/``"none"`` (default, the paper's model: balls
+        truncated by the boundary), a registered name such as ``"corrected"``, or a
+        :class:`nlfem.Surface` (:mod:`nlfem.surface`).
+    region
+        Where the nonlocal model is used (local–nonlocal coupling, :mod:`nlfem.coupling`);
+        ``None`` (default) is nonlocal everywhere.
     elements
         Indices (or a boolean mask) of the outer elements whose outer points
         contribute (default: all).  The matrices of a partition of the elements
         sum to the full matrix; each is symmetric and annihilates rigid motions.
-    region
-        Where the nonlocal model is used (local–nonlocal coupling): handled by
-        the coupling layer registered with :func:`register_region` (see
-        :mod:`nlfem.coupling`); ``None`` (default) is nonlocal everywhere.
+    options
+        How to run: :class:`nlfem.Options` (threads, progress bars, work-unit sizes);
+        they change nothing beyond round-off.
+    **deprecated
+        Release 0.1's flat keywords (``strategy``, ``outer_order``, ``directions``,
+        ``radial_points``, ``threads``, ``progress``, ``chunk``, ``group_size``,
+        ``variant``, ``band_halfwidth``) still work for this release, with a
+        ``DeprecationWarning`` naming the new spelling.
 
     Returns
     -------
     scipy.sparse.csr_matrix
         In scikit-fem's dof numbering (``skfem.condense`` / ``skfem.solve`` work
-        unchanged).  Symmetric for ``variant="plain"`` (the interface variants are
-        not); ``K r = 0`` for the six rigid motions (every bond contribution is a
-        rank-one ``b bᵀ`` with ``b·r = 0``).
+        unchanged).  Symmetric for the plain model (the interface and surface
+        variants named above are not); ``K r = 0`` for the six rigid motions (every
+        bond contribution is a rank-one ``b bᵀ`` with ``b·r = 0``).
 
     Notes
     -----
@@ -642,31 +767,68 @@ def assemble(basis, model: LPS, strategy: str = "rays", *, outer_order: int | No
     and inner points ``a(u,u) ≥ Σ_x W κ θ_u(x)²`` for a homogeneous material
     (Cauchy–Schwarz on the ray rule), so the discrete form is coercive whenever
     ``κ = λ + 2μ/3 > 0``.
+
+    Examples
+    --------
+    >>> import numpy as np, skfem, nlfem
+    >>> mesh = skfem.MeshTet.init_tensor(*[np.linspace(0, 1, 4)] * 3)
+    >>> basis = skfem.Basis(mesh, skfem.ElementVector(skfem.ElementTetP1()))
+    >>> K = nlfem.assemble(basis, nlfem.LPS(0.7, 1.0, 1.0), options=nlfem.Options(threads=1))
+    >>> K.shape
+    (192, 192)
     """
+    if deprecated:
+        warn_legacy(deprecated)
+    quad, iface, opts = legacy_arguments(deprecated, quadrature, interface, options)
+    surf = as_surface(surface)
     if not isinstance(model, LPS):
         raise ValueError(f"model must be an nlfem.LPS, got {type(model).__name__}")
+    if iface is not None:
+        variant_form(iface.variant)                    # unknown names fail before any work
+    if surf is not None:
+        surface_form(surf.variant)
     if region is not None:
         if _REGION_HANDLER[0] is None:
             raise ValueError("region= needs the coupling layer (import nlfem.coupling)")
-        return _REGION_HANDLER[0](basis, model, region, strategy=strategy,
-                                  outer_order=outer_order, directions=directions,
-                                  radial_points=radial_points, quadrature=quadrature,
-                                  threads=threads, progress=progress, chunk=chunk,
-                                  group_size=group_size, interface=interface, variant=variant,
-                                  band_halfwidth=band_halfwidth, elements=elements)
-    form = variant_form(variant)
-    if form is not None and elements is not None:
-        raise ValueError("elements= with an interface variant is not supported")
-    quad = quadrature or Quadrature(strategy=strategy, outer_order=outer_order,
-                                    directions=directions, radial_points=radial_points)
-    nthreads = threads or default_threads()
-    if quad.strategy == "indicator":
-        K = _assemble_indicator(basis, model, quad, elements, nthreads, progress, chunk)
-    else:
-        K = _assemble_rays(basis, model, quad, elements, nthreads, progress, chunk, group_size)
-    if form is not None:                               # the interface variant's extra form
-        K = (K + form(basis, model, interface, variant=variant, halfwidth=band_halfwidth,
-                      quadrature=quad)).tocsr()
+        if elements is not None:
+            raise ValueError("region= and elements= cannot be combined (the region chooses the "
+                             "outer elements)")
+        return _REGION_HANDLER[0](basis, model, region, quadrature=quad, interface=iface,
+                                  surface=surf, options=opts)
+    modelled = (iface is not None and iface.variant != "plain") or surf is not None
+    if modelled and elements is not None:
+        raise ValueError("elements= with an interface variant or a surface model is not supported")
+    K = lps_matrix(basis, model, quad, elements, opts)
+    return add_models(basis, model, K, quad, iface, surf, opts)
+
+
+def lps_matrix(basis, model: LPS, quadrature: Quadrature, elements=None,
+               options: Options | None = None) -> sp.csr_matrix:
+    """The plain LPS matrix (no interface or surface model) of the outer ``elements``."""
+    opts = as_options(options)
+    nthreads = opts.threads or default_threads()
+    if quadrature.strategy == "indicator":
+        return _assemble_indicator(basis, model, quadrature, elements, nthreads, opts.progress,
+                                   opts.chunk)
+    return _assemble_rays(basis, model, quadrature, elements, nthreads, opts.progress, opts.chunk,
+                          opts.group_size)
+
+
+def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interface | None = None,
+               surface: Surface | None = None, options: Options | None = None) -> sp.csr_matrix:
+    """``K`` with the interface variant's form added and the surface model applied.
+
+    Interface first (the registered variant's matrix, reading ``K`` where the variant
+    reuses it), then the surface model (:func:`register_surface`), which rebuilds the
+    rows near the free boundary from the result.
+    """
+    if interface is not None:
+        extra = interface_form(basis, model, interface, quadrature, K=K)
+        if extra is not None:
+            K = (K + extra).tocsr()
+    if surface is not None:
+        K = surface_form(surface.variant)(basis, model, surface, K=sp.csr_matrix(K),
+                                          quadrature=quadrature, options=as_options(options))
     return K
 
 

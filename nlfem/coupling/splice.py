@@ -34,7 +34,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ..core.assembly import Quadrature, element_degree, outer_points, scalar_dofs
+from ..core.assembly import (Quadrature, add_models, element_degree, lps_matrix, outer_points,
+                             scalar_dofs)
+from ..core.options import Interface, Options, Surface
+from ..interface.forms import band_dofs, resolve_halfwidth
+from ..solve import local_stiffness
 from .regions import unwrap, element_mask, element_radius, nonlocal_dofs
 
 __all__ = ["CouplingPlan", "plan", "outer_elements_for", "splice_matrix", "check_constraints",
@@ -182,15 +186,17 @@ def check_constraints(basis, model, rows: np.ndarray, constrained, X=None) -> No
                          "from it")
 
 
-def splice_matrix(basis, model, region, strategy: str = "rays", *, outer_order=None,
-                  directions=None, radial_points=None, quadrature=None, threads=None,
-                  progress=False, chunk=None, group_size=None, interface=None,
-                  variant: str = "plain", band_halfwidth=None, elements=None) -> sp.csr_matrix:
+def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
+                  interface: Interface | None = None, surface: Surface | None = None,
+                  options: Options | None = None) -> sp.csr_matrix:
     r"""The spliced local–nonlocal matrix ``P_N K_nl + (I − P_N) K_loc`` (handler of ``region=``).
 
-    Called by :func:`nlfem.assemble` with ``region=R``; the other keywords are
-    assemble's.  ``K_nl`` is assembled on the outer elements of :func:`plan`
-    only, ``K_loc`` is :func:`nlfem.solve.local_stiffness` with the model's λ, μ.
+    Called by :func:`nlfem.assemble` with ``region=R``.  ``K_nl`` is the LPS matrix of
+    the outer elements of :func:`plan` only, with the interface variant's form added
+    through the variant registry (:func:`nlfem.core.assembly.interface_form`: every
+    registered variant, ``"corrected"`` included); ``K_loc`` is
+    :func:`nlfem.solve.local_stiffness` with the model's λ, μ.  A surface model is not
+    supported inside a region yet.
 
     Returns
     -------
@@ -198,36 +204,28 @@ def splice_matrix(basis, model, region, strategy: str = "rays", *, outer_order=N
         **Non-symmetric** (unless the region covers every row).  ``K r = 0`` for
         the rigid motions ``r`` (both forms annihilate them row by row).
     """
-    from ..core.assembly import assemble
-    from ..solve import local_stiffness
-
-    if elements is not None:
-        raise ValueError("region= and elements= cannot be combined (the region chooses the "
-                         "outer elements)")
-    quad = quadrature or Quadrature(strategy=strategy, outer_order=outer_order,
-                                    directions=directions, radial_points=radial_points)
+    quad = quadrature or Quadrature()
+    if surface is not None:
+        raise ValueError(f"surface={surface.variant!r} with region= is not supported yet; "
+                         "use the surface model without a region, or region= without it")
     pl = plan(basis, model, region, quad)
     _, constrained = unwrap(region)
     if constrained is not None:
         check_constraints(basis, model, pl.nonlocal_rows, constrained,
                           outer_points(basis.mesh, quad.resolved(element_degree(basis))[0])[0])
     rows = row_mask(basis, pl.nonlocal_rows)
-    K_nl = assemble(basis, model, quadrature=quad, threads=threads, progress=progress,
-                    chunk=chunk, group_size=group_size, elements=pl.outer_elements)
-    if variant != "plain":
-        from ..interface.forms import band_dofs, interface_matrix, resolve_halfwidth
-
-        if interface is None:
-            raise ValueError(f"variant {variant!r} needs an interface (nlfem.Plane, ...)")
-        w = resolve_halfwidth(band_halfwidth, model.horizon)
-        band = band_dofs(basis, interface, w)
+    K_nl = lps_matrix(basis, model, quad, pl.outer_elements, options)
+    if interface is not None and interface.variant != "plain":
+        if interface.geometry is None:
+            raise ValueError(f"variant {interface.variant!r} needs an interface (nlfem.Plane, ...)")
+        w = resolve_halfwidth(interface.band_halfwidth, model.horizon)
+        band = band_dofs(basis, interface.geometry, w)
         outside = band[~rows[band]]
         if outside.size:
             raise ValueError(f"region must contain the interface band Γ_w (half-width {w:g}): "
                              f"{outside.size // 3 or 1} of its dofs are local rows; enlarge the "
                              "region (e.g. near(interface, r) with r > w + h)")
-        K_nl = K_nl + interface_matrix(basis, model, interface, variant=variant,
-                                       halfwidth=band_halfwidth, quadrature=quad)
+        K_nl = add_models(basis, model, K_nl, quad, interface)
     return splice(K_nl, local_stiffness(basis, model.lam, model.mu), rows)
 
 

@@ -24,11 +24,17 @@ from __future__ import annotations
 
 import resource
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
+import skfem
 
+from ..core.assembly import element_degree, interface_form, legacy_arguments, lps_matrix, \
+    variant_form, warn_legacy
+from ..core.model import LPS
+from ..core.options import as_surface
+from ..core.threads import default_threads
 from .backend import require_petsc
 from .halo import Halo, check_halo_fits, dof_map, halo
 from .partition import Layout, layout, rcb_partition
@@ -109,12 +115,8 @@ def _restrict(spec, elements):
     return spec
 
 
-def assemble(basis, model, *, comm=None, partition=None, strategy: str = "rays",
-             outer_order: int | None = None, directions=None, radial_points: int | None = None,
-             quadrature=None, threads: int | None = None, progress: bool = False,
-             chunk: int | None = None, group_size: int | None = None, interface=None,
-             variant: str = "plain", band_halfwidth: float | None = None,
-             region=None) -> DistributedMatrix:
+def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interface=None,
+             surface=None, region=None, options=None, **deprecated) -> DistributedMatrix:
     r"""The matrix of :func:`nlfem.assemble` as a distributed PETSc matrix (collective).
 
     Parameters
@@ -127,16 +129,18 @@ def assemble(basis, model, *, comm=None, partition=None, strategy: str = "rays",
         Rank of every element (default: recursive coordinate bisection,
         :func:`nlfem.distributed.partition.rcb_partition`).  ValueError when a
         rank gets no element.
-    strategy, outer_order, directions, radial_points, quadrature
+    quadrature
         The quadrature (see :func:`nlfem.assemble`).
-    threads
-        Assembly threads per rank (default: the node's CPUs divided by the ranks on it).
-    progress, chunk, group_size
-        Passed to the serial kernels.
-    interface, variant, band_halfwidth
-        Interface variants (non-symmetric); the extra form is assembled on rank 0.
-    region
+    interface
+        :class:`nlfem.Interface` (non-symmetric variants); the extra form is assembled
+        on rank 0.
+    surface, region
         Not supported yet (ValueError).
+    options
+        :class:`nlfem.Options`; ``threads`` are per rank (default: the node's CPUs
+        divided by the ranks on it).
+    **deprecated
+        Release 0.1's flat keywords, with a ``DeprecationWarning`` (as :func:`nlfem.assemble`).
 
     Returns
     -------
@@ -146,29 +150,27 @@ def assemble(basis, model, *, comm=None, partition=None, strategy: str = "rays",
         round-off in the order of the sums).
     """
     MPI, PETSc = require_petsc()
-    import skfem
 
-    from ..core.assembly import Quadrature, element_degree, variant_form
-    from ..core.assembly import assemble as serial_assemble
-    from ..core.model import LPS
-
+    if deprecated:
+        warn_legacy(deprecated)
+    quad, iface, opts = legacy_arguments(deprecated, quadrature, interface, options)
     if not isinstance(model, LPS):
         raise ValueError(f"model must be an nlfem.LPS, got {type(model).__name__}")
     if region is not None:
         raise ValueError("region= (local-nonlocal coupling) is not supported by "
                          "nlfem.distributed yet; run it serially")
-    form = variant_form(variant)
+    if as_surface(surface) is not None:
+        raise ValueError("surface= is not supported by nlfem.distributed yet; run it serially")
+    if iface is not None:
+        variant_form(iface.variant)                    # unknown names fail before any work
     element_degree(basis)
+    threads = opts.threads
     comm = comm or PETSc.COMM_WORLD
     rank, size = comm.getRank(), comm.getSize()
-    quad = quadrature or Quadrature(strategy=strategy, outer_order=outer_order,
-                                    directions=directions, radial_points=radial_points)
     mesh = basis.mesh
     delta = model.horizon
     check_halo_fits(mesh, delta)
     if threads is None:     # share the node's CPUs among the ranks running on it
-        from ..core.threads import default_threads
-
         node = comm.tompi4py().Split_type(MPI.COMM_TYPE_SHARED)
         threads = max(1, default_threads() // node.Get_size())
         node.Free()
@@ -180,15 +182,14 @@ def assemble(basis, model, *, comm=None, partition=None, strategy: str = "rays",
     rowmap = lay.perm[dof_map(sub_basis, basis, hl.elements)]
     sub_model = LPS(delta, _restrict(model.lam, hl.elements), _restrict(model.mu, hl.elements))
     t1, c1 = time.perf_counter(), time.process_time()
-    Ks = serial_assemble(sub_basis, sub_model, quadrature=quad, threads=threads,
-                         progress=progress, chunk=chunk, group_size=group_size,
-                         elements=hl.owned_local).tocsr()
+    Ks = lps_matrix(sub_basis, sub_model, quad, hl.owned_local,
+                    replace(opts, threads=threads)).tocsr()
     pieces = [_piece(Ks, rowmap, PETSc.IntType)]
     local_nnz = int(Ks.nnz)
     del Ks
-    if form is not None and rank == 0:
-        Kf = form(basis, model, interface, variant=variant, halfwidth=band_halfwidth,
-                  quadrature=quad).tocsr()
+    Kf = interface_form(basis, model, iface, quad) if iface is not None and rank == 0 else None
+    if Kf is not None:
+        Kf = Kf.tocsr()
         pieces.append(_piece(Kf, lay.perm, PETSc.IntType))
         local_nnz += int(Kf.nnz)
         del Kf

@@ -86,8 +86,7 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
     D, x, f, model, options, f_nl = pb.D, pb.x, pb.f, pb.model, pb.options, pb.f_nl
     with prog.step("assemble", f"assembling the nonlocal matrix on {comm.getSize()} ranks "
                    f"(delta = {delta:.4g}, {scene.quadrature.strategy})"):
-        dA = assembly.assemble(basis, model, comm=comm, strategy=scene.quadrature.strategy,
-                               **options)
+        dA = assembly.assemble(basis, model, comm=comm, **options)
     with prog.step("solve", "solving the nonlocal system (PETSc)"):
         t0 = time.perf_counter()
         u_nl, info_nl = solver.solve(dA, f_nl, D=D, x=x)

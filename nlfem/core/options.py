@@ -1,0 +1,146 @@
+r"""What :func:`nlfem.assemble` models and how it runs, as small frozen objects.
+
+``assemble(basis, model, *, quadrature=, interface=, surface=, region=, elements=, options=)``
+keeps three kinds of thing apart (as UFL keeps the form apart from its metadata):
+
+* **what to model**: the material :class:`nlfem.LPS`; an :class:`Interface` (the
+  geometry of Γ, the interface ``variant`` and its band); a :class:`Surface` (the
+  free-face model); a region (where the nonlocal model is used, :mod:`nlfem.coupling`);
+* **how to integrate**: one :class:`nlfem.core.assembly.Quadrature`;
+* **how to run**: one :class:`Options` (threads, progress bars, work-unit sizes).
+
+Short strings stay valid where they read well: ``quadrature="indicator"``,
+``surface="corrected"``, ``Interface(plane, "corrected")``.  The core reads only
+the fields below; the geometry of Γ is opaque to it (any object the registered
+variant forms understand, :mod:`nlfem.interface.geometry`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["Interface", "Surface", "Options", "as_interface", "as_surface", "as_options"]
+
+
+@dataclass(frozen=True)
+class Interface:
+    """A material interface Γ and the model used on it.
+
+    Parameters
+    ----------
+    geometry
+        The interface Γ: ``nlfem.Plane``, ``nlfem.interface.Sphere``, ``LevelSet`` or
+        ``FacetInterface`` (:mod:`nlfem.interface.geometry`); the mesh must conform to it.
+    variant
+        ``"plain"`` (the LPS form alone: Γ is then only described, not modelled),
+        ``"corrected"`` (nonlocal fluctuation + local reconstruction near Γ,
+        ``docs/interfaces.md``), ``"alali-gunzburger"`` (the published ``L*``, eq. Lstar)
+        or any other name registered with :func:`nlfem.core.assembly.register_variant`.
+    band_halfwidth
+        Half-width ``w`` of the band ``Γ_w`` the published variants act on (default δ).
+
+    Examples
+    --------
+    >>> import nlfem
+    >>> Interface(nlfem.Plane((1, 0, 0), (0.5, 0, 0)), "corrected").variant
+    'corrected'
+    """
+
+    geometry: Any
+    variant: str = "corrected"
+    band_halfwidth: float | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.variant, str):
+            raise ValueError(f"Interface variant must be a name (str), got {self.variant!r}")
+        if self.geometry is None and self.variant != "plain":
+            raise ValueError(f"Interface variant {self.variant!r} needs the geometry of Γ")
+        if self.band_halfwidth is not None and not (float(self.band_halfwidth) > 0):
+            raise ValueError(f"band_halfwidth must be a positive length, got {self.band_halfwidth!r}")
+
+
+@dataclass(frozen=True)
+class Surface:
+    """The model used on the rows near the free boundary of the mesh.
+
+    Parameters
+    ----------
+    variant
+        ``"none"`` (default: the paper's model, balls truncated by the boundary), or a
+        name registered with :func:`nlfem.core.assembly.register_surface`
+        (:mod:`nlfem.surface`).
+    width
+        Rows within this distance of the free boundary are treated (default: the
+        variant's own choice).
+    degree
+        Degree of the reconstruction the variant fits (default: the variant's own).
+    """
+
+    variant: str = "none"
+    width: float | None = None
+    degree: int | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.variant, str):
+            raise ValueError(f"Surface variant must be a name (str), got {self.variant!r}")
+        if self.width is not None and not (float(self.width) > 0):
+            raise ValueError(f"Surface width must be a positive length, got {self.width!r}")
+        if self.degree is not None and self.degree not in (1, 2):
+            raise ValueError(f"Surface degree must be 1 or 2, got {self.degree!r}")
+
+
+@dataclass(frozen=True)
+class Options:
+    """How an assembly runs: nothing here changes the result beyond round-off.
+
+    Parameters
+    ----------
+    threads
+        Worker threads (default: the CPUs available; env ``NLFEM_NUM_THREADS``).
+    progress
+        Show tqdm progress bars for the long passes.
+    chunk
+        Groups per work unit (progress granularity).
+    group_size
+        Neighbouring outer elements that share one reach set and one dilatation block
+        (default ``nlfem.core.assembly.DEFAULT_GROUP_SIZE``; larger groups trade fewer
+        scattered writes for more flops and a looser intermediate pattern).
+    """
+
+    threads: int | None = None
+    progress: bool = False
+    chunk: int | None = None
+    group_size: int | None = None
+
+    def __post_init__(self):
+        for name in ("threads", "chunk", "group_size"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or int(v) != v or v < 1):
+                raise ValueError(f"Options.{name} must be a positive integer, got {v!r}")
+
+
+def as_interface(interface) -> Interface | None:
+    """``None``, an :class:`Interface`, or a bare geometry (→ ``Interface(geometry, "plain")``)."""
+    if interface is None or isinstance(interface, Interface):
+        return interface
+    return Interface(interface, "plain")
+
+
+def as_surface(surface) -> Surface | None:
+    """``None``/``"none"`` → None; a name → ``Surface(name)``; a :class:`Surface` as it is."""
+    if surface is None:
+        return None
+    if isinstance(surface, str):
+        surface = Surface(surface)
+    if not isinstance(surface, Surface):
+        raise ValueError(f"surface must be a name or an nlfem.Surface, got {type(surface).__name__}")
+    return None if surface.variant == "none" else surface
+
+
+def as_options(options) -> Options:
+    """``None`` → ``Options()``; an :class:`Options` as it is."""
+    if options is None:
+        return Options()
+    if not isinstance(options, Options):
+        raise ValueError(f"options must be an nlfem.Options, got {type(options).__name__}")
+    return options
