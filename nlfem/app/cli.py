@@ -208,6 +208,7 @@ def _cmd_info(args) -> int:
     bnds = ", ".join(f"{k} ({v})" for k, v in info["boundaries"].items()) or "none"
     print(f"  subdomains: {subs}")
     print(f"  boundary groups: {bnds}")
+    print(f"  boundary names (loads, layers): {', '.join(info['boundary_names']) or 'none'}")
     print(f"cost of the nonlocal matrix ({element}, "
           f"{'with' if dilatation else 'without'} the dilatation form; estimates before "
           "assembly):")

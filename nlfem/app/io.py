@@ -59,7 +59,12 @@ def check_outputs(paths, force: bool) -> None:
 
 
 def read_mesh(path) -> MeshTet:
-    """Read a tetrahedral mesh with meshio (physical groups → subdomains).
+    """Read a tetrahedral mesh with meshio (physical groups → subdomains and boundaries).
+
+    Tagged tetrahedra (Gmsh physical volumes) become ``mesh.subdomains`` and tagged
+    triangles (Gmsh physical surfaces) ``mesh.boundaries`` (``{name: facet indices}``,
+    :func:`nlfem.app.meshes.from_meshio`), so a physical surface is a boundary name for
+    :func:`nlfem.loads.boundary_facets`.
 
     Parameters
     ----------
@@ -347,8 +352,11 @@ def mesh_info(mesh: MeshTet) -> dict:
         ``nverts``, ``nelems``, ``h`` (:func:`nlfem.app.meshes.mesh_size`),
         ``edge_min``/``edge_max``, ``volume``, ``bbox``, quality statistics
         (radius ratio 3 r_in / r_circ: ``quality_min``, ``quality_mean``) and
-        ``subdomains`` / ``boundaries`` ({name: count}).
+        ``subdomains`` / ``boundaries`` ({name: count}) and ``boundary_names`` (the
+        names loads and constraint layers accept, :func:`nlfem.loads.boundary_names`).
     """
+    from ..loads import boundary_names
+
     e = edge_lengths(mesh)
     q = radius_ratio(mesh)
     return {
@@ -363,4 +371,5 @@ def mesh_info(mesh: MeshTet) -> dict:
         "quality_mean": float(q.mean()),
         "subdomains": {k: int(len(v)) for k, v in (mesh.subdomains or {}).items()},
         "boundaries": {k: int(len(v)) for k, v in (mesh.boundaries or {}).items()},
+        "boundary_names": list(boundary_names(mesh)),
     }

@@ -30,6 +30,7 @@ from skfem import MeshTet
 
 from ..interface.geometry import distance_to_facets
 from ..core.mesh import check_mesh, element_volumes
+from ..loads import BOX_FACES
 
 __all__ = ["box", "box_with_layer", "perturbed", "box_interface", "sphere_inclusion", "from_meshio", "to_meshio",
            "mesh_size", "edge_lengths", "element_volumes", "radius_ratio",
@@ -39,7 +40,6 @@ __all__ = ["box", "box_with_layer", "perturbed", "box_interface", "sphere_inclus
 AXES = {"x": 0, "y": 1, "z": 2}
 #: the largest mesh the box generators build (a guard against typos such as n = 10**6)
 MAX_TETRAHEDRA = 20_000_000
-BOX_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 
 
 # --------------------------------------------------------------------------- utilities
@@ -172,8 +172,9 @@ def box_with_layer(n=8, width=0.25, size=1.0, origin=0.0) -> MeshTet:
 def perturbed(mesh: MeshTet, amount=0.2, seed=0) -> MeshTet:
     """A copy of ``mesh`` with interior vertices moved randomly by up to ``amount · h``.
 
-    Boundary vertices stay put (so the domain is unchanged) and subdomains
-    are kept.  Useful to test that results do not rely on a uniform mesh.
+    Boundary vertices stay put (so the domain is unchanged); subdomains and
+    boundaries (facet sets) are kept.  Useful to test that results do not rely
+    on a uniform mesh.
     """
     rng = np.random.default_rng(seed)
     h = mesh_size(mesh)
@@ -183,6 +184,8 @@ def perturbed(mesh: MeshTet, amount=0.2, seed=0) -> MeshTet:
     out = MeshTet(p, mesh.t.copy())
     if mesh.subdomains:
         out = out.with_subdomains(dict(mesh.subdomains))
+    if mesh.boundaries:  # same topology, so the same facet numbering
+        out = out.with_boundaries(dict(mesh.boundaries))
     return out
 
 
