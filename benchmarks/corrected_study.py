@@ -300,9 +300,9 @@ def report(bar_data, sph_data, exact_data=None):
             L.append("")
     if bar:
         L += ["#### Bimaterial bar (h = δ/2, bar [−0.6, 0.6] × [0, 6δ]², ν₋ = 0.45, ν₊ = 0.2)", "",
-              "L² errors against the exact local solution, relative to ‖u‖_{L²}; `band` = elements "
-              "with |x| < 2δ; `local FE` = scikit-fem P1 on the same mesh and layer; `res_exact` = "
-              "‖(K I u − F)_free‖ / ‖(K I u)_constrained‖; `rate` = observed order of the L² error "
+              "L² errors against the exact local solution, relative to $\\|u\\|_{L^2}$; `band` = elements "
+              "with $|x| < 2\\delta$; `local FE` = scikit-fem P1 on the same mesh and layer; `res_exact` = "
+              "$\\|(K\\, I u - F)_{\\mathrm{free}}\\| / \\|(K\\, I u)_{\\mathrm{constrained}}\\|$; `rate` = observed order of the L² error "
               "from the previous δ; `gmres` = GMRES(100)+ILU iterations to 1e-10.", "",
               "| field | μ₊/μ₋ | δ | dofs | variant | L² | rate | L² band | local FE L² | res_exact | "
               "res | gmres |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -339,12 +339,12 @@ def report(bar_data, sph_data, exact_data=None):
               "cores, numbers in `benchmarks/corrected_study_sphere-exact.json`).", "",
               "#### Sphere inclusion with an exact solution (Gmsh, δ = 1.5 h)", "",
               "Sphere of radius ρ = 0.25, E = 10 inside, 1 outside, ν = 0.3, centred in a box of "
-              "side 2ρ + 8δ + 2h; the exact radial solution u = A x inside, (1 + C/r³) x outside "
+              "side 2ρ + 8δ + 2h; the exact radial solution $u = A x$ inside, $(1 + C/r^3)\\, x$ outside "
               "(far field u → x, [div u] ≠ 0) is prescribed on the 2δ constraint layer, b = 0, so "
               "no free surface enters. `body` = L² error on the free elements relative to "
               "‖u‖ on the ball r < 2ρ (a fixed normaliser: the box grows with δ); `band` = L² "
               "error on the free elements with |d| < 2δ relative to ‖u‖ there; `vs local` = "
-              "‖u_δ − u_local‖ / ‖u_local‖ in that band; `krylov` = iterations of "
+              "$\\|u_\\delta - u_{\\mathrm{local}}\\| / \\|u_{\\mathrm{local}}\\|$ in that band; `krylov` = iterations of "
               "`nlfem.solve(method=\"cg\"|\"gmres\")` (AMG from local elasticity) to 1e-10, "
               "`agrees` = its max difference to the direct solve relative to max |u|. "
               "`corrected, degree 2` forces the kinked quadratic fit that the default "
