@@ -111,14 +111,14 @@ def section3():
     I = np.eye(3)
     table = 2 * (np.einsum("ij,kl->ijkl", I, I) + np.einsum("ik,jl->ijkl", I, I)
                  + np.einsum("il,jk->ijkl", I, I))
-    row("3", "30/m ∫ z_i z_j z_k z_l/|z|⁴ = 6 (iiii), 2 (pairs), 0", "zzzz1",
+    row("3", "$\\frac{30}{m}\\int z_i z_j z_k z_l/\\lvert z\\rvert^4 = 6$ (iiii), 2 (pairs), 0", "zzzz1",
         f"max dev {fmt(np.abs(T - table).max())}", "holds")
     odd = max(np.abs(np.einsum("in,n->i", om / R.r, R.w)).max(),
               np.abs(np.einsum("in,jn,kn,n->ijk", om, om, om / R.r, R.w)).max())
-    row("3", "odd moments ∫ z/|z|², ∫ z⊗z⊗z/|z|⁴ vanish", "sym, zzz0, zero_integral_1",
+    row("3", "odd moments $\\int z/\\lvert z\\rvert^2$, $\\int z\\otimes z\\otimes z/\\lvert z\\rvert^4$ vanish", "sym, zzz0, zero_integral_1",
         f"max {fmt(odd)}", "holds")
     ident = np.abs(np.einsum("in,jn,n->ij", om, om, R.w) - m / 3 * np.eye(3)).max() / (m / 3)
-    row("3", "∫ w⊗w/|w|² = |B_δ|/3 I", "identity_identity", f"rel dev {fmt(ident)}", "holds")
+    row("3", "$\\int w\\otimes w/\\lvert w\\rvert^2 = \\lvert B_\\delta\\rvert/3\\, I$", "identity_identity", f"rel dev {fmt(ident)}", "holds")
     # homogeneous: exactness for quadratic and cubic
     X = np.array([[0.1, -0.4], [0.2, 0.3], [-0.3, 0.05]])
     lam, mu = 2.3, 0.8
@@ -132,11 +132,11 @@ def section3():
             worst["s"] = max(worst["s"], np.abs(o["Ls"] - Ns).max() / sc)
             worst["d"] = max(worst["d"], np.abs(o["Ld"] - Nd).max() / sc)
             worst["L"] = max(worst["L"], np.abs(o["L"] - Ns - Nd).max() / sc)
-    row("3", "Ls v → N_s v (Prop. prop1): exact for quadratic/cubic v, homogeneous",
+    row("3", "$L_s v \\to N_s v$ (Prop. prop1): exact for quadratic/cubic $v$, homogeneous",
         "lim_Ls, Lemma lemma1", f"rel dev {fmt(worst['s'])}", "holds (exactly)")
-    row("3", "Ld v → N_d v (Prop. prop2): exact for quadratic/cubic v, homogeneous",
+    row("3", "$L_d v \\to N_d v$ (Prop. prop2): exact for quadratic/cubic $v$, homogeneous",
         "lim_Ld", f"rel dev {fmt(worst['d'])}", "holds (exactly)")
-    row("3", "L v = N v for quadratic and cubic v, homogeneous", "thm_convg",
+    row("3", "$L v = N v$ for quadratic and cubic $v$, homogeneous", "thm_convg",
         f"rel dev {fmt(worst['L'])}", "holds (exactly)")
     # quartic: O(δ²)
     vq = lambda x: np.stack([x[0] ** 4 + x[1] ** 2 * x[2] ** 2, x[0] * x[1] ** 3, x[2] ** 4])
@@ -145,7 +145,7 @@ def section3():
     e = [np.linalg.norm(evaluate(vq, x, nlfem.LPS(d, 2.0, 1.0), operators=("L",),
                                  rtol=RTOL)["L"] - N) for d in (0.2, 0.1, 0.05)]
     r = np.log2(np.array(e[:-1]) / np.array(e[1:]))
-    row("3", "L v → N v for quartic v (proof: O(δ))", "thm_convg, O_delta",
+    row("3", "$L v \\to N v$ for quartic $v$ (proof: $O(\\delta)$)", "thm_convg, O_delta",
         f"error ∝ δ^p, p = {r[0]:.6f}, {r[1]:.6f}", "holds; error exactly C δ²")
     # smooth heterogeneous
     lamf = lambda x: 2.0 + 0.5 * np.sin(x[0] + 0.3 * x[2])
@@ -160,7 +160,7 @@ def section3():
         ed.append(np.linalg.norm(o["Ld"] - Nd))
         eL.append(np.linalg.norm(o["L"] - Ns - Nd))
     rate = lambda e: ", ".join(f"{q:.2f}" for q in np.log2(np.array(e[:-1]) / np.array(e[1:])))
-    row("3", "smooth heterogeneous λ, μ, v: L v → N v (proof gives O(δ))", "thm_convg",
+    row("3", "smooth heterogeneous $\\lambda$, $\\mu$, $v$: $L v \\to N v$ (proof gives $O(\\delta)$)", "thm_convg",
         f"observed orders (δ = 0.4→0.05): L {rate(eL)}; Ls {rate(es)}; Ld {rate(ed)}; "
         f"|Lv−Nv| at δ=0.05: {fmt(eL[-1])}", "holds; observed O(δ²)")
 
@@ -190,9 +190,9 @@ def section45():
             dKt = max(dKt, np.abs(K - Kf).max())
             d6 = max(d6, np.abs(3 * delta / m * np.einsum("in,n->i", R.omega / R.r, R.w * plus)
                                 - 9 / 8 * n).max())
-    row("4", "3δ/m ∫_{B⁺} (y−x)/|y−x|² dy → 9/8 n", "Ld_6",
+    row("4", "$\\frac{3\\delta}{m}\\int_{B^+} (y-x)/\\lvert y-x\\rvert^2\\, dy \\to \\frac98 n$", "Ld_6",
         f"max dev {fmt(d6)} (exact for every δ)", "holds")
-    row("5", "δ K_δ → K, K A = 3/32((A+Aᵀ)n + (tr A − An·n)n)", "lem_K_delta, K_A",
+    row("5", "$\\delta K_\\delta \\to K$, $K A = \\frac{3}{32}\\big((A+A^{\\mathsf T})n + (\\operatorname{tr} A - An\\cdot n)n\\big)$", "lem_K_delta, K_A",
         f"max dev {fmt(dK)} (3 normals, δ = 1, 0.01)", "holds (exact for a plane)")
     row("5", "component table of K (φ, θ of n)", "K_entries",
         f"max dev {fmt(dKt)}", "holds")
@@ -215,7 +215,7 @@ def section45():
     n = g["plane"].n
     dind = max(np.abs(g["out"][0.2][k] - g["out"][0.02][k]).max() for k in g["out"][0.2])
     mag = np.linalg.norm(g["out"][0.2]["L"])
-    row("4", "L v(x∈Γ) diverges as δ→0 (v continuous, kinked)", "nonconvg_1, nonconvg_2, "
+    row("4", "$L v(x\\in\\Gamma)$ diverges as $\\delta\\to 0$ ($v$ continuous, kinked)", "nonconvg_1, nonconvg_2, "
         "nonconvg_thm", f"|δ·Lv| = {mag:.4f}, δ-independent to {fmt(dind)} "
         "(δ = 0.2 vs 0.02) ⇒ |Lv| ∝ 1/δ", "holds")
 
@@ -223,30 +223,30 @@ def section45():
         r = res[kind]
         return np.abs(r["out"][0.2][op][:, 0] - r[which][op]).max()
 
-    row("5", "δ Ls u → 45/32([(μ₊+μ)(∇u+∇uᵀ)]n + [(μ₊+μ)div u]n − [(μ₊+μ)∇u]n·n n)",
+    row("5", "$\\delta L_s u \\to \\frac{45}{32}\\big([(\\mu_++\\mu)(\\nabla u+\\nabla u^{\\mathsf T})]n + [(\\mu_++\\mu)\\operatorname{div} u]n - [(\\mu_++\\mu)\\nabla u]n\\cdot n\\, n\\big)$",
         "L_s_6 (and Ls_5)", f"dev {fmt(max(dev(k, 'Ls', 'paper') for k in res))}",
         "holds (exact for piecewise-linear u)")
     # Ld_7
     gam = (g["paper"]["Ld"] - g["out"][0.2]["Ld"][:, 0]) @ n / ((lp - mp + lm - mm) * g["jdiv"])
-    row("5", "δ Ld u → 9/8 [(λ−μ) div u] n", "Ld_7 (and Ld_5)",
+    row("5", "$\\delta L_d u \\to \\frac98 [(\\lambda-\\mu) \\operatorname{div} u]\\, n$", "Ld_7 (and Ld_5)",
         f"printed formula off by {fmt(np.abs(g['paper']['Ld'] - g['out'][0.2]['Ld'][:, 0]).max())}; "
         f"defect = −γ(c₊+c₋)[div u]n with γ = {gam:.12f} (333/2000 = {333/2000:.12f}); "
         f"corrected formula dev {fmt(dev('generic', 'Ld', 'corr'))}",
         "fails when [div u] ≠ 0")
-    row("5", "δ L1 u → +45/32 μ₊([∇u+∇uᵀ]n + [div u]n − [∇u]n·n n)", "L_1_2",
+    row("5", "$\\delta L_1 u \\to +\\frac{45}{32} \\mu_+\\big([\\nabla u+\\nabla u^{\\mathsf T}]n + [\\operatorname{div} u]n - [\\nabla u]n\\cdot n\\, n\\big)$", "L_1_2",
         f"measured = −(printed): dev of −printed {fmt(np.abs(g['out'][0.2]['L1'][:, 0] + g['paper']['L1']).max())}",
         "fails as printed (sign; eq. Ldel_1_1 has the right one)")
-    row("5", "δ L2 u → 45/32 [∇u]n·n n", "nnn (Lemma nnn_lemma, eq. n_1)",
+    row("5", "$\\delta L_2 u \\to \\frac{45}{32} [\\nabla u]n\\cdot n\\, n$", "nnn (Lemma nnn_lemma, eq. n_1)",
         f"printed off by {fmt(np.abs(g['out'][0.2]['L2'][:, 0] - g['paper']['L2']).max())}; "
         f"corrected 45/32[μ∇u]n·n n − 5/4γ(μ₊+μ₋)[div u]n: dev {fmt(dev('generic', 'L2', 'corr'))}",
         "fails (μ missing; γ-defect when [div u] ≠ 0)")
     lsd = lambda o: (o["Ls"] + 1.25 * o["Ld"] + o["L1"])[:, 0]
-    row("5", "δ(Ls + 5/4 Ld + L1)u → 45/32([λ div u]n + [μ(∇u+∇uᵀ)]n − [∇u]n·n n)", "L_sd1",
+    row("5", "$\\delta(L_s + \\frac54 L_d + L_1)u \\to \\frac{45}{32}\\big([\\lambda \\operatorname{div} u]n + [\\mu(\\nabla u+\\nabla u^{\\mathsf T})]n - [\\nabla u]n\\cdot n\\, n\\big)$", "L_sd1",
         f"printed off by {fmt(np.abs(lsd(g['out'][0.2]) - g['paper']['L_sd1']).max())}; "
         f"corrected dev {fmt(np.abs(lsd(g['out'][0.2]) - g['corr']['L_sd1']).max())}",
         "fails (μ missing in last term; −5/4γ(c₊+c₋)[div u]n)")
     t = res["tension"]
-    row("5", "δ L u(x∈Γ) → 45/32(…) + 9/8[(λ−μ)div u]n ≠ 45/32[σ]n", "local_of_perid_natural "
+    row("5", "$\\delta L u(x\\in\\Gamma) \\to \\frac{45}{32}(\\ldots) + \\frac98[(\\lambda-\\mu)\\operatorname{div} u]n \\ne \\frac{45}{32}[\\sigma]n$", "local_of_perid_natural "
         "(Prop. prop_wrong_interface_conditions)",
         f"formula off by {fmt(np.abs(g['out'][0.2]['L'][:, 0] - g['paper']['L']).max())} (generic u); "
         f"traction-continuous u ([σ]n = {fmt(t['tj'])}): |δLu| = {np.linalg.norm(t['out'][0.2]['L']):.4f}",
@@ -255,7 +255,7 @@ def section45():
     s = res["shear"]
     exp_t = -1.25 * GAMMA * (lp + lm) * t["jdiv"] * t["plane"].n
     tn = float(t["out"][0.2]["Lstar"][:, 0] @ t["plane"].n)
-    row("5", "δ L* u(x∈Γ) → 45/32 [σ]n", "limdL*2, limdL*3 (Thm. thm_interface_model (2))",
+    row("5", "$\\delta L^* u(x\\in\\Gamma) \\to \\frac{45}{32} [\\sigma]n$", "limdL*2, limdL*3 (Thm. thm_interface_model (2))",
         f"tension across Γ ([σ]n = {fmt(t['tj'])}, [div u] = {t['jdiv']:.4f}): n·δL*u = "
         f"{tn:.6f} = −333/1600(λ₊+λ₋)[div u] to "
         f"{fmt(np.abs(t['out'][0.2]['Lstar'][:, 0] - exp_t).max())}; "
@@ -280,11 +280,11 @@ def section45():
         o = dL(r["u"], r["plane"], r["lam"], r["mu"], 0.1, eb, ("L",), rtol=1e-8)
         l1[kind] = float(np.sum(wb * np.linalg.norm(o["L"], axis=0)))
     gd = np.abs(etas) < 1
-    row("5", "L* u → N u in L^p, 1 ≤ p < ∞ (Thm. thm_interface_model (1))", "lim_Ldel*",
-        f"‖Lu − Nu‖_L¹ over the layer δ ≤ |d| < 2δ (outside Γ_δ, L* = L), per unit area of "
+    row("5", "$L^* u \\to N u$ in $L^p$, $1 \\le p < \\infty$ (Thm. thm_interface_model (1))", "lim_Ldel*",
+        f"$\\lVert Lu - Nu\\rVert_{{L^1}}$ over the layer δ ≤ |d| < 2δ (outside Γ_δ, L* = L), per unit area of "
         f"Γ, δ-independent: tension {l1['tension']:.4f}, shear {fmt(l1['shear'])}",
         "fails when [div u] ≠ 0 (L u = O(1/δ) in that layer: no dominated convergence)")
-    row("5", "(implied by C(ii)) the exact bimaterial solution satisfies L* u ≈ 0 on Γ_δ",
+    row("5", "(implied by C(ii)) the exact bimaterial solution satisfies $L^* u \\approx 0$ on $\\Gamma_\\delta$",
         "interface_model", f"max over η ∈ (−1, 1) of |δL*u|: tension "
         f"{np.linalg.norm(prof['tension']['Lstar'][:, gd], axis=0).max():.4f}, shear "
         f"{np.linalg.norm(prof['shear']['Lstar'][:, gd], axis=0).max():.4f} (0 only at η = 0 "
@@ -311,8 +311,8 @@ def section_corrected():
         o = dL(u, plane, lam, mu, 0.1, etas, ("Lstar_corrected", "L"))
         dev[kind] = (np.abs(o["Lstar_corrected"]).max() / np.abs(o["L"]).max(),
                      np.abs(o["L"]).max())
-    row("5c", "(new) δ L*_c u = 0 for the exact piecewise-linear bimaterial solutions at every "
-        "depth |d| < 2δ", "nlfem.interface.corrected",
+    row("5c", "(new) $\\delta L^*_c u = 0$ for the exact piecewise-linear bimaterial solutions at every "
+        "depth $\\lvert d\\rvert < 2\\delta$", "nlfem.interface.corrected",
         "max |δL*_c u| / max |δL u| over η ∈ {0, 0.5, −0.75, 1.25, −1.5}: "
         + ", ".join(f"{k} {fmt(v[0])} (max |δLu| = {v[1]:.3f})" for k, v in dev.items()),
         "holds (to quadrature accuracy)")
@@ -323,13 +323,13 @@ def section_corrected():
                                                            + mm * (Am + Am.T) @ n)
     o = dL(u, plane, lam, mu, 0.1, np.array([0.0, 0.5]), ("Lstar_corrected",))
     d0 = np.abs(o["Lstar_corrected"] - KAPPA * jump[:, None]).max() / np.abs(KAPPA * jump).max()
-    row("5c", "(new) kinked u with [σ]n ≠ 0: δ L*_c u = κ [σ]n, κ = 1/4", "nlfem.interface.corrected",
+    row("5c", "(new) kinked $u$ with $[\\sigma]n \\ne 0$: $\\delta L^*_c u = \\kappa [\\sigma]n$, $\\kappa = 1/4$", "nlfem.interface.corrected",
         f"|[σ]n| = {np.linalg.norm(jump):.4f}; rel dev from κ[σ]n at η = 0, 0.5: {fmt(d0)}",
         "holds (L*_c u = 0 forces [σ]n = 0)")
 
 
 # ----------------------------------------------------------------------------- page
-PAGE = """# What holds in Alali & Gunzburger, *Peridynamics and material interfaces* (§3–§5)
+PAGE = r"""# What holds in Alali & Gunzburger, *Peridynamics and material interfaces* (§3–§5)
 
 Every number on this page is produced by
 
@@ -338,38 +338,47 @@ Every number on this page is produced by
 (pointwise operators of `nlfem.pointwise`, balls split exactly at the interface plane,
 relative quadrature accuracy rtol = {rtol:g}, checked by raising the orders), and the exact
 constants by `python benchmarks/derive_interface_constants.py` (sympy). Conventions as in
-the paper and in `nlfem.pointwise`: whole space, w = 1/|ξ|², m = |B_δ|, c = λ − μ,
-[F] = F(x⁺) − F(x⁻), "+" = {{n·(x−p) ≥ 0}}, (∇u)_ij = ∂u_i/∂x_j.
+the paper and in `nlfem.pointwise`: whole space, $w = 1/|\xi|^2$, $m = |B_\delta|$, $c = \lambda - \mu$,
+$[F] = F(x^+) - F(x^-)$, "+" $= \{{n\cdot(x-p) \ge 0\}}$, $(\nabla u)_{{ij}} = \partial u_i/\partial x_j$.
 
 ## In one minute
 
-* **§3 (smooth media) is right**, and better than stated: L v = N v *exactly* for quadratic
-  and cubic v in a homogeneous medium, and the error is O(δ²) (not only O(δ)) for smooth
-  heterogeneous media.
-* **§4 (divergence at interfaces) is right**: for continuous, kinked v, δ·L v on Γ is a
-  non-zero, δ-independent vector, so L v ∝ 1/δ.
+* **§3 (smooth media) is right**, and better than stated: $L v = N v$ *exactly* for quadratic
+  and cubic $v$ in a homogeneous medium, and the error is $O(\delta^2)$ (not only $O(\delta)$) for
+  smooth heterogeneous media.
+* **§4 (divergence at interfaces) is right**: for continuous, kinked $v$, $\delta\cdot L v$ on $\Gamma$
+  is a non-zero, $\delta$-independent vector, so $L v \propto 1/\delta$.
 * **§5 has one substantive error and three typos.** The substantive one: the limits of the
   *double* integrals (eqs. Ld_7, n_1/nnn, and everything built on them) replace the
-  dilatation θ(y) and the nonlocal gradient 𝒢(y) by div u(y) and ∇u(y) (Taylor expansion
-  inside B_δ(y)) — but every y ∈ B_δ(x), x ∈ Γ, has a ball B_δ(y) that crosses Γ, where
-  that expansion is invalid. The true limits carry an extra term proportional to
-  **[div u] = [∇u]n·n** with the constant **γ = 333/2000**:
+  dilatation $\theta(y)$ and the nonlocal gradient $\mathcal{{G}}(y)$ by $\operatorname{{div}} u(y)$ and
+  $\nabla u(y)$ (Taylor expansion inside $B_\delta(y)$) — but every $y \in B_\delta(x)$, $x \in \Gamma$,
+  has a ball $B_\delta(y)$ that crosses $\Gamma$, where that expansion is invalid. The true limits
+  carry an extra term proportional to **$[\operatorname{{div}} u] = [\nabla u]n\cdot n$** with the
+  constant **$\gamma = 333/2000$**:
 
-      δ Ld u  → 9/8 [c div u] n − γ (c₊ + c₋) [div u] n
-      δ L2 u  → 45/32 [μ∇u]n·n n − 5/4 γ (μ₊ + μ₋) [div u] n
-      δ L* u  → 45/32 [σ]n − 5/4 γ (λ₊ + λ₋) [div u] n          (5/4 γ = 333/1600)
+    $$
+    \begin{{aligned}}
+    \delta L_d u &\to \tfrac98 [c \operatorname{{div}} u]\, n - \gamma (c_+ + c_-) [\operatorname{{div}} u]\, n \\
+    \delta L_2 u &\to \tfrac{{45}}{{32}} [\mu\nabla u]n\cdot n\, n - \tfrac54 \gamma (\mu_+ + \mu_-) [\operatorname{{div}} u]\, n \\
+    \delta L^* u &\to \tfrac{{45}}{{32}} [\sigma] n - \tfrac54 \gamma (\lambda_+ + \lambda_-) [\operatorname{{div}} u]\, n \qquad (\tfrac54 \gamma = 333/1600)
+    \end{{aligned}}
+    $$
 
-  Typos: eq. L_1_2 has the wrong sign (δ L1 u → **−**45/32 μ₊(…)); eqs. nnn/n_1 and the
-  last term of eq. L_sd1 lack the weight μ ([μ∇u]n·n n, not [∇u]n·n n).
-* **Consequence for the interface model (Thm. thm_interface_model):** δ L* u → 45/32 [σ]n
-  holds **only for fields whose gradient jump has no normal-normal part ([div u] = 0)**,
-  e.g. a tangential shear jump. For the basic bimaterial problem — tension across Γ,
-  [σ]n = 0 but [div u] ≠ 0 — the exact elastic solution gives δ L* u → −333/1600 (λ₊+λ₋)
-  [div u] n ≠ 0, so L* u = 0 on Γ recovers a *wrong* traction condition, 45/32 [σ]n =
-  333/1600 (λ₊+λ₋)[div u] n. Moreover, even where the limit on Γ is right, L* u ≠ 0 at the
-  other points of Γ_δ, and for [div u] ≠ 0 the plain operator is O(1/δ) in the layer
-  δ ≤ dist(x, Γ) < 2δ *outside* Γ_δ (the dilatation reaches 2δ), so L* u → N u fails in
-  L¹ there.
+    Typos: eq. L_1_2 has the wrong sign ($\delta L_1 u \to \boldsymbol{{-}}\tfrac{{45}}{{32}} \mu_+(\ldots)$);
+    eqs. nnn/n_1 and the last term of eq. L_sd1 lack the weight $\mu$
+    ($[\mu\nabla u]n\cdot n\, n$, not $[\nabla u]n\cdot n\, n$).
+
+* **Consequence for the interface model (Thm. thm_interface_model):**
+  $\delta L^* u \to \frac{{45}}{{32}} [\sigma] n$ holds **only for fields whose gradient jump has no
+  normal-normal part ($[\operatorname{{div}} u] = 0$)**, e.g. a tangential shear jump. For the basic
+  bimaterial problem — tension across $\Gamma$, $[\sigma] n = 0$ but $[\operatorname{{div}} u] \ne 0$ — the
+  exact elastic solution gives $\delta L^* u \to -\frac{{333}}{{1600}} (\lambda_+ + \lambda_-) [\operatorname{{div}} u]\, n \ne 0$,
+  so $L^* u = 0$ on $\Gamma$ recovers a *wrong* traction condition,
+  $\frac{{45}}{{32}} [\sigma] n = \frac{{333}}{{1600}} (\lambda_+ + \lambda_-) [\operatorname{{div}} u]\, n$. Moreover, even
+  where the limit on $\Gamma$ is right, $L^* u \ne 0$ at the other points of $\Gamma_\delta$, and for
+  $[\operatorname{{div}} u] \ne 0$ the plain operator is $O(1/\delta)$ in the layer
+  $\delta \le \operatorname{{dist}}(x, \Gamma) < 2\delta$ *outside* $\Gamma_\delta$ (the dilatation reaches $2\delta$),
+  so $L^* u \to N u$ fails in $L^1$ there.
 
 ## Reproduce a number yourself
 
@@ -390,12 +399,12 @@ paper's printed limits, `corrected=True` the true ones.
 
 ## The table
 
-Materials (oblique plane n ∝ (1, 2, 2)): "+" E = 1, ν = 0.3 (λ₊ = {lp:.4f}, μ₊ = {mp:.4f});
+Materials (oblique plane $n \propto (1, 2, 2)$): "+" E = 1, ν = 0.3 (λ₊ = {lp:.4f}, μ₊ = {mp:.4f});
 "−" E = 10, ν = 0.2 (λ₋ = {lm:.4f}, μ₋ = {mm:.4f}). Interface rows use continuous
-piecewise-linear u (then δ·Op u is exactly δ-independent and equals its limit); "generic" =
-random kink a⊗n, "tension" = uniaxial stress n⊗n in the − phase with [σ]n = 0 (the exact
-bimaterial solution, [div u] ≠ 0), "shear" = tangential shear with [σ]n = 0 ([div u] = 0).
-"dev" = max-norm deviation of δ·(measured) from the formula.
+piecewise-linear $u$ (then $\delta\cdot \mathrm{{Op}}\, u$ is exactly $\delta$-independent and equals its limit); "generic" =
+random kink $a\otimes n$, "tension" = uniaxial stress $n\otimes n$ in the − phase with $[\sigma] n = 0$ (the exact
+bimaterial solution, $[\operatorname{{div}} u] \ne 0$), "shear" = tangential shear with $[\sigma] n = 0$ ($[\operatorname{{div}} u] = 0$).
+"dev" = max-norm deviation of $\delta\cdot$(measured) from the formula.
 
 | § | claim (paper) | label | measured | verdict |
 |---|---|---|---|---|
@@ -403,46 +412,56 @@ bimaterial solution, [div u] ≠ 0), "shear" = tangential shear with [σ]n = 0 (
 
 ## Corrected formulas and where they come from
 
-For a continuous piecewise-linear u with [∇u] = a⊗n across the plane, the nonlocal
+For a continuous piecewise-linear $u$ with $[\nabla u] = a\otimes n$ across the plane, the nonlocal
 gradient is exactly
 
-    𝒢_u(y) = ∇u₋ + ψ(d(y)/δ) a⊗n,   θ_u(y) = tr ∇u₋ + ψ(d(y)/δ) [div u],
-    ψ(η) = 1/2 + 9η/8 − 5η³/8 + (3/4) η³ log η   (0 ≤ η ≤ 1),  ψ(−η) = 1 − ψ(η),
-    ψ = 0 for η ≤ −1, 1 for η ≥ 1,
+$$
+\begin{{aligned}}
+\mathcal{{G}}_u(y) &= \nabla u_- + \psi(d(y)/\delta)\, a\otimes n, \qquad \theta_u(y) = \operatorname{{tr}} \nabla u_- + \psi(d(y)/\delta)\, [\operatorname{{div}} u], \\
+\psi(\eta) &= \tfrac12 + \tfrac{{9\eta}}{{8}} - \tfrac{{5\eta^3}}{{8}} + \tfrac34\, \eta^3 \log \eta \quad (0 \le \eta \le 1), \qquad \psi(-\eta) = 1 - \psi(\eta), \\
+\psi &= 0 \text{{ for }} \eta \le -1, \quad 1 \text{{ for }} \eta \ge 1,
+\end{{aligned}}
+$$
 
-(1 − ψ(η) = 3/|B_1| ∫_{{t>η}} t(t−η)/|w|² dw, the cap of B_δ(y) beyond Γ; `nlfem.pointwise.psi`).
-The paper's argument uses ψ = H (the step). Inserting ψ into Ld u(x) = 3/m ∫ ξ/|ξ|² c(y)θ(y) dy
-at x ∈ Γ and using ψ(η) + ψ(−η) = 1,
+($1 - \psi(\eta) = \frac{{3}}{{|B_1|}} \int_{{t>\eta}} t(t-\eta)/|w|^2\, dw$, the cap of $B_\delta(y)$ beyond $\Gamma$;
+`nlfem.pointwise.psi`). The paper's argument uses $\psi = H$ (the step). Inserting $\psi$ into
+$L_d u(x) = \frac{{3}}{{m}} \int \xi/|\xi|^2\, c(y)\,\theta(y)\, dy$ at $x \in \Gamma$ and using
+$\psi(\eta) + \psi(-\eta) = 1$,
 
-    δ Ld u(x) = 9/8 [c div u] n − γ (c₊ + c₋) [div u] n,
-    γ = 3δ/m ∫_{{B⁺}} (n·ξ/|ξ|²) (1 − ψ(n·ξ/δ)) dξ = 9/2 ∫₀¹ η log(1/η) (1 − ψ(η)) dη
-      = 9/2 (1/8 − 1/8 + 1/40 + 3/250) = 333/2000,
+$$
+\begin{{aligned}}
+\delta L_d u(x) &= \tfrac98 [c \operatorname{{div}} u]\, n - \gamma (c_+ + c_-) [\operatorname{{div}} u]\, n, \\
+\gamma &= \frac{{3\delta}}{{m}} \int_{{B^+}} \frac{{n\cdot\xi}}{{|\xi|^2}} \Big(1 - \psi\big(\tfrac{{n\cdot\xi}}{{\delta}}\big)\Big)\, d\xi = \frac92 \int_0^1 \eta \log(1/\eta)\, \big(1 - \psi(\eta)\big)\, d\eta \\
+&= \tfrac92 \big(\tfrac18 - \tfrac18 + \tfrac1{{40}} + \tfrac3{{250}}\big) = 333/2000,
+\end{{aligned}}
+$$
 
-and the same computation with μ(y)𝒢(y) gives δ L2 u(x). Single integrals (Ls, L1) involve
-no inner ball and are exactly as in the paper (up to the sign of L_1_2). Measured γ:
-{gamma:.12f}. For piecewise-smooth u the limits are those of the tangent piecewise-linear
-field (tested: a piecewise-quadratic u converges to them at rate 1 in δ).
+and the same computation with $\mu(y)\,\mathcal{{G}}(y)$ gives $\delta L_2 u(x)$. Single integrals ($L_s$, $L_1$)
+involve no inner ball and are exactly as in the paper (up to the sign of L_1_2). Measured $\gamma$:
+{gamma:.12f}. For piecewise-smooth $u$ the limits are those of the tangent piecewise-linear
+field (tested: a piecewise-quadratic $u$ converges to them at rate 1 in $\delta$).
 
 ## Implications for the interface model
 
-δ L* u at points x = p + ηδ n of the exact bimaterial solutions (δ = 0.1; columns: the
-n-component and the tangential magnitude of δ·L* u; L* = L for |η| ≥ 1):
+$\delta L^* u$ at points $x = p + \eta\delta n$ of the exact bimaterial solutions ($\delta = 0.1$; columns: the
+$n$-component and the tangential magnitude of $\delta\cdot L^* u$; $L^* = L$ for $|\eta| \ge 1$):
 
 | η | tension: n·δL*u | tension: tangential | shear: n·δL*u | shear: tangential |
 |---|---|---|---|---|
 {profile}
 
-* On Γ (η = 0): the shear solution gives 0 (the model is consistent there); the tension
-  solution gives −333/1600 (λ₊+λ₋)[div u] = {tension0:.6f} (measured {tension0m:.6f}).
-* On Γ_δ off Γ, L* u ≠ 0 for both, although the model imposes L* u = 0 on all of Γ_δ.
-* For 1 ≤ |η| < 2 (outside Γ_δ, where the model solves L* u = L u = b = 0), L u = O(1/δ)
-  for the tension solution: ‖L u − N u‖_L¹ over that layer is {l1t:.4f} per unit area of Γ,
-  independent of δ, so L* u → N u does **not** hold in L¹ (it does hold pointwise at every
-  fixed x ∉ Γ, which is all the proof of part (1) shows). For the shear solution the layer
+* On $\Gamma$ ($\eta = 0$): the shear solution gives 0 (the model is consistent there); the tension
+  solution gives $-\frac{{333}}{{1600}} (\lambda_+ + \lambda_-) [\operatorname{{div}} u]$ = {tension0:.6f} (measured {tension0m:.6f}).
+* On $\Gamma_\delta$ off $\Gamma$, $L^* u \ne 0$ for both, although the model imposes $L^* u = 0$ on all of $\Gamma_\delta$.
+* For $1 \le |\eta| < 2$ (outside $\Gamma_\delta$, where the model solves $L^* u = L u = b = 0$), $L u = O(1/\delta)$
+  for the tension solution: $\|L u - N u\|_{{L^1}}$ over that layer is {l1t:.4f} per unit area of $\Gamma$,
+  independent of $\delta$, so $L^* u \to N u$ does **not** hold in $L^1$ (it does hold pointwise at every
+  fixed $x \notin \Gamma$, which is all the proof of part (1) shows). For the shear solution the layer
   is clean ({l1s}).
-* A corrected model needs (i) an extra term whose δ-limit on Γ is +333/1600 (λ₊+λ₋)[div u] n
-  and that vanishes for smooth u, and (ii) the band widened to 2δ (or the θ-terms
-  corrected there). The pointwise module can test any candidate before it is assembled.
+* A corrected model needs (i) an extra term whose $\delta$-limit on $\Gamma$ is
+  $+\frac{{333}}{{1600}} (\lambda_+ + \lambda_-) [\operatorname{{div}} u]\, n$ and that vanishes for smooth $u$, and
+  (ii) the band widened to $2\delta$ (or the $\theta$-terms corrected there). The pointwise module can
+  test any candidate before it is assembled.
 
 ## What is *not* checked here
 
