@@ -6,22 +6,30 @@
 * :func:`local_stiffness` – scikit-fem linear elasticity with the same λ, μ;
 * :func:`matrix_free_operator` – ``K(λ, μ) = K(μ, μ) + Dᵀ diag(W (λ−μ)) D`` applied from
   stored factors (:class:`MatrixFreeOperator`), for when the dilatation form does not fit;
-* :func:`solve` – condensation of prescribed dofs, then a direct factorisation or CG/GMRES
-  preconditioned by pyamg smoothed aggregation (rigid-body near-null space) built from a
-  cheap spectrally close operator; ``method="auto"`` decides by a predicted fill, memory
-  and time (:func:`factorization_estimate`, :func:`iterative_estimate`);
+* :func:`solve` – condensation of prescribed dofs and the checks of the condensed system,
+  then the solver strategy named by ``method`` (:mod:`nlfem.solvers`: a direct
+  factorisation, CG/GMRES preconditioned by pyamg smoothed aggregation (rigid-body
+  near-null space) built from a cheap spectrally close operator, ``"auto"``, which
+  decides by a predicted fill, memory and time, or a strategy the user registered);
 * :func:`l2_error` / :func:`linf_error` – errors against a callable exact field.
 """
 from __future__ import annotations
 
 import time
+from functools import partial
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .core.assembly import Quadrature, assemble
+from .core.factors import gradient_map
+from .core.model import LPS, coefficient_at_points, coefficient_per_element, validate_on_mesh
 from .interface.geometry import distance_to_facets
-from .core.model import coefficient_at_points, coefficient_per_element, validate_on_mesh
+from .solvers import COST_MODEL, available_memory, factorization_estimate, iterative_estimate
+from .solvers import Problem as _Problem, SolverOptions as _SolverOptions
+from .solvers import amg_preconditioner as _amg, get as _get_solver, methods as _methods
+from .solvers import run as _run_solver
 
 __all__ = ["layer_dofs", "boundary_distance", "body_force", "local_stiffness", "solve",
            "l2_error", "linf_error", "interpolate", "rigid_modes", "MatrixFreeOperator",
@@ -254,10 +262,6 @@ def matrix_free_operator(basis, model, *, quadrature=None, threads=None,
     MatrixFreeOperator
         With ``matvec``, ``shape``, ``nbytes`` (factor memory) and ``nnz``.
     """
-    from .core.assembly import Quadrature, assemble
-    from .core.factors import gradient_map
-    from .core.model import LPS
-
     if not isinstance(model, LPS):
         raise ValueError(f"model must be an nlfem.LPS, got {type(model).__name__}")
     quad = quadrature or Quadrature()
@@ -274,82 +278,23 @@ def matrix_free_operator(basis, model, *, quadrature=None, threads=None,
 
 
 # --------------------------------------------------------------------------------------------
-# solve: checks, cost model, direct / AMG-preconditioned Krylov
+# solve: condensation and checks, then the registered strategy (nlfem.solvers)
 # --------------------------------------------------------------------------------------------
 
-#: Cost model of :func:`solve` (``method="auto"``), fitted to the SuperLU factorisations
-#: and the AMG-CG solves measured by ``benchmarks/bench_solve.py`` (CPU seconds, 2-core
-#: machine; see docs/solvers.md, which prints the refit next to these values):
-#: factor nonzeros ``nnz(L) + nnz(U) ≈ nnz(A) + FILL_C · n^(4/3) · r^(2/3)`` (n free dofs,
-#: r = nnz(A)/n; the nested-dissection growth of a 3D graph whose separators are
-#: ``~ n^(2/3) r^(1/3)`` wide; FILL_C is the largest measured), at most ``n²``; factor
-#: time ``≈ LU_SECONDS · fill^1.5`` (the cube of the widest front); a non-symmetric A
-#: (column ordering, pivoting) ``NONSYMMETRIC_FILL`` times the fill (measured 1.6 on a
-#: symmetric one); AMG-CG ``≈ CG_ITERATIONS · CG_SECONDS_PER_NNZ · nnz(A)`` (measured at
-#: most 75 iterations at δ = 2h) plus ``SETUP_SECONDS_PER_DOF`` per dof of the whole space
-#: (the local elasticity matrix the preconditioner is built from).
-COST_MODEL = {"FILL_C": 1.9, "NONSYMMETRIC_FILL": 1.6, "LU_SECONDS": 5.2e-11,
-              "CG_SECONDS_PER_NNZ": 4.5e-9, "CG_ITERATIONS": 100,
-              "SETUP_SECONDS_PER_DOF": 7e-5, "BYTES_PER_FACTOR_NNZ": 12.0}
-
-METHODS = ("auto", "direct", "cg", "gmres")
-_ALIASES = {"amg-cg": "cg", "amg-gmres": "gmres"}
+#: The named ``preconditioner=`` choices of :func:`solve` (AMG on which matrix, or none).
 PRECONDITIONERS = ("local", "shear", "system", "none")
 
 
-def available_memory() -> int:
-    """Bytes of memory available to a new allocation (``MemAvailable`` on Linux)."""
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:  # pragma: no cover - not Linux
-        pass
-    try:  # pragma: no cover - other POSIX
-        import os
-        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-    except (ValueError, OSError, AttributeError):  # pragma: no cover
-        return 4 << 30
+def __getattr__(name):
+    """``METHODS``: the registered solver strategies, read at each access."""
+    if name == "METHODS":
+        return _methods()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def factorization_estimate(n: int, nnz: int, symmetric: bool = True) -> dict:
-    r"""Predicted fill, memory and time of the sparse direct factorisation of ``A`` (n × n).
-
-    ``fill = min(n², nnz + C n^{4/3} r^{2/3})`` with ``r = nnz/n`` (:data:`COST_MODEL`):
-    for a 3D mesh graph where each row couples the ``r`` dofs within a reach ρ, a
-    nested-dissection separator is ``~ n^{2/3}`` nodes times ρ/h layers, i.e.
-    ``~ n^{2/3} r^{1/3}`` dofs, and its dense front holds the square of that.  Time is
-    ``LU_SECONDS · fill^{3/2}``; memory ``BYTES_PER_FACTOR_NNZ · fill`` plus the CSC copy
-    of ``A``.  A non-symmetric ``A`` (column ordering, partial pivoting) takes
-    ``NONSYMMETRIC_FILL`` times the fill.
-
-    Returns
-    -------
-    dict with ``fill``, ``bytes`` and ``seconds``.
-    """
-    c = COST_MODEL
-    n = max(int(n), 1)
-    r = nnz / n
-    fill = min(float(n) * n, nnz + c["FILL_C"] * n ** (4.0 / 3.0) * r ** (2.0 / 3.0))
-    if not symmetric:
-        fill = min(float(n) * n, fill * c["NONSYMMETRIC_FILL"])
-    return {"fill": fill, "bytes": c["BYTES_PER_FACTOR_NNZ"] * (fill + nnz),
-            "seconds": c["LU_SECONDS"] * fill ** 1.5}
-
-
-def iterative_estimate(n: int, nnz: int, ndofs: int | None = None) -> dict:
-    """Predicted time and extra memory of AMG-preconditioned CG on ``A`` (n × n, nnz).
-
-    ``CG_ITERATIONS`` iterations of ``CG_SECONDS_PER_NNZ · nnz`` seconds each plus
-    ``SETUP_SECONDS_PER_DOF · ndofs`` for the preconditioner (``ndofs``: dofs of the
-    whole space, default n; :data:`COST_MODEL`); memory: ten work vectors and an AMG
-    hierarchy on a local (P1-like, ~81 nonzeros a row) operator.
-    """
-    c = COST_MODEL
-    return {"seconds": c["CG_ITERATIONS"] * c["CG_SECONDS_PER_NNZ"] * nnz
-            + c["SETUP_SECONDS_PER_DOF"] * (n if ndofs is None else ndofs),
-            "bytes": 8.0 * n * 10 + 2 * 12.0 * 81 * n}
+def __dir__():
+    """The module's names, with ``METHODS``."""
+    return sorted([*globals(), "METHODS"])
 
 
 class _Condensed(spla.LinearOperator):
@@ -449,9 +394,15 @@ def _asymmetry(A) -> float:
     return float(abs(w @ Av - v @ Aw) / den) if den > 0 else 0.0
 
 
-def _preconditioner(spec, K, A, free, n, basis, model, symmetric):
-    """(M, name, setup seconds) for the Krylov methods of :func:`solve`."""
+def _preconditioner(spec, problem):
+    """(M, name, setup seconds) for the ``preconditioner=`` choice ``spec`` of :func:`solve`.
+
+    Bound to ``spec`` as :attr:`nlfem.solvers.SolverOptions.preconditioner`; the Krylov
+    strategies call it with the condensed :class:`nlfem.solvers.Problem`.
+    """
     t0 = time.perf_counter()
+    A, free, n = problem.A, problem.free, problem.n
+    basis, model = problem.basis, problem.model
     mf = isinstance(A, MatrixFreeOperator)
     if spec is None:
         spec = "shear" if mf else ("local" if (model is not None and basis is not None)
@@ -477,8 +428,6 @@ def _preconditioner(spec, K, A, free, n, basis, model, symmetric):
             if spec == "local":
                 P = local_stiffness(basis, model.lam, model.mu)[free][:, free]
             else:
-                from .core.assembly import assemble
-                from .core.model import LPS
                 P = assemble(basis, LPS(model.horizon, lam=model.mu, mu=model.mu))[free][:, free]
     elif sp.issparse(spec) or isinstance(spec, np.ndarray):
         P = sp.csr_matrix(spec, dtype=float)
@@ -498,19 +447,7 @@ def _preconditioner(spec, K, A, free, n, basis, model, symmetric):
     else:
         raise ValueError(f"preconditioner must be one of {', '.join(PRECONDITIONERS)}, a sparse "
                          f"matrix or a LinearOperator, got {type(spec).__name__}")
-    import pyamg
-
-    Bns = None
-    if basis is not None and basis.N == n:
-        Bns = rigid_modes(basis)[free]
-    # coarsest level solved directly (sparse LU: pyamg's default dense pseudo-inverse of a
-    # ~600-dof level costs seconds): at most 500 dofs and at most 1/20 of the system
-    coarse = int(max(50, min(500, free.size // 20)))
-    ml = pyamg.smoothed_aggregation_solver(sp.csr_matrix(P), B=Bns, max_coarse=coarse,
-                                           coarse_solver="splu",
-                                           symmetry="symmetric" if symmetric else "nonsymmetric")
-    M = ml.aspreconditioner(cycle="V")
-    M.levels = len(ml.levels)
+    M = _amg(P, problem.near_null, problem.symmetric)
     return M, name, time.perf_counter() - t0
 
 
@@ -519,7 +456,10 @@ def solve(K, f, D=None, x=None, method: str = "auto", tol: float = 1e-10, maxite
           memory_limit: float | None = None):
     r"""Solve ``K u = f`` with the dofs ``D`` prescribed to ``x[D]`` (condensation).
 
-    The free dofs ``F`` solve ``K_FF u_F = f_F − K_FD x_D``.
+    The free dofs ``F`` solve ``K_FF u_F = f_F − K_FD x_D``; after the checks below the
+    condensed system goes, as a :class:`nlfem.solvers.Problem`, to the solver strategy
+    registered under ``method`` (:mod:`nlfem.solvers`; add one with
+    :func:`nlfem.solvers.register`).
 
     Parameters
     ----------
@@ -533,13 +473,15 @@ def solve(K, f, D=None, x=None, method: str = "auto", tol: float = 1e-10, maxite
         Prescribed dofs (indices or a boolean mask) and a full-length vector holding
         their values (default 0).
     method
+        A registered strategy (:func:`nlfem.solvers.methods`); built in:
         ``"direct"``: SuperLU (minimum-degree ordering on ``A + Aᵀ`` without pivoting for
         a symmetric K, i.e. a Cholesky-like factorisation; column ordering with
         pivoting otherwise).
         ``"cg"`` (alias ``"amg-cg"``): conjugate gradients preconditioned by one
         smoothed-aggregation V-cycle (pyamg) with the six rigid motions as near-null
         space (``basis`` given), restricted to the free dofs.
-        ``"gmres"``: the same preconditioner with restarted GMRES (non-symmetric K).
+        ``"gmres"`` (alias ``"amg-gmres"``): the same preconditioner with restarted
+        GMRES (non-symmetric K).
         ``"auto"``: ``"direct"`` when the predicted factorisation
         (:func:`factorization_estimate`) fits in ``memory_limit`` and is predicted
         faster than AMG-CG (:func:`iterative_estimate`); the reason is returned.
@@ -573,8 +515,8 @@ def solve(K, f, D=None, x=None, method: str = "auto", tol: float = 1e-10, maxite
         ``method``, ``reason`` (why this method), ``preconditioner``, ``iterations``
         (0 for direct), ``residual`` (relative, on the free dofs), ``time`` and
         ``setup_time`` (seconds), ``free_dofs``, ``nnz`` (of the condensed matrix, or
-        of the stored factors), ``factor_nnz`` (direct), ``amg_levels`` (AMG) and
-        ``estimate`` (``"auto"``).
+        of the stored factors), ``symmetric``, ``factor_nnz`` (direct), ``amg_levels``
+        (AMG) and ``estimate`` (``"auto"``), and what a user strategy adds.
 
     Raises
     ------
@@ -586,11 +528,7 @@ def solve(K, f, D=None, x=None, method: str = "auto", tol: float = 1e-10, maxite
         A Krylov method did not reach ``tol`` in ``maxiter`` iterations.
     """
     t0 = time.perf_counter()
-    requested = method
-    method = _ALIASES.get(method, method)
-    if method not in METHODS:
-        raise ValueError(f"unknown solver method {requested!r}; allowed: "
-                         f"{', '.join(METHODS + tuple(_ALIASES))}")
+    _get_solver(method)                           # an unknown method fails before any work
     if not (np.isfinite(tol) and 0 < tol < 1):
         raise ValueError(f"tol must lie in (0, 1), got {tol!r}")
     if int(maxiter) != maxiter or maxiter < 1:
@@ -622,110 +560,47 @@ def solve(K, f, D=None, x=None, method: str = "auto", tol: float = 1e-10, maxite
     if memory_limit is not None and not (np.isfinite(memory_limit) and memory_limit > 0):
         raise ValueError(f"memory_limit must be a positive number of bytes, got {memory_limit!r}")
 
-    # the condensed system A u_F = rhs
+    A, rhs = _condense(K, sparse, f, u, D, free, n)
+    _check_constrained(A, free, D, n, basis)
+    symmetric, asym = _symmetry(A, symmetric)
+
+    problem = _Problem(
+        A=A, b=rhs, free=free, n=n, symmetric=symmetric, asymmetry=asym, basis=basis,
+        model=model,
+        near_null=rigid_modes(basis)[free] if basis is not None and basis.N == n else None)
+    options = _SolverOptions(tol=float(tol), maxiter=int(maxiter),
+                             preconditioner=partial(_preconditioner, preconditioner),
+                             memory_limit=memory_limit)
+    uf, sinfo = _run_solver(method, problem, options)
+    u[free] = uf
+    info = {"free_dofs": int(free.size), "nnz": problem.nnz, "symmetric": symmetric}
+    info.update(sinfo)
+    info["time"] = time.perf_counter() - t0
+    return u, info
+
+
+def _condense(K, sparse, f, u, D, free, n):
+    """The condensed system ``(A, rhs)``: ``A = K_FF``, ``rhs = f_F − K_FD x_D``."""
     uD = np.zeros(n)
     uD[D] = u[D]
     if sparse:
         KF = K[free]
-        A = KF[:, free].tocsr()
-        rhs = f[free] - KF @ uD
-        del KF
-        nnz = int(A.nnz)
-    else:
-        A = K.restrict(free) if isinstance(K, MatrixFreeOperator) else _Condensed(K, free, n)
-        rhs = f[free] - np.asarray(K @ uD).ravel()[free]
-        nnz = int(getattr(A, "nnz", 0))
-    _check_constrained(A, free, D, n, basis)
+        return KF[:, free].tocsr(), f[free] - KF @ uD
+    A = K.restrict(free) if isinstance(K, MatrixFreeOperator) else _Condensed(K, free, n)
+    return A, f[free] - np.asarray(K @ uD).ravel()[free]
 
-    if isinstance(A, MatrixFreeOperator):
-        asym = 0.0                                   # symmetric by construction
-    else:
-        asym = _asymmetry(A)
+
+def _symmetry(A, symmetric):
+    """``(symmetric, asymmetry)``: detected when ``symmetric`` is None, checked when True."""
+    asym = 0.0 if isinstance(A, MatrixFreeOperator) else _asymmetry(A)  # MF: by construction
     detected = asym <= 1e-10
     if symmetric is None:
-        symmetric = detected
-    elif symmetric and not detected:
+        return detected, asym
+    if symmetric and not detected:
         raise ValueError(f"symmetric=True but K is not symmetric on the free dofs (relative "
                          f"asymmetry {asym:.2g}); pass symmetric=False and use method='gmres' "
                          "or 'direct'")
-    symmetric = bool(symmetric)
-    if method == "cg" and not symmetric:
-        raise ValueError("method='cg' needs a symmetric K, but K is not symmetric (relative "
-                         f"asymmetry {asym:.2g}); use method='gmres' or 'direct'")
-    if method == "direct" and not sparse:
-        raise ValueError("method='direct' needs an assembled sparse K; a LinearOperator is "
-                         "solved with 'cg' or 'gmres'")
-
-    info = {"free_dofs": int(free.size), "nnz": nnz, "symmetric": symmetric}
-    krylov = "cg" if symmetric else "gmres"
-    if method == "auto":
-        if not sparse:
-            method, reason = krylov, "K is a LinearOperator (nothing to factor)"
-        else:
-            est = factorization_estimate(free.size, nnz, symmetric)
-            it = iterative_estimate(free.size, nnz, n)
-            limit = float(memory_limit) if memory_limit is not None else 0.5 * available_memory()
-            info["estimate"] = {"direct_fill": est["fill"], "direct_bytes": est["bytes"],
-                                "direct_seconds": est["seconds"],
-                                "iterative_seconds": it["seconds"], "memory_limit": limit}
-            gib = 2.0 ** 30
-            if est["bytes"] > limit:
-                method = krylov
-                reason = (f"direct factor predicted {est['fill']:.3g} nonzeros "
-                          f"({est['bytes'] / gib:.3g} GiB) > memory limit {limit / gib:.3g} GiB")
-            elif est["seconds"] > it["seconds"]:
-                method = krylov
-                reason = (f"direct factorisation predicted {est['seconds']:.3g} s > AMG-{krylov} "
-                          f"{it['seconds']:.3g} s")
-            else:
-                method = "direct"
-                reason = (f"direct factorisation predicted {est['seconds']:.3g} s "
-                          f"({est['bytes'] / gib:.3g} GiB) <= AMG-{krylov} {it['seconds']:.3g} s")
-    else:
-        reason = "requested"
-    info.update(method=method, reason=reason)
-
-    its, setup = 0, 0.0
-    if method == "direct":
-        ts = time.perf_counter()
-        opts = (dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                     options={"SymmetricMode": True}) if symmetric else {})
-        try:
-            lu = spla.splu(A.tocsc(), **opts)
-        except RuntimeError as err:
-            raise ValueError(f"K is singular on the free dofs (the factorisation failed: {err}); "
-                             "check the constraints D") from None
-        setup = time.perf_counter() - ts
-        uf = lu.solve(rhs)
-        info.update(preconditioner="none", factor_nnz=int(lu.L.nnz + lu.U.nnz))
-    else:
-        M, pname, setup = _preconditioner(preconditioner, K, A, free, n, basis, model, symmetric)
-        count = [0]
-
-        def cb(_):
-            count[0] += 1
-
-        if method == "cg":
-            uf, flag = spla.cg(A, rhs, rtol=tol, maxiter=int(maxiter), M=M, callback=cb)
-        else:
-            # scipy counts restart cycles in maxiter: cap the inner iterations at maxiter
-            restart = int(min(100, maxiter))
-            uf, flag = spla.gmres(A, rhs, rtol=tol, maxiter=-(-int(maxiter) // restart), M=M,
-                                  callback=cb, restart=restart, callback_type="pr_norm")
-        its = count[0]
-        info.update(preconditioner=pname, amg_levels=int(getattr(M, "levels", 0)))
-        if flag != 0:
-            raise RuntimeError(f"{method} did not converge to tol={tol:g} in {maxiter} "
-                               f"iterations (preconditioner {pname})")
-    nb = np.linalg.norm(rhs)
-    res = np.linalg.norm(A @ uf - rhs) / nb if nb > 0 else float(np.linalg.norm(A @ uf))
-    if not np.isfinite(res) or (method == "direct" and res > 1e-6):
-        raise ValueError(f"K is singular or numerically singular on the free dofs (relative "
-                         f"residual {res:.3g} after the direct solve); check the constraints D")
-    u[free] = uf
-    info.update(iterations=int(its), residual=float(res), setup_time=setup,
-                time=time.perf_counter() - t0)
-    return u, info
+    return bool(symmetric), asym
 
 
 def l2_error(basis, uh, exact, elements=None) -> float:
