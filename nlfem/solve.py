@@ -25,6 +25,7 @@ import scipy.sparse.linalg as spla
 from .core.assembly import Quadrature, assemble
 from .core.factors import gradient_map
 from .core.model import LPS, coefficient_at_points, coefficient_per_element, validate_on_mesh
+from .core.options import Options
 from .interface.geometry import distance_to_facets
 from .solvers import COST_MODEL, available_memory, factorization_estimate, iterative_estimate
 from .solvers import Problem as _Problem, SolverOptions as _SolverOptions
@@ -269,7 +270,7 @@ def matrix_free_operator(basis, model, *, quadrature=None, threads=None,
         raise ValueError(f"matrix_free_operator needs the 'rays' quadrature strategy "
                          f"(the θ map is built with rays), got {quad.strategy!r}")
     shear = LPS(model.horizon, lam=model.mu, mu=model.mu)
-    Ks = assemble(basis, shear, quadrature=quad, threads=threads, progress=progress)
+    Ks = assemble(basis, shear, quad, options=Options(threads=threads, progress=progress))
     G = gradient_map(basis, model, quadrature=quad, progress=progress)
     c = _dilatation_weights(G, model, basis.mesh.t.shape[1])
     keep = np.flatnonzero(c != 0.0)
