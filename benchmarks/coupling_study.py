@@ -214,7 +214,7 @@ def sphere_rows(hs=(0.1,), sizes=(1.0,)):
 
     yield ("| mesh h | box | δ | tets | model | nonlocal elements | assembled elements | "
            "nonlocal assembly s | speed-up | local assembly s | peak MiB (assembly) | nnz | "
-           "‖u − u_nl‖/‖u_nl − u_loc‖ | ‖u − u_loc‖/‖u_loc‖ | share of ‖u_nl − u_loc‖² "
+           "$\\lVert u - u_{\\mathrm{nl}}\\rVert / \\lVert u_{\\mathrm{nl}} - u_{\\mathrm{loc}}\\rVert$ | $\\lVert u - u_{\\mathrm{loc}}\\rVert / \\lVert u_{\\mathrm{loc}}\\rVert$ | share of $\\lVert u_{\\mathrm{nl}} - u_{\\mathrm{loc}}\\rVert^2$ "
            "in the region | solver |\n"
            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for h, size in ((h, size) for size in sizes for h in hs):
@@ -300,7 +300,7 @@ def solvability_rows(n=8):
     F = body_force(basis, lambda x: np.stack([np.ones_like(x[0]), 0.5 + 0 * x[0],
                                               -np.ones_like(x[0])]))
     yield ("| ν | contrast | direct s | GMRES iterations | GMRES s | GMRES residual | "
-           "‖u_gmres − u_direct‖/‖u_direct‖ | asymmetry ‖K − Kᵀ‖/‖K‖ |\n"
+           "$\\lVert u_{\\mathrm{gmres}} - u_{\\mathrm{direct}}\\rVert / \\lVert u_{\\mathrm{direct}}\\rVert$ | asymmetry $\\lVert K - K^{\\mathsf T}\\rVert / \\lVert K\\rVert$ |\n"
            "|---|---|---|---|---|---|---|---|")
     for nu in (0.3, 0.45):
         for contrast in (1.0, 100.0):
@@ -343,7 +343,7 @@ PROFILE = """
 On a jittered mesh (interior vertices moved by 0.2 h) neither model is exact for a cubic
 u with b = −N u; the error profile across the coupling surface (slab 0.35 < x₀ < 0.65,
 δ = h = 1/10) shows the coupled error following the nonlocal error inside and the local
-error outside, with no O(1) spike at the surface:
+error outside, with no $O(1)$ spike at the surface:
 
 ![error across the coupling surface](img/coupling_profile.png)
 """
@@ -368,7 +368,7 @@ SPHERE = """
 
 The Gmsh sphere inclusion of tutorial 5 (stiff ball, E = 10 inside, 1 outside, clamped
 layers of width δ at z = 0 and z = 1 with a compression, lateral faces free), δ = 1.5 h.
-Shells `model.region = { near_interface = "2delta" }` / `"4delta"` (dist(x, Γ) < r)
+Shells `model.region = { near_interface = "2delta" }` / `"4delta"` ($\\operatorname{dist}(x, \\Gamma) < r$)
 against the fully nonlocal model. "Nonlocal assembly s" is the partial LPS assembly
 (with the plan), "speed-up" its ratio to the full assembly; the last two columns are the
 difference to the fully nonlocal solution relative to the fully nonlocal one's
@@ -388,7 +388,7 @@ of the fully nonlocal one's difference to local FE) are missed here:
   In the box of side 2 the 2δ shell is a small part of the volume, yet the grown zone
   is several times larger (the "assembled elements" column); the speed-up follows that
   column (the assembly cost is proportional to the outer points assembled).
-* **Error.** The region columns "share of ‖u_nl − u_loc‖² in the region" show where the
+* **Error.** The region columns "share of $\\lVert u_{\\mathrm{nl}} - u_{\\mathrm{loc}}\\rVert^2$ in the region" show where the
   fully nonlocal model differs from local FE: the share grows with the region's volume
   instead of being concentrated at Γ. The plain LPS model differs from local elasticity
   everywhere near the free lateral faces (truncated horizons soften a surface layer,

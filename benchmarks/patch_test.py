@@ -47,7 +47,7 @@ def rows():
 
 def consistency_rows():
     from test_assembly import _consistency_residual
-    yield ("| δ/h | body cells | rays: ‖(K I u − F)_free‖/‖F_free‖ | indicator: same |\n"
+    yield ("| δ/h | body cells | rays: $\\lVert (K\\, I u - F)_{\\mathrm{free}}\\rVert / \\lVert F_{\\mathrm{free}}\\rVert$ | indicator: same |\n"
            "|---|---|---|---|")
     for ratio in (1.0, 2.0, 3.0):
         for n in (4, 6):
@@ -70,7 +70,7 @@ def main(argv=None):
         print(line, flush=True)
         out.append(line)
     out.append("\n## Consistency on the structured mesh (cubic u, λ = 1.5, μ = 1)\n\n"
-               "On a translation-invariant mesh the ray rule reproduces a(u, φ_i) = a_h(I u, φ_i) "
+               "On a translation-invariant mesh the ray rule reproduces $a(u, \\varphi_i) = a_h(I u, \\varphi_i)$ "
                "to round-off; the indicator rule carries an O(1) defect that does not shrink "
                "when δ ∝ h (it converges to a different local operator).\n")
     for line in consistency_rows():
