@@ -283,3 +283,47 @@ def test_scene_accepts_registered_names_and_the_run_dispatches(registered):
     # an affine field is reproduced by both models (the patch test): the solve was real
     e = res.summary["errors"]
     assert e["l2_nonlocal_vs_exact"] < 1e-8 and e["l2_local_vs_exact"] < 1e-8
+
+
+SCENE_TOML = """\
+[mesh]
+generator = "box"
+n = 2
+pad = "auto"
+
+[materials.all]
+E = 1.0
+nu = 0.25
+
+[horizon]
+delta_over_h = 1.0
+
+[load]
+solution = "affine"
+
+[output]
+name = "reg"
+"""
+
+
+def test_cli_takes_registered_names(tmp_path, registered, capsys):
+    import json
+
+    from nlfem.app.cli import main
+
+    scene = tmp_path / "reg.toml"
+    scene.write_text(SCENE_TOML)
+    registered("test-cli", lambda problem, options: (
+        np.linalg.solve(problem.A.toarray(), problem.b), {"note": "from the CLI"}))
+    rc = main(["run", str(scene), "--set", "solver.method='nope'", "-o", str(tmp_path), "-q"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 1 and "\n" not in err and err.startswith("nlfem: error: solver.method")
+    assert err.endswith("allowed: " + ", ".join(solvers.methods(aliases=True)))
+    assert "test-cli" in err
+    rc = main(["run", str(scene), "--set", "solver.method='test-cli'", "-o", str(tmp_path), "-q"])
+    assert rc == 0
+    summary = json.loads((tmp_path / "reg.json").read_text())
+    for side in ("nonlocal", "local"):
+        assert summary["solver"][side]["method"] == "test-cli"
+        assert summary["solver"][side]["note"] == "from the CLI"
+    assert summary["errors"]["l2_nonlocal_vs_exact"] < 1e-8
