@@ -2,7 +2,9 @@
 
 * :func:`layer_dofs` – the volume-constraint layer: every dof whose basis
   function reaches within ``width`` of the mesh boundary;
-* :func:`body_force` – the load vector ``∫ b·v dx``;
+* :func:`body_force` – the load vector ``∫ b·v dx``; surface loads ``∫ t·v ds`` on named
+  faces, :func:`traction_load` / :func:`pressure_load`, and a constraint layer next to a
+  named face, :func:`layer_dofs_on` (from :mod:`nlfem.loads`);
 * :func:`local_stiffness` – scikit-fem linear elasticity with the same λ, μ;
 * :func:`matrix_free_operator` – ``K(λ, μ) = K(μ, μ) + Dᵀ diag(W (λ−μ)) D`` applied from
   stored factors (:class:`MatrixFreeOperator`), for when the dilatation form does not fit;
@@ -27,6 +29,8 @@ from .core.factors import gradient_map
 from .core.model import LPS, coefficient_at_points, coefficient_per_element, validate_on_mesh
 from .core.options import Options
 from .interface.geometry import distance_to_facets
+from .loads import (boundary_facets, boundary_names, check_not_constrained, layer_dofs_on,
+                    pressure_load, traction_load)
 from .solvers import COST_MODEL, available_memory, factorization_estimate, iterative_estimate
 from .solvers import Problem as _Problem, SolverOptions as _SolverOptions
 from .solvers import amg_preconditioner as _amg, get as _get_solver, methods as _methods
@@ -35,7 +39,8 @@ from .solvers import run as _run_solver
 __all__ = ["layer_dofs", "boundary_distance", "body_force", "local_stiffness", "solve",
            "l2_error", "linf_error", "interpolate", "rigid_modes", "MatrixFreeOperator",
            "matrix_free_operator", "factorization_estimate", "iterative_estimate",
-           "available_memory", "COST_MODEL"]
+           "available_memory", "COST_MODEL", "traction_load", "pressure_load", "boundary_facets",
+           "boundary_names", "layer_dofs_on", "check_not_constrained"]
 
 
 def boundary_distance(mesh, x: np.ndarray) -> np.ndarray:
