@@ -103,8 +103,8 @@ def _warm(strategy="rays", order=None, dirs=None, degree=1):
     import nlfem
     E = skfem.ElementTetP1() if degree == 1 else skfem.ElementTetP2()
     small = skfem.Basis(mesh(3), skfem.ElementVector(E))
-    nlfem.assemble(small, nlfem.LPS(0.5, LAM, MU), strategy=strategy, outer_order=order,
-                   directions=dirs)
+    nlfem.assemble(small, nlfem.LPS(0.5, LAM, MU),
+                   nlfem.Quadrature(strategy=strategy, outer_order=order, directions=dirs))
 
 
 def _local_time(basis):
@@ -130,8 +130,9 @@ def one_speed(N, ratio, strategy, order, dirs, threads, lam_eq_mu, with_patch):
     model = nlfem.LPS(ratio / N, MU if lam_eq_mu else LAM, MU)
     rss0 = _rss_mib()
     t0 = time.perf_counter()
-    K = nlfem.assemble(basis, model, strategy=strategy, outer_order=order, directions=dirs,
-                       threads=threads)
+    K = nlfem.assemble(basis, model,
+                       nlfem.Quadrature(strategy=strategy, outer_order=order, directions=dirs),
+                       options=nlfem.Options(threads=threads))
     t_asm = time.perf_counter() - t0
     out = dict(N=N, ratio=ratio, strategy=strategy, order=order, dirs=list(dirs),
                threads=threads, lam_eq_mu=lam_eq_mu, nelems=int(m.t.shape[1]),
@@ -142,8 +143,9 @@ def one_speed(N, ratio, strategy, order, dirs, threads, lam_eq_mu, with_patch):
         del K
         mj = mesh(N, jitter=0.2)
         bj = skfem.Basis(mj, skfem.ElementVector(skfem.ElementTetP1()))
-        Kj = nlfem.assemble(bj, model, strategy=strategy, outer_order=order, directions=dirs,
-                            threads=threads)
+        Kj = nlfem.assemble(bj, model,
+                            nlfem.Quadrature(strategy=strategy, outer_order=order, directions=dirs),
+                            options=nlfem.Options(threads=threads))
         out["err_jitter"], _ = patch_error(bj, Kj, model.horizon)
     return out
 
@@ -162,7 +164,7 @@ def one_scale(N, threads):
     pp = patch_problem(basis, model.horizon)
     rss0 = _rss_mib()
     t0 = time.perf_counter()
-    K = nlfem.assemble(basis, model, threads=threads)
+    K = nlfem.assemble(basis, model, options=nlfem.Options(threads=threads))
     t_asm = time.perf_counter() - t0
     peak_asm = _rss_mib()
     csr_mib = (K.data.nbytes + K.indices.nbytes + K.indptr.nbytes) / 2 ** 20
@@ -190,7 +192,7 @@ def one_p2(N, threads):
     basis = skfem.Basis(m, skfem.ElementVector(skfem.ElementTetP2()))
     t_local = _local_time(basis)
     t0 = time.perf_counter()
-    K = nlfem.assemble(basis, nlfem.LPS(2.0 / N, LAM, MU), threads=threads)
+    K = nlfem.assemble(basis, nlfem.LPS(2.0 / N, LAM, MU), options=nlfem.Options(threads=threads))
     t_asm = time.perf_counter() - t0
     return dict(N=N, threads=threads, nelems=int(m.t.shape[1]), ndofs=int(basis.N),
                 nnz=int(K.nnz), t_local=t_local, t_asm=t_asm, peak_mib=_rss_mib())

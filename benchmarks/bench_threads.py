@@ -28,7 +28,7 @@ def main(N=16):
     tl = time.perf_counter() - t
     for th in (1, 2):
         t = time.perf_counter()
-        K = nlfem.assemble(b, nlfem.LPS(2 / N, 1.5, 1.0), threads=th)
+        K = nlfem.assemble(b, nlfem.LPS(2 / N, 1.5, 1.0), options=nlfem.Options(threads=th))
         ta = time.perf_counter() - t
         print(f"threads={th} local={tl:.2f}s nonlocal={ta:.2f}s ratio={ta / tl:.1f}x nnz={K.nnz:,}",
               flush=True)

@@ -218,8 +218,8 @@ def interface_bar(contrast, variant="plain", n=8, ratio=1.0):
     out = {"contrast": contrast, "variant": variant, "N": basis.N}
     model = nlfem.LPS(delta, lam_e, mu_e)
     try:
-        K = nlfem.assemble(basis, model, interface=plane if variant != "plain" else None,
-                           variant=variant)
+        K = nlfem.assemble(basis, model, interface=nlfem.Interface(plane, variant)
+                           if variant != "plain" else None)
     except ValueError as err:
         out["error"] = str(err)
         return out
@@ -274,8 +274,8 @@ def sphere_inclusion(contrasts=(1e2, 1e4, 1e6), variants=("plain", "alali-gunzbu
             out = {"contrast": contrast, "variant": variant, "N": basis.N, "ne": mesh.t.shape[1]}
             try:
                 K = nlfem.assemble(basis, nlfem.LPS(delta, lam_e, mu_e),
-                                   interface=gamma if variant != "plain" else None,
-                                   variant=variant)
+                                   interface=nlfem.Interface(gamma, variant)
+                                   if variant != "plain" else None)
             except ValueError as err:
                 out["error"] = str(err)
                 rows.append(out)
@@ -445,7 +445,7 @@ def line_of_sight(n=8, ratio=3.0, patch=True):
         basis = vector_basis(mesh)
         model = nlfem.LPS(delta, 1.0, 1.0)
         K = nlfem.assemble(basis, model)
-        Ki = nlfem.assemble(basis, model, strategy="indicator")
+        Ki = nlfem.assemble(basis, model, "indicator")
         a, b = vertex_near(mesh, xa), vertex_near(mesh, xb)
         r = {"case": name, "dist": float(np.linalg.norm(mesh.p[:, a] - mesh.p[:, b])),
              "delta": delta, "rays_block": float(np.abs(block(K, a, b)).max()),

@@ -71,7 +71,7 @@ def consistency(ns=(4, 8), delta=0.25, lam=2.0, mu=1.0, seed=1):
         mesh = skfem.MeshTet.init_tensor(g, g, g)
         basis = basis_of(mesh)
         t0 = time.perf_counter()
-        K = nlfem.assemble(basis, model, interface=plane, variant="alali-gunzburger")
+        K = nlfem.assemble(basis, model, interface=nlfem.Interface(plane, "alali-gunzburger"))
         ta = time.perf_counter() - t0
         F = interface_load(basis, lambda x: -Lstar(x), variant="plain", intorder=6)
         D = layer_dofs(basis, 2 * delta)
@@ -207,12 +207,12 @@ def write_report(cons, bar, args, elapsed):
     if bar:
         P("### Bimaterial bar (exact local solution piecewise linear, b = 0)")
         P("")
-        P("Errors relative to ‖u‖_{L²(Ω̂)} and max|u|; `res_exact` = ‖(K* I u − F)_free‖ / "
-          "‖(K* I u)_constrained‖ (how far the exact local solution is from satisfying the discrete "
+        P("Errors relative to $\\|u\\|_{L^2(\\hat\\Omega)}$ and $\\max |u|$; `res_exact` = "
+          "$\\|(K^* I u - F)_{\\mathrm{free}}\\| / \\|(K^* I u)_{\\mathrm{constrained}}\\|$ (how far the exact local solution is from satisfying the discrete "
           "nonlocal model); `res` = relative residual of the direct solve; `gmres` = GMRES(100)+ILU "
           "iterations to 1e-10.")
         P("")
-        P("| μ₊/μ₋ | δ | variant | dofs | L² | L∞ | L² in Γ_δ | L∞ in Γ_δ | res_exact | res | gmres | "
+        P("| μ₊/μ₋ | δ | variant | dofs | L² | L∞ | L² in $\\Gamma_\\delta$ | L∞ in $\\Gamma_\\delta$ | res_exact | res | gmres | "
           "t_core s | t_iface s | t_solve s |")
         P("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
         for r in bar:

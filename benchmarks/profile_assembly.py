@@ -24,7 +24,7 @@ def main(N=16, ratio=2.0, threads=2):
     m = skfem.MeshTet.init_tensor(g, g, g)
     b = skfem.Basis(m, skfem.ElementVector(skfem.ElementTetP1()))
     small = skfem.Basis(skfem.MeshTet.init_tensor(*[np.linspace(0, 1, 4)] * 3), b.elem)
-    nlfem.assemble(small, nlfem.LPS(0.5, 1.5, 1.0), threads=threads)
+    nlfem.assemble(small, nlfem.LPS(0.5, 1.5, 1.0), options=nlfem.Options(threads=threads))
     t = time.perf_counter()
     local_stiffness(b, 1.5, 1.0)
     t_local = time.perf_counter() - t
@@ -48,7 +48,7 @@ def main(N=16, ratio=2.0, threads=2):
     for lam in (1.5, 1.0):
         times.clear()
         t = time.perf_counter()
-        K = nlfem.assemble(b, nlfem.LPS(ratio / N, lam, 1.0), threads=threads)
+        K = nlfem.assemble(b, nlfem.LPS(ratio / N, lam, 1.0), options=nlfem.Options(threads=threads))
         total = time.perf_counter() - t
         print(f"  λ={lam:g}: total {total:.2f} s ({total / t_local:.1f}× local), nnz {K.nnz:,}")
         for k, v in times.items():

@@ -52,7 +52,7 @@ def solve_both(basis, model, D, solution, strategy="rays"):
     f = body_force(basis, solution.body_force(LAM, MU))
     x = interpolate(basis, solution.u)
     t0 = time.perf_counter()
-    K = nlfem.assemble(basis, model, strategy=strategy)
+    K = nlfem.assemble(basis, model, strategy)
     t_nl = time.perf_counter() - t0
     u_nl, _ = solve(K, f, D=D, x=x)
     u_loc, _ = solve(local_stiffness(basis, LAM, MU), f, D=D, x=x)

@@ -36,7 +36,7 @@ def run_case(n: int, ratio: float, strategy: str, jitter: float = 0.2) -> dict:
     f = body_force(basis, sol.body_force(LAM, MU))
     x = interpolate(basis, sol.u)
     t0 = time.perf_counter()
-    K = nlfem.assemble(basis, nlfem.LPS(delta, LAM, MU), strategy=strategy)
+    K = nlfem.assemble(basis, nlfem.LPS(delta, LAM, MU), strategy)
     t_nl = time.perf_counter() - t0
     t0 = time.perf_counter()
     K_loc = local_stiffness(basis, LAM, MU)

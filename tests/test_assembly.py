@@ -216,7 +216,7 @@ def test_unsupported_mesh_and_element():
         nlfem.assemble(skfem.Basis(tet, skfem.ElementVector(skfem.ElementTetP0())),
                        nlfem.LPS(0.3, 1.0, 1.0))
     with pytest.raises(ValueError, match="strategy"):
-        nlfem.assemble(vector_basis(tet), nlfem.LPS(0.3, 1.0, 1.0), strategy="magic")
+        nlfem.assemble(vector_basis(tet), nlfem.LPS(0.3, 1.0, 1.0), quadrature="magic")
 
 
 def test_local_limit_smooth_heterogeneous_material():
@@ -273,7 +273,7 @@ def _consistency_residual(n, ratio, strategy):
     u = cubic_field(1)
     F = body_force(basis, lambda x: -u.navier(1.5, 1.0)(x))
     free = np.setdiff1d(np.arange(basis.N), layer_dofs(basis, 2 * delta))
-    K = nlfem.assemble(basis, nlfem.LPS(delta, 1.5, 1.0), strategy=strategy)
+    K = nlfem.assemble(basis, nlfem.LPS(delta, 1.5, 1.0), strategy)
     r = (K @ interpolate(basis, u) - F)[free]
     return np.linalg.norm(r) / np.linalg.norm(F[free])
 

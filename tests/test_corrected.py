@@ -84,16 +84,16 @@ def test_weak_form_patch_test_exact(bar_system, field):
 
 def test_published_variant_fails_patch_test():
     basis, plane, model, mats = bar(10)
-    K = nlfem.assemble(basis, model, interface=plane, variant="alali-gunzburger")
+    K = nlfem.assemble(basis, model, interface=nlfem.Interface(plane, "alali-gunzburger"))
     Ap = bimaterial_gradient(GRADS["tension"], plane.n, *mats)
     uI = interpolate(basis, pl_field(plane, GRADS["tension"], Ap))
     assert _residual(K, uI, layer_dofs(basis, 2 * DELTA)) >= 1e-3
 
 
 def test_assemble_variant_equals_matrix_sum():
-    """``assemble(variant="corrected")`` = K + corrected_matrix (rows from a partial assembly)."""
+    """``assemble(interface=Interface(plane, "corrected"))`` = K + corrected_matrix (rows from a partial assembly)."""
     basis, plane, model, _ = bar(2)
-    Kv = nlfem.assemble(basis, model, interface=plane, variant="corrected")
+    Kv = nlfem.assemble(basis, model, interface=nlfem.Interface(plane, "corrected"))
     K = nlfem.assemble(basis, model)
     diff = abs(Kv - K - corrected_matrix(basis, model, plane, K=K)).max()
     assert diff <= 1e-12 * abs(K).max()

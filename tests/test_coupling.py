@@ -148,7 +148,7 @@ def test_interface_variant_inside_the_region():
     gamma = nlfem.Plane((1, 0, 0), (0.5, 0, 0))
     c = mesh.p[:, mesh.t].mean(axis=1)
     model = nlfem.LPS(0.125, np.where(c[0] > 0.5, 3.0, 1.5), np.where(c[0] > 0.5, 2.0, 1.0))
-    opts = dict(interface=gamma, variant="alali-gunzburger")
+    opts = dict(interface=nlfem.Interface(gamma, "alali-gunzburger"))
     K = nlfem.assemble(basis, model, **opts)
     region = C.near(gamma, 0.25)
     Kc = nlfem.assemble(basis, model, region=region, **opts)
@@ -158,7 +158,8 @@ def test_interface_variant_inside_the_region():
     KL = local_stiffness(basis, model.lam, model.mu)
     assert rel(Kc[~rows], KL[~rows]) <= 1e-14
     with pytest.raises(ValueError, match="must contain the interface band"):
-        nlfem.assemble(basis, model, region=C.near(gamma, 0.1), band_halfwidth="2delta", **opts)
+        nlfem.assemble(basis, model, region=C.near(gamma, 0.1),
+                       interface=nlfem.Interface(gamma, "alali-gunzburger", "2delta"))
 
 
 def test_clear_errors():

@@ -56,7 +56,7 @@ def _matrix(data, key, N):
 
 def _serial(name, nu=0.25):
     basis, model, kw, D, f = build(name, nu)
-    return basis, nlfem.assemble(basis, model, threads=1, **kw), D, f
+    return basis, nlfem.assemble(basis, model, options=nlfem.Options(threads=1), **kw), D, f
 
 
 @needs_mpi
@@ -172,7 +172,7 @@ def test_halo_submesh_maps_dofs_and_sums_to_serial():
     basis, model, _, _, _ = build("p1_halo")
     mesh = basis.mesh
     part = rcb_partition(mesh, 2)
-    K = nlfem.assemble(basis, model, threads=1)
+    K = nlfem.assemble(basis, model, options=nlfem.Options(threads=1))
     S = sp.csr_matrix(K.shape)
     for r in range(2):
         hl = halo(mesh, np.flatnonzero(part == r), model.horizon)
@@ -180,7 +180,7 @@ def test_halo_submesh_maps_dofs_and_sums_to_serial():
         sb = skfem.Basis(hl.submesh, basis.elem)
         m = dof_map(sb, basis, hl.elements)
         assert np.allclose(sb.doflocs, basis.doflocs[:, m], atol=0)
-        Kr = nlfem.assemble(sb, model, threads=1, elements=hl.owned_local).tocoo()
+        Kr = nlfem.assemble(sb, model, options=nlfem.Options(threads=1), elements=hl.owned_local).tocoo()
         S = S + sp.csr_matrix((Kr.data, (m[Kr.row], m[Kr.col])), shape=K.shape)
     assert abs(S - K).max() <= 1e-13 * abs(K).max()
 

@@ -38,23 +38,23 @@ def det_case():
 
 def test_assembly_is_bitwise_repeatable_on_one_thread(det_case):
     basis, model = det_case
-    K1 = nlfem.assemble(basis, model, threads=1)
-    K2 = nlfem.assemble(basis, model, threads=1)
+    K1 = nlfem.assemble(basis, model, options=nlfem.Options(threads=1))
+    K2 = nlfem.assemble(basis, model, options=nlfem.Options(threads=1))
     assert _same_bits(K1, K2)
 
 
 def test_assembly_is_bitwise_repeatable_on_two_threads(det_case):
     """Same thread count, same bits: needs a static job-to-thread assignment in run_threads."""
     basis, model = det_case
-    Ks = [nlfem.assemble(basis, model, threads=2, chunk=8) for _ in range(3)]
+    Ks = [nlfem.assemble(basis, model, options=nlfem.Options(threads=2, chunk=8)) for _ in range(3)]
     assert _same_bits(Ks[0], Ks[1]) and _same_bits(Ks[0], Ks[2]), \
         "threads=2 sums the per-thread buffers of dynamically scheduled jobs"
 
 
 def test_one_and_two_threads_agree_to_round_off(det_case):
     basis, model = det_case
-    K1 = nlfem.assemble(basis, model, threads=1)
-    K2 = nlfem.assemble(basis, model, threads=2, chunk=8)
+    K1 = nlfem.assemble(basis, model, options=nlfem.Options(threads=1))
+    K2 = nlfem.assemble(basis, model, options=nlfem.Options(threads=2, chunk=8))
     assert abs(K1 - K2).max() <= 1e-14 * abs(K1).max()
     assert np.array_equal(np.sort(K1.nonzero()[0]), np.sort(K2.nonzero()[0]))
 
@@ -135,8 +135,8 @@ def test_negatively_oriented_elements_are_accepted_with_the_same_matrix():
     assert np.all(np.sign(signed(flipped)[swap]) == -np.sign(signed(mesh)[swap]))
     check_mesh(flipped)
     model = nlfem.LPS(0.4, 1.5, 1.0)
-    K1 = nlfem.assemble(vector_basis(mesh), model, threads=1)
-    K2 = nlfem.assemble(vector_basis(flipped), model, threads=1)
+    K1 = nlfem.assemble(vector_basis(mesh), model, options=nlfem.Options(threads=1))
+    K2 = nlfem.assemble(vector_basis(flipped), model, options=nlfem.Options(threads=1))
     assert abs(K1 - K2).max() < 1e-13 * abs(K1).max()
 
 

@@ -190,9 +190,11 @@ def test_assemble_validates_its_arguments(tiny_basis, horizon, lam, strategy, ou
                                           directions, radial_points, threads, variant, elements):
     try:
         model = nlfem.LPS(horizon, lam, 1.0)
-        K = nlfem.assemble(tiny_basis, model, strategy, outer_order=outer_order,
-                           directions=directions, radial_points=radial_points, threads=threads,
-                           variant=variant, elements=elements)
+        quad = nlfem.Quadrature(strategy=strategy, outer_order=outer_order,
+                                directions=directions, radial_points=radial_points)
+        iface = nlfem.Interface(nlfem.Plane((1, 0, 0), (0.5, 0, 0)), variant)
+        K = nlfem.assemble(tiny_basis, model, quad, interface=iface, elements=elements,
+                           options=nlfem.Options(threads=threads))
     except ValueError as err:
         _one_line(str(err))
         return

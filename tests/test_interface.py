@@ -47,7 +47,7 @@ def test_plain_variant_is_core_and_interface_form_is_nonsymmetric():
     K0 = nlfem.assemble(basis, model)
     KG = interface_matrix(basis, model, plane)
     # two code paths: the variant hook inside assemble against the core form + the direct form
-    KA = nlfem.assemble(basis, model, interface=plane, variant="alali-gunzburger")
+    KA = nlfem.assemble(basis, model, interface=nlfem.Interface(plane, "alali-gunzburger"))
     assert abs(KA - K0 - KG).max() < 1e-12 * abs(K0).max()
     assert abs(KA - K0).max() > 1e-3 * abs(K0).max()
     # "plain" adds nothing: its interface form is the zero matrix
@@ -154,7 +154,7 @@ def test_consistency_solution_and_interface_condition():
     mesh = _cube()
     basis = vector_basis(mesh)
     model = nlfem.LPS(delta, lam, mu)
-    K = nlfem.assemble(basis, model, interface=plane, variant="alali-gunzburger")
+    K = nlfem.assemble(basis, model, interface=nlfem.Interface(plane, "alali-gunzburger"))
 
     def Nu(x):
         return mu * u.laplacian()(x) + (lam + mu) * u.grad_div()(x)
@@ -192,7 +192,7 @@ def test_bad_input():
     with pytest.raises(ValueError, match="wider than the body"):
         interface_matrix(basis, model, nlfem.Plane(N_X, (0.5, 0, 0)), halfwidth=5.0)
     with pytest.raises(ValueError, match="unknown variant"):
-        nlfem.assemble(basis, model, interface=nlfem.Plane(N_X, (0.5, 0, 0)), variant="natural")
+        nlfem.assemble(basis, model, interface=nlfem.Interface(nlfem.Plane(N_X, (0.5, 0, 0)), "natural"))
     with pytest.raises(ValueError, match="needs an interface"):
         interface_matrix(basis, model, None)
     with pytest.raises(ValueError, match="half-width"):

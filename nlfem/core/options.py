@@ -37,7 +37,8 @@ class Interface:
         ``docs/interfaces.md``), ``"alali-gunzburger"`` (the published ``L*``, eq. Lstar)
         or any other name registered with :func:`nlfem.core.assembly.register_variant`.
     band_halfwidth
-        Half-width ``w`` of the band ``Γ_w`` the published variants act on (default δ).
+        Half-width ``w`` of the band ``Γ_w`` the published variants act on: a length, or
+        ``"delta"`` / ``"2delta"`` (default δ; :func:`nlfem.interface.resolve_halfwidth`).
 
     Examples
     --------
@@ -55,8 +56,9 @@ class Interface:
             raise ValueError(f"Interface variant must be a name (str), got {self.variant!r}")
         if self.geometry is None and self.variant != "plain":
             raise ValueError(f"Interface variant {self.variant!r} needs the geometry of Γ")
-        if self.band_halfwidth is not None and not (float(self.band_halfwidth) > 0):
-            raise ValueError(f"band_halfwidth must be a positive length, got {self.band_halfwidth!r}")
+        w = self.band_halfwidth             # a length, or "delta" / "2delta" (resolved against δ)
+        if w is not None and not isinstance(w, str) and not (float(w) > 0):
+            raise ValueError(f"band_halfwidth must be a positive length, got {w!r}")
 
 
 @dataclass(frozen=True)

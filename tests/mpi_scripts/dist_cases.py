@@ -42,7 +42,7 @@ def build(name, nu=0.25):
     elif mats == "sides":
         left = mesh.p[0, mesh.t].mean(axis=0) < 0.5
         lam, mu = np.where(left, 1.0, 3.0), np.where(left, 1.0, 2.0)
-    kw = {"interface": nlfem.Plane(N_X, (0.5, 0, 0)), "variant": "alali-gunzburger"} if iface \
+    kw = {"interface": nlfem.Interface(nlfem.Plane(N_X, (0.5, 0, 0)), "alali-gunzburger")} if iface \
         else {}
     D = layer_dofs(basis, width)
     f = np.asarray(body_force(basis, load))

@@ -11,6 +11,7 @@ import numpy as np
 
 from dist_cases import CASES, NUS, build
 
+import nlfem
 import nlfem.distributed as nd
 from petsc4py import PETSc
 
@@ -31,13 +32,13 @@ def keep(key, dA, u, info):
 
 for name in CASES:
     basis, model, kw, D, f = build(name)
-    dA = nd.assemble(basis, model, threads=1, **kw)
+    dA = nd.assemble(basis, model, options=nlfem.Options(threads=1), **kw)
     u, info = nd.solve(dA, f, D=D, tol=1e-10)
     keep(name, dA, u, info)
     dA.mat.destroy()
 for nu in NUS:
     basis, model, kw, D, f = build("p1_halo", nu)
-    dA = nd.assemble(basis, model, threads=1, **kw)
+    dA = nd.assemble(basis, model, options=nlfem.Options(threads=1), **kw)
     u, info = nd.solve(dA, f, D=D, tol=1e-10)
     keep(f"nu{nu}", dA, u, info)
     dA.mat.destroy()
