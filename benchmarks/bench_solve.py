@@ -371,7 +371,7 @@ def render(results, fitted, ex):
     L.append("\n## Solve times\n")
     L.append("CPU seconds of the whole `solve` call (condensation, checks, setup and "
              "iterations), iterations in "
-             "brackets, tol = 1e-10; rel. diff = ‖u − u_direct‖/‖u_direct‖ (the largest "
+             "brackets, tol = 1e-10; rel. diff = $\\lVert u - u_{\\mathrm{direct}}\\rVert / \\lVert u_{\\mathrm{direct}}\\rVert$ (the largest "
              "over the CG variants).  Direct solves predicted above "
              f"{DIRECT_MAX_BYTES / 2 ** 30:.1f} GiB or {DIRECT_MAX_SECONDS:.0f} s are skipped.  "
              "`cg/shear` is handed the K(μ, μ) stored with the factors (its assembly is in the "

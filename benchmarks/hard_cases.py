@@ -580,14 +580,14 @@ def sections():
     yield ("Poisson ratio: near-incompressible and λ − μ < 0",
            "Unit-cube body, 6 cells per side, jitter 0.2 h, δ = h, E = 1.  For ν ≤ 1/4 the "
            "dilatation coefficient λ − μ is ≤ 0 (negative for ν < 1/4): the form stays "
-           "positive definite because a(u, u) ≥ Σ W κ θ² with κ = λ + 2μ/3 > 0 "
-           "(λ_min > 0 below); for ν ≤ 0.3 the error equals local P1's.  As ν → 1/2 the "
+           "positive definite because $a(u, u) \\ge \\sum W \\kappa \\theta^2$ with $\\kappa = \\lambda + 2\\mu/3 > 0$ "
+           "($\\lambda_{\\min} > 0$ below); for ν ≤ 0.3 the error equals local P1's.  As ν → 1/2 the "
            "condition number grows with λ/μ (faster for LPS than for local P1 at ν = 0.499) "
            "and P1 locks: at ν = 0.499 the LPS P1 error is about 3× its ν ≤ 0.3 value and "
            "2× local P1's, while local P2 stays an order of magnitude below both.  The direct "
            "solver is unaffected (residual at round-off); AMG-CG still converges but needs "
            "several times more iterations.",
-           _table(["ν", "λ/μ", "assembled", "‖K−Kᵀ‖/‖K‖", "rigid", "cond (free)", "λ_min",
+           _table(["ν", "λ/μ", "assembled", "‖K−Kᵀ‖/‖K‖", "rigid", "cond (free)", "$\\lambda_{\\min}$",
                    "direct residual", "AMG-CG its", "error LPS P1", "local P1", "local P2",
                    "cond local P1"],
                   [[f"{r['nu']:g}", f"{r['lam_over_mu']:.3g}", _ok(r), _f(r["asym"]),
@@ -624,7 +624,7 @@ def sections():
                "degrades with the contrast; the interface model stays further from local "
                "elasticity than plain LPS (as in docs/interfaces.md).",
                _table(["contrast", "variant", "assembled", "‖K−Kᵀ‖/‖K‖", "rigid",
-                       "direct residual", "AMG its", "‖u − u_local‖/‖u_local‖"],
+                       "direct residual", "AMG its", "$\\lVert u - u_{\\mathrm{local}}\\rVert / \\lVert u_{\\mathrm{local}}\\rVert$"],
                       [[f"{r['contrast']:g}", r["variant"], _ok(r), _f(r.get("asym")),
                         _f(r.get("rigid")), _f(r.get("residual")), _f(r.get("iters")),
                         _f(r.get("diff_local"))] for r in rows]))
@@ -680,13 +680,13 @@ def sections():
            "closer than δ do not interact unless they see each other.  Measured with λ = μ "
            "(the shear form's pattern is the direct bonds), δ = 3h, h = 1/8, for vertices a, "
            "b whose hat-function supports are closer than δ but never mutually visible: the "
-           "ray rule gives an exactly zero block K_ab, the indicator rule (which ignores "
+           "ray rule gives an exactly zero block $K_{ab}$, the indicator rule (which ignores "
            "visibility) does not.  The dilatation form still couples a and b through points "
            "that see both.  Last columns: the cubic patch test on the same bodies meshed twice "
            "finer (δ = h/2 = the fine cell, 2δ layer at every face, re-entrant ones "
            "included).",
-           _table(["body", "distance a–b", "δ", "rays: largest K_ab entry",
-                   "indicator: largest K_ab entry", "largest K_aa entry", "‖K−Kᵀ‖/‖K‖", "rigid", "patch error LPS", "local P1"],
+           _table(["body", "distance a–b", "δ", "rays: largest $K_{ab}$ entry",
+                   "indicator: largest $K_{ab}$ entry", "largest $K_{aa}$ entry", "‖K−Kᵀ‖/‖K‖", "rigid", "patch error LPS", "local P1"],
                   [[r["case"], f"{r['dist']:.3g}", f"{r['delta']:.3g}", _f(r["rays_block"]),
                     _f(r["indicator_block"]), _f(r["diag"]), _f(r["asym"]), _f(r["rigid"]),
                     _f(r["err"]), _f(r["err_local"])] for r in rows]))
@@ -698,7 +698,7 @@ def sections():
            "both faces), which is the model, not an error.  A 2δ constraint layer on every "
            "face would leave nothing free; the user is told so.",
            _table(["dofs", "‖K−Kᵀ‖/‖K‖", "rigid", "cond (free)", "direct residual",
-                   "‖u − u_local‖/‖u_local‖", "local vs exact", "2δ layer on every face"],
+                   "$\\lVert u - u_{\\mathrm{local}}\\rVert / \\lVert u_{\\mathrm{local}}\\rVert$", "local vs exact", "2δ layer on every face"],
                   [[str(r["N"]), _f(r["asym"]), _f(r["rigid"]), _f(r["cond"]),
                     _f(r["residual"]), _f(r["diff_local"]), _f(r["local_exact"]),
                     r["layer_message"]]]))
@@ -716,7 +716,7 @@ def sections():
     yield ("Units",
            "The δ = h patch problem (body 4 cells, jitter 0.2 h) with coordinates, δ and "
            "displacements scaled by s (s = 1e3: metres → millimetres), moduli unchanged.",
-           _table(["scale s", "largest change of u_h/s (relative)",
+           _table(["scale s", "largest change of $u_h/s$ (relative)",
                    "largest change of K/s (relative)"],
                   [[f"{r['scale']:g}", _f(r["u_diff"]), _f(r["K_diff"])] for r in rows]))
     yield ("Run time", f"All cases: {time.perf_counter() - t:.0f} s "
