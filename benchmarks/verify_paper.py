@@ -255,7 +255,7 @@ def section45():
     s = res["shear"]
     exp_t = -1.25 * GAMMA * (lp + lm) * t["jdiv"] * t["plane"].n
     tn = float(t["out"][0.2]["Lstar"][:, 0] @ t["plane"].n)
-    row("5", "$\\delta L^* u(x\\in\\Gamma) \\to \\frac{45}{32} [\\sigma]n$", "limdL*2, limdL*3 (Thm. thm_interface_model (2))",
+    row("5", "$\\delta L^* u(x\\in\\Gamma) \\to \\frac{45}{32} [\\sigma]n$", "limdL\\*2, limdL\\*3 (Thm. thm_interface_model (2))",
         f"tension across Γ ([σ]n = {fmt(t['tj'])}, [div u] = {t['jdiv']:.4f}): n·δL*u = "
         f"{tn:.6f} = −333/1600(λ₊+λ₋)[div u] to "
         f"{fmt(np.abs(t['out'][0.2]['Lstar'][:, 0] - exp_t).max())}; "
