@@ -10,23 +10,38 @@ factors), :mod:`nlfem.pointwise` (strong-form operators at points) and
 Layout: ``nlfem.core`` (model, quadrature, mesh topology, kernels, assembly,
 factors), ``nlfem.interface``, ``nlfem.pointwise``, ``nlfem.solve``,
 ``nlfem.manufactured`` and ``nlfem.app`` (scenes, studies, CLI, files).
+The module paths of the earlier flat layout (``nlfem.geometry``, ``nlfem.scene``,
+...) still work and warn (:mod:`nlfem._compat`).
 """
 import importlib
 
+from . import _compat
 from .core.model import LPS, ball_volume, lame_from_young
-from .core.assembly import assemble
-from .interface import Plane  # also registers the interface variants with assemble
+from .core.assembly import Quadrature, assemble
+from .core.options import Interface, Options, Surface
+from .interface import FacetInterface, LevelSet, Plane, Sphere  # registers its variants
+from .interface import corrected as _corrected  # registers variant="corrected"
 from .coupling import near  # also registers region= with assemble
 
-__all__ = ["LPS", "Plane", "assemble", "near", "ball_volume", "lame_from_young"]
+__all__ = ["LPS", "Plane", "Sphere", "LevelSet", "FacetInterface", "assemble", "near",
+           "ball_volume", "lame_from_young", "Quadrature", "Interface", "Surface", "Options"]
 __version__ = "0.1.0"
 
 _SUBMODULES = {"core", "interface", "pointwise", "coupling", "solve", "manufactured", "app",
-               "distributed"}
+               "distributed", "reconstruction"}
+
+_compat.install()       # `import nlfem.geometry` and the other old paths: warn, then the new module
 
 
 def __getattr__(name):
-    """Import subpackages on first use (``nlfem.pointwise.evaluate`` works after ``import nlfem``)."""
+    """Import subpackages on first use (``nlfem.pointwise.evaluate`` works after ``import nlfem``).
+
+    An old module name of the flat layout (``nlfem.geometry``, ...) gives the module it
+    moved to, with a DeprecationWarning (:data:`nlfem._compat.MOVED`).
+    """
     if name in _SUBMODULES:
         return importlib.import_module(f".{name}", __name__)
+    moved = _compat.moved_module(f"{__name__}.{name}")
+    if moved is not None:
+        return moved
     raise AttributeError(f"module 'nlfem' has no attribute {name!r}")

@@ -16,6 +16,10 @@ from __future__ import annotations
 import weakref
 
 import numpy as np
+import scipy.sparse as sp
+import skfem
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 __all__ = ["check_mesh", "folded_faces", "barycentric_maps", "face_neighbours", "element_volumes",
            "longest_edge"]
@@ -59,8 +63,6 @@ def check_mesh(mesh, name: str = "mesh", connected: bool = False) -> None:
     connected
         Also require one connected piece.
     """
-    import skfem
-
     if not isinstance(mesh, skfem.MeshTet):
         raise ValueError(f"{name}: nlfem needs a tetrahedral mesh (skfem.MeshTet), "
                          f"got {type(mesh).__name__}")
@@ -141,8 +143,6 @@ def folded_faces(mesh) -> np.ndarray:
 
 def _duplicate_vertices(p: np.ndarray, tol: float):
     """A pair of vertex indices closer than ``tol`` (None when there is none)."""
-    from scipy.spatial import cKDTree
-
     pairs = cKDTree(p.T).query_pairs(max(tol, 1e-300), output_type="ndarray")
     if pairs.shape[0] == 0:
         return None
@@ -152,9 +152,6 @@ def _duplicate_vertices(p: np.ndarray, tol: float):
 
 def _components(t: np.ndarray, nverts: int):
     """Connected pieces of the mesh (elements linked through shared vertices): count, vertex labels."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
-
     ne = t.shape[1]
     rows = np.repeat(np.arange(ne), 4)
     g = sp.csr_matrix((np.ones(4 * ne), (rows, t.T.ravel())), shape=(ne, nverts))

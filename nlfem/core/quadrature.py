@@ -18,6 +18,8 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
+from skfem.quadrature import get_quadrature
+from skfem.refdom import RefTet
 
 __all__ = ["outer_rule", "sphere_rule", "gauss_legendre_01", "rotation_matrix"]
 
@@ -31,9 +33,6 @@ def outer_rule(order: int) -> tuple[np.ndarray, np.ndarray]:
         (``λ0 = 1 − x − y − z``, ``λ1..3 = x, y, z`` in scikit-fem's reference tetrahedron).
     w : (nq,) weights summing to 1 (multiply by the element volume).
     """
-    from skfem.quadrature import get_quadrature
-    from skfem.refdom import RefTet
-
     if int(order) != order or order < 1:
         raise ValueError(f"outer quadrature order must be an integer >= 1, got {order!r}")
     X, W = get_quadrature(RefTet, int(order))

@@ -16,6 +16,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
+from skfem import MeshTet
+
+from ..core.mesh import longest_edge
 
 __all__ = ["Halo", "halo_elements", "halo", "dof_map", "check_halo_fits"]
 
@@ -29,8 +33,6 @@ def _centroid_radius(mesh):
 
 def check_halo_fits(mesh, delta: float) -> None:
     """ValueError when the halo width ``δ + h`` is not smaller than the mesh."""
-    from ..core.mesh import longest_edge
-
     h = longest_edge(mesh)
     extent = float((mesh.p.max(axis=1) - mesh.p.min(axis=1)).max())
     if delta + h >= extent:
@@ -41,8 +43,6 @@ def check_halo_fits(mesh, delta: float) -> None:
 
 def halo_elements(mesh, owned, delta: float) -> np.ndarray:
     """Sorted ids of the owned elements and every element within ``δ + 2ρ`` (centroids)."""
-    from scipy.spatial import cKDTree
-
     c, rho = _centroid_radius(mesh)
     owned = np.asarray(owned, dtype=np.int64)
     tree = cKDTree(c[:, owned].T)
@@ -83,8 +83,6 @@ class Halo:
 
 def halo(mesh, owned, delta: float) -> Halo:
     """The submesh of ``owned`` elements plus their halo (see the module notes)."""
-    from skfem import MeshTet
-
     owned = np.unique(np.asarray(owned, dtype=np.int64))
     if owned.size == 0:
         raise ValueError("this rank owns no elements")

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.assembly import scalar_dofs
+
 __all__ = ["rcb_partition", "check_partition", "Layout", "layout"]
 
 
@@ -110,8 +112,6 @@ class Layout:
 
 def layout(basis, part, nranks: int) -> Layout:
     """Owners and the contiguous PETSc numbering of the dofs of ``basis`` for ``part``."""
-    from ..core.assembly import scalar_dofs
-
     edofs = scalar_dofs(basis)                              # (ne, nloc)
     ns = basis.N // 3
     part = check_partition(part, edofs.shape[0], nranks)

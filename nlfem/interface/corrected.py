@@ -84,105 +84,36 @@ Curved Γ: ``d`` is the exact signed distance of the interface object, ``n_g`` i
 normal at the closest point, ``V`` is then exact only to ``O(R²/ρ)`` (curvature
 radius ``ρ``); the default degree there is 1 (:func:`default_degree`), and the model
 needs ``2δ`` well below ``ρ`` (measured in ``docs/interfaces.md``).
+
+Where the pieces live
+---------------------
+The reconstruction (the space ``V``, the fits, ``[σ(Π u)]n`` and ``N(Π u)``) is
+:mod:`nlfem.reconstruction`, shared with the pointwise operator ``L*_c``
+(:func:`nlfem.pointwise.operators.evaluate_corrected`); both sit below this module,
+which re-exports their public names (``KAPPA``, ``DEGREE``, ``basis_values``, ...,
+``evaluate_corrected``).  Importing it registers ``variant="corrected"`` with
+:func:`nlfem.core.assembly.register_variant` (``import nlfem`` does).
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import scipy.sparse as sp
+from scipy.spatial import cKDTree
 
-from ..core.assembly import Quadrature, element_degree, mesh_data
-from ..core.model import LPS, coefficient_at_points, coefficient_per_element
+from ..core.assembly import Quadrature, assemble, element_degree, mesh_data, register_variant
+from ..core.model import LPS
+from ..pointwise.operators import evaluate_corrected
+from ..reconstruction import (DEGREE, KAPPA, basis_size, basis_values, fit_radius, gradient_maps,
+                              navier_of_fit, point_fit, traction_jump_matrix)
+from ..solve import local_stiffness
 from .forms import check_interface
 
 __all__ = ["KAPPA", "DEGREE", "corrected_matrix", "fit_radius", "corrected_nodes", "evaluate_corrected",
            "is_planar", "default_degree", "check_curvature",
            "navier_of_fit", "basis_values", "gradient_maps", "basis_size",
            "traction_jump_matrix", "check_band"]
-
-#: coefficient of the band-regularised traction term of the pointwise operator: (κ/δ) 1_{|d|<2δ}
-#: integrates to 1 across the band, i.e. it is the band average of the surface delta δ_Γ
-KAPPA = 0.25
-#: degree of the reconstruction space V on a plane (and of the pointwise operator);
-#: ``corrected_matrix(degree=None)`` uses :func:`default_degree` (1 on a curved Γ)
-DEGREE = 2
-
-_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
-
-
-def basis_size(degree: int) -> int:
-    """Scalar functions of V per component: 5 (degree 1) or 14 (degree 2)."""
-    return 5 if degree == 1 else 14
-
-
-def basis_values(xi, dp, R, degree: int) -> np.ndarray:
-    r"""Scalar basis of V at offsets ``xi = y − x`` (3, N) with ``dp = d_+(y)``: (nb, N).
-
-    Degree 1: ``1, ξ_j/R, d_+/R``.  Degree 2 adds ``ξ_iξ_j/R²`` (i ≤ j) and
-    ``d_+ ξ_j/R²`` (continuous piecewise quadratics kinked at Γ).
-    """
-    xi = np.asarray(xi, dtype=float) / R
-    dp = np.asarray(dp, dtype=float) / R
-    rows = [np.ones(xi.shape[1]), xi[0], xi[1], xi[2], dp]
-    if degree == 2:
-        rows += [xi[i] * xi[j] for i, j in _PAIRS] + [dp * xi[j] for j in range(3)]
-    return np.stack(rows)
-
-
-def gradient_maps(xi_p, n, R, degree: int):
-    r"""``(Bg, Ba)``: ``∇Πu_l(p⁻) = Bg c_l`` (3, nb) and ``a_l(p) = Ba c_l`` (nb,) at the foot ``p``.
-
-    ``xi_p = p − x`` is the offset of the closest point of Γ (where ``d_+ = 0``), so
-    ``∇Πu(p⁺) = ∇Πu(p⁻) + a ⊗ n``.
-    """
-    nb = basis_size(degree)
-    Bg = np.zeros((3, nb))
-    Ba = np.zeros(nb)
-    Bg[:, 1:4] = np.eye(3) / R
-    Ba[4] = 1.0 / R
-    if degree == 2:
-        z = np.asarray(xi_p, dtype=float) / R
-        for s_, (i, j) in enumerate(_PAIRS):
-            Bg[i, 5 + s_] += z[j] / R
-            Bg[j, 5 + s_] += z[i] / R
-        Ba[11:14] = z / R
-    return Bg, Ba
-
-
-def fit_radius(d, delta: float) -> np.ndarray:
-    """Radius ``R = max(2δ, |d| + δ)`` of the reconstruction ball at signed distance ``d``.
-
-    ``2δ`` is the reach of ``L``; beyond ``|d| = δ`` the ball is widened so that it
-    always reaches at least ``δ`` across a plane Γ (the kink coefficient stays
-    determined).  In the weak form a ball that still holds no vertex of one phase
-    (the convex side of a curved Γ on a coarse mesh) is widened by ``h`` up to 3 times.
-    """
-    return np.maximum(2.0 * delta, np.abs(np.asarray(d, dtype=float)) + delta)
-
-
-def traction_jump_matrix(n, R, lam_p, mu_p, lam_m, mu_m, xi_p=None, degree: int = 1):
-    r"""``S`` (3 × 3nb) with ``[σ(Πu)]n = S c`` at the foot point, ``c[nb l + f]`` per component.
-
-    With ``G = ∇Πu(p⁻)``, ``a`` from :func:`gradient_maps` (module docstring for the
-    formula of ``[σ]n``); degree 1: ``G_{lj} = c[5l+1+j]/R``, ``a_l = c[5l+4]/R``.
-    """
-    n = np.asarray(n, dtype=float)
-    Bg, Ba = gradient_maps(np.zeros(3) if xi_p is None else xi_p, n, R, degree)
-    nb = Bg.shape[1]
-    S = np.zeros((3, 3, nb))                        # [k, l, f]
-    I = np.eye(3)
-    nBg = n @ Bg
-    for k in range(3):
-        for l in range(3):
-            S[k, l] = ((lam_p - lam_m) * n[k] * Bg[l] + (mu_p - mu_m) * (I[l, k] * nBg + n[l] * Bg[k])
-                       + lam_p * n[k] * n[l] * Ba + mu_p * (I[l, k] + n[l] * n[k]) * Ba)
-    return S.reshape(3, 3 * nb)
-
-
-def _element_values(spec, mesh, cen, name):
-    arr = coefficient_per_element(spec, mesh.t.shape[1], name)
-    if arr is not None:
-        return np.asarray(arr, dtype=float)
-    return coefficient_at_points(spec, cen, name)
 
 
 def is_planar(interface) -> bool:
@@ -212,8 +143,6 @@ def check_curvature(interface, delta: float) -> None:
     loses to plain LPS (tutorial 5's sphere, radius 0.25: 6.9 % against 5.8 % at
     2δ = 0.44, equal at 2δ = 0.31, better below; ``docs/interfaces.md``).
     """
-    import warnings
-
     get = getattr(interface, "curvature_radius", None)
     rc = get() if callable(get) else None
     if rc is not None and np.isfinite(rc) and 2.0 * delta >= rc:
@@ -240,8 +169,6 @@ def corrected_nodes(mesh, interface, delta: float, d=None) -> np.ndarray:
 
 def _fits(mesh, interface, delta, nodes, d, degree):
     """Least-squares fits onto V for every vertex in ``nodes``: (neighbours, P, R, normal)."""
-    from scipy.spatial import cKDTree
-
     p = mesh.p
     tol = 1e-9 * mesh_data(mesh).h
     dp = np.maximum(d, 0.0)
@@ -275,46 +202,21 @@ def _fits(mesh, interface, delta, nodes, d, degree):
                 f"{np.array2string(p[:, g], precision=4)} (distance {d[g]:+.4g} to Γ) holds no "
                 f"mesh vertex on the {which} side; the mesh must extend at least "
                 f"{R[k] - abs(d[g]):.4g} beyond Γ on each side within {2 * delta:.4g} + h of Γ")
-        nb = basis_size(degree)
-        P = np.zeros((nb, J.size))
-        for deg in range(degree, 0, -1):     # quadratic where determined, else kinked affine
-            F = basis_values(p[:, J] - p[:, [g]], dp[J], R[k], deg).T
-            U, s, Vt = np.linalg.svd(F, full_matrices=False)
-            if s[-1] >= 1e-8 * s[0]:
-                P[:F.shape[1]] = (Vt.T / s) @ U.T           # pseudo-inverse
-                break
-        else:
+        # quadratic where the ball's vertices determine it, else kinked affine
+        P, deg, (s_min, s_max) = point_fit(p[:, J] - p[:, [g]], dp[J], R[k], degree)
+        if deg == 0:
             if outer:
-                out.append((J, np.zeros((basis_size(degree), J.size)), 0))
+                out.append((J, P, 0))
                 continue
             raise ValueError(
                 f"Γ is too close to the mesh boundary (or the mesh too coarse) for the one-sided "
                 f"fits: the vertices within R = {R[k]:.4g} of "
                 f"{np.array2string(p[:, g], precision=4)} (distance {d[g]:+.4g} to Γ) do not "
-                f"determine even the kinked affine fit (singular values {s[-1]:.1e}/{s[0]:.1e}); "
+                f"determine even the kinked affine fit (singular values {s_min:.1e}/{s_max:.1e}); "
                 f"the mesh must extend at least {R[k] - abs(d[g]):.4g} beyond Γ on each side, "
                 "with vertices off Γ and off a single plane")
         out.append((J, P, deg))
     return out, R, nrm
-
-
-def _side_materials(mesh, model, interface, nodes, d, nrm, R):
-    """λ±, μ± next to the closest point of every node in ``nodes`` (nearest element per side)."""
-    from scipy.spatial import cKDTree
-
-    cen = mesh.p[:, mesh.t].mean(axis=1)
-    lam = _element_values(model.lam, mesh, cen, "lam")
-    mu = _element_values(model.mu, mesh, cen, "mu")
-    side = np.asarray(interface.signed_distance(cen), dtype=float) >= 0.0
-    out = np.empty((nodes.size, 4))
-    for s_, col in ((True, 0), (False, 2)):
-        idx = np.flatnonzero(side == s_)
-        tree = cKDTree(cen[:, idx].T)
-        foot = mesh.p[:, nodes] - d[nodes] * nrm
-        _, j = tree.query(foot.T)
-        out[:, col] = lam[idx[j]]
-        out[:, col + 1] = mu[idx[j]]
-    return out                                            # λ₊, μ₊, λ₋, μ₋
 
 
 def check_band(basis, interface, delta: float, D) -> None:
@@ -381,8 +283,6 @@ def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", h
         ``M`` (N × N, non-zero only on the replaced rows): ``(K + M)[i] =
         K[i] (I − P^{(g)}) + K_loc[i] P^{(g)}``.
     """
-    from ..core.assembly import assemble
-
     if variant != "corrected":
         raise ValueError(f"corrected_matrix builds variant 'corrected', got {variant!r}")
     if not isinstance(model, LPS):
@@ -416,8 +316,6 @@ def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", h
         els = np.flatnonzero(dt < 3.0 * delta + 3.0 * md.h)
         K = assemble(basis, model, elements=els, quadrature=quadrature)
     if K_local is None:
-        from ..solve import local_stiffness
-
         K_local = local_stiffness(basis, model.lam, model.mu)
     KC = (sp.csr_matrix(K)[rows] - sp.csr_matrix(K_local)[rows]).tocoo()
     r, c, v = KC.row, KC.col, KC.data
@@ -450,84 +348,4 @@ def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", h
     return M
 
 
-# --------------------------------------------------------------------------- pointwise
-def navier_of_fit(C, n, R, plus: bool, lam, mu) -> np.ndarray:
-    r"""``N(Π u) = μ ΔΠu + (λ+μ) ∇ div Πu`` of a quadratic fit ``C (3, 14)`` on one side.
-
-    Hessians: ``ξ_iξ_j/R²`` gives ``(e_i e_jᵀ + e_j e_iᵀ)/R²``; on the + side
-    ``d_+ ξ_j/R²`` gives ``(n e_jᵀ + e_j nᵀ)/R²`` (plane Γ).
-    """
-    n = np.asarray(n, dtype=float)
-    H = np.zeros((3, 3, 3))                              # [component, a, b]
-    I = np.eye(3)
-    for l in range(3):
-        for s_, (i, j) in enumerate(_PAIRS):
-            H[l] += C[l, 5 + s_] * (np.outer(I[i], I[j]) + np.outer(I[j], I[i])) / R ** 2
-        if plus:
-            for j in range(3):
-                H[l] += C[l, 11 + j] * (np.outer(n, I[j]) + np.outer(I[j], n)) / R ** 2
-    lap = np.einsum("laa->l", H)
-    graddiv = np.einsum("mmk->k", H)
-    return mu * lap + (lam + mu) * graddiv
-
-
-def _ball_fit(u, x, d, interface, R, degree, orders=(24, 24, 24)):
-    """Continuous least-squares projection of ``u`` onto V over ``B_R(x)`` (ball split at Γ).
-
-    Returns the coefficients ``(3, nb)`` of :func:`basis_values` for every component.
-    """
-    from ..pointwise.quadrature import ball_rule, frame_from_normal
-
-    n = np.asarray(interface.n, dtype=float)
-    rule = ball_rule(np.array([d]), R, frame_from_normal(n), (0.0,), (False,), orders)
-    y = x[:, None] + rule.xi
-    dy = np.asarray(interface.signed_distance(y), dtype=float)
-    F = basis_values(rule.xi, np.maximum(dy, 0.0), R, degree)                      # (nb, N)
-    Gm = (F * rule.w) @ F.T
-    rhs = (F * rule.w) @ np.asarray(u(y), dtype=float).T                           # (nb, 3)
-    return np.linalg.solve(Gm, rhs).T
-
-
-def evaluate_corrected(u, x, model: LPS, interface, rtol: float = 1e-10, kappa: float = KAPPA,
-                       degree: int = DEGREE, max_level=None):
-    r"""``L*_c u`` at points ``x`` (3, M) for a plane interface (module docstring).
-
-    ``Π_x u`` is the continuous least-squares projection over ``B_R(x)`` (uniform
-    weight, ball split exactly at Γ), and ``L(u − Π_x u)(x) = L u(x) − L(Π_x u)(x)``
-    with both terms from :func:`nlfem.pointwise.evaluate` (one call for ``L u``, one
-    per point with ``|d| < 2δ`` for ``L(Π_x u)``).
-    """
-    from ..pointwise.operators import evaluate
-    from .geometry import Plane
-
-    if not isinstance(interface, Plane):
-        raise ValueError("Lstar_corrected needs interface=nlfem.Plane(...) (pointwise balls "
-                         "are split at planes only)")
-    if degree not in (1, 2):
-        raise ValueError(f"degree must be 1 or 2, got {degree!r}")
-    x = np.asarray(x, dtype=float)
-    delta = model.horizon
-    n = np.asarray(interface.n, dtype=float)
-    d = np.asarray(interface.signed_distance(x), dtype=float)
-    kw = dict(rtol=rtol, max_level=max_level)
-    Lu = evaluate(u, x, model, interface, operators=("L",), **kw)["L"]
-    out = Lu.copy()
-    for k in np.flatnonzero(np.abs(d) < 2.0 * delta):
-        xk = x[:, k]
-        R = float(fit_radius(d[k], delta))
-        C = _ball_fit(u, xk, d[k], interface, R, degree)
-
-        def pi(y, C=C, xk=xk, R=R):
-            dp = np.maximum(interface.signed_distance(y), 0.0)
-            return C @ basis_values(y - xk[:, None], dp, R, degree)
-
-        LPi = evaluate(pi, xk[:, None], model, interface, operators=("L",), **kw)["L"][:, 0]
-        eps = 1e-7 * delta
-        foot = (xk - d[k] * n)[:, None]
-        mats = [float(f(foot + sgn * eps * n[:, None])[0]) for sgn in (1, -1)
-                for f in (model.lam_at, model.mu_at)]
-        S = traction_jump_matrix(n, R, *mats, xi_p=-d[k] * n, degree=degree)
-        lam_x, mu_x = (mats[0], mats[1]) if d[k] >= 0 else (mats[2], mats[3])
-        Nvol = navier_of_fit(C, n, R, d[k] >= 0, lam_x, mu_x) if degree == 2 else 0.0
-        out[:, k] = Lu[:, k] - LPi + Nvol + (kappa / delta) * (S @ C.ravel())
-    return out
+register_variant("corrected", corrected_matrix, reuses_matrix=True)

@@ -416,13 +416,4 @@ def interface_load(basis, b, interface=None, halfwidth=None, delta: float | None
 
 for _name in VARIANTS[1:]:
     register_variant(_name, interface_matrix)
-
-
-def _corrected_form(basis, model, interface, **kw):
-    """``variant="corrected"``: :func:`nlfem.interface.corrected.corrected_matrix`."""
-    from .corrected import corrected_matrix
-
-    return corrected_matrix(basis, model, interface, **kw)
-
-
-register_variant("corrected", _corrected_form)
+# variant="corrected" registers itself (nlfem.interface.corrected, imported by nlfem)

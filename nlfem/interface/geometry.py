@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 __all__ = ["Plane", "LevelSet", "Sphere", "FacetInterface", "TriangleSet",
            "distance_to_facets", "point_triangle_distance"]
@@ -421,8 +422,6 @@ class TriangleSet:
     """
 
     def __init__(self, tri):
-        from scipy.spatial import cKDTree
-
         tri = np.asarray(tri, dtype=float)
         if tri.ndim != 3 or tri.shape[1:] != (3, 3):
             raise ValueError(f"triangles must have shape (n, 3, 3), got {tri.shape}")

@@ -2,8 +2,8 @@
 (:mod:`nlfem.pointwise.quadrature`) and the closed-form local limits
 (:mod:`nlfem.pointwise.elasticity`) that the paper's claims are checked against.
 """
-from .operators import (GAMMA, OPERATORS, dilatation, evaluate, interface_limits,
-                        nonlocal_gradient, psi)
+from .operators import (DOUBLE_LEVELS, GAMMA, OPERATORS, SINGLE_LEVELS, dilatation, evaluate,
+                        evaluate_corrected, interface_limits, nonlocal_gradient, psi)
 
-__all__ = ["OPERATORS", "evaluate", "nonlocal_gradient", "dilatation", "interface_limits",
-           "GAMMA", "psi"]
+__all__ = ["OPERATORS", "evaluate", "evaluate_corrected", "nonlocal_gradient", "dilatation",
+           "interface_limits", "GAMMA", "psi", "SINGLE_LEVELS", "DOUBLE_LEVELS"]

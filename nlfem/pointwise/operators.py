@@ -48,13 +48,15 @@ from .quadrature import (ball_counts, ball_rule, frame_from_normal, gradient_sum
 from .elasticity import as_points
 from ..interface.geometry import Plane
 from ..core.model import LPS
+from ..reconstruction import (DEGREE, KAPPA, basis_values, fit_radius, navier_of_fit,
+                              traction_jump_matrix, weighted_fit)
 
 __all__ = ["OPERATORS", "evaluate", "nonlocal_gradient", "dilatation", "interface_limits",
-           "GAMMA", "psi"]
+           "GAMMA", "psi", "evaluate_corrected"]
 
 OPERATORS = ("Ls", "Ld", "L", "L1", "L2", "LGamma", "Lstar")
 #: operators evaluated on request only (not in the default set): ``Lstar_corrected`` is the
-#: corrected interface operator of :mod:`nlfem.interface.corrected`
+#: corrected interface operator of :mod:`nlfem.interface.corrected` (:func:`evaluate_corrected`)
 EXTRA_OPERATORS = ("Lstar_corrected",)
 _NEEDS_NORMAL = ("L2", "LGamma", "Lstar_corrected")
 
@@ -340,7 +342,8 @@ def evaluate(u, x, model, interface=None, operators=OPERATORS, rtol: float = 1e-
         Any of ``"Ls", "Ld", "L", "L1", "L2", "LGamma", "Lstar"`` (module docstring
         gives the formulas: eqs. Ldel_s_2, Ldel_d_2/Ldel_d_3, L*decompose2,
         L*decompose3, L_Gamma, L*), or ``"Lstar_corrected"`` (the corrected
-        interface operator ``L*_c`` of :mod:`nlfem.interface.corrected`; not in the
+        interface operator ``L*_c`` of :mod:`nlfem.interface.corrected`,
+        :func:`evaluate_corrected`; not in the
         default set, needs ``interface``).
     rtol : float
         Target relative accuracy.  Quadrature orders are raised until two successive
@@ -378,8 +381,6 @@ def evaluate(u, x, model, interface=None, operators=OPERATORS, rtol: float = 1e-
     rtol = max(float(rtol), 1e-14)
     if "Lstar_corrected" in ops:
         # L*_c u = L(u − Π_x u) + κ/δ [σ(Π_x u)]n on |d| < 2δ (nlfem.interface.corrected)
-        from ..interface.corrected import evaluate_corrected
-
         rest = tuple(o for o in ops if o != "Lstar_corrected")
         res = evaluate(u, x, model, interface, rest, rtol, max_level=max_level,
                        full_output=True) if rest else ({}, {})
@@ -588,3 +589,84 @@ def interface_limits(grad_plus, grad_minus, lam_plus, mu_plus, lam_minus, mu_min
                    - ((J @ n) @ n) * n)                                # eq. L_sd1 as printed
         Lstar = k * sig_jump                                           # eq. limdL*2
     return {"Ls": Ls, "Ld": Ld, "L": Ls + Ld, "L1": L1, "L2": L2, "L_sd1": Lsd, "Lstar": Lstar}
+
+
+# --------------------------------------------------------------------------- corrected operator
+def _ball_fit(u, x, d, interface, R, degree, orders=(24, 24, 24)):
+    """Continuous least-squares projection of ``u`` onto V over ``B_R(x)`` (ball split at Γ).
+
+    Returns the coefficients ``(3, nb)`` of :func:`nlfem.reconstruction.basis_values`
+    for every component (:func:`nlfem.reconstruction.weighted_fit` on a ball rule).
+    """
+    n = np.asarray(interface.n, dtype=float)
+    rule = ball_rule(np.array([d]), R, frame_from_normal(n), (0.0,), (False,), orders)
+    y = x[:, None] + rule.xi
+    dy = np.asarray(interface.signed_distance(y), dtype=float)
+    return weighted_fit(rule.xi, np.maximum(dy, 0.0), rule.w, u(y), R, degree)
+
+
+def evaluate_corrected(u, x, model: LPS, interface, rtol: float = 1e-10, kappa: float = KAPPA,
+                       degree: int = DEGREE, max_level=None):
+    r"""``L*_c u`` at points ``x`` (3, M) for a plane interface (:mod:`nlfem.interface.corrected`).
+
+    ``L*_c u = L(u − Π_x u) + N_x(Π_x u) + (κ/δ)[σ(Π_x u)]n`` where ``|d(x)| < 2δ``,
+    ``L u`` elsewhere.  ``Π_x u`` is the continuous least-squares projection over
+    ``B_R(x)`` (``R`` from :func:`nlfem.reconstruction.fit_radius`; uniform weight,
+    ball split exactly at Γ) onto the kinked space of :mod:`nlfem.reconstruction`, and
+    ``L(u − Π_x u)(x) = L u(x) − L(Π_x u)(x)`` with both terms from :func:`evaluate`
+    (one call for ``L u``, one per point with ``|d| < 2δ`` for ``L(Π_x u)``).
+
+    Parameters
+    ----------
+    u : callable
+        Vectorised field, as for :func:`evaluate`.
+    x : array (3, M)
+        Evaluation points.
+    model : nlfem.LPS
+        Horizon and Lamé coefficients (floats or callables).
+    interface : nlfem.Plane
+        The interface (balls are split at planes only).
+    rtol, max_level
+        Accuracy of the :func:`evaluate` calls.
+    kappa : float
+        Coefficient of the band-regularised traction term (default
+        :data:`nlfem.reconstruction.KAPPA`).
+    degree : int
+        Degree of the reconstruction space (1 or 2, default
+        :data:`nlfem.reconstruction.DEGREE`).
+
+    Returns
+    -------
+    ndarray (3, M)
+    """
+    if not isinstance(interface, Plane):
+        raise ValueError("Lstar_corrected needs interface=nlfem.Plane(...) (pointwise balls "
+                         "are split at planes only)")
+    if degree not in (1, 2):
+        raise ValueError(f"degree must be 1 or 2, got {degree!r}")
+    x = np.asarray(x, dtype=float)
+    delta = model.horizon
+    n = np.asarray(interface.n, dtype=float)
+    d = np.asarray(interface.signed_distance(x), dtype=float)
+    kw = dict(rtol=rtol, max_level=max_level)
+    Lu = evaluate(u, x, model, interface, operators=("L",), **kw)["L"]
+    out = Lu.copy()
+    for k in np.flatnonzero(np.abs(d) < 2.0 * delta):
+        xk = x[:, k]
+        R = float(fit_radius(d[k], delta))
+        C = _ball_fit(u, xk, d[k], interface, R, degree)
+
+        def pi(y, C=C, xk=xk, R=R):
+            dp = np.maximum(interface.signed_distance(y), 0.0)
+            return C @ basis_values(y - xk[:, None], dp, R, degree)
+
+        LPi = evaluate(pi, xk[:, None], model, interface, operators=("L",), **kw)["L"][:, 0]
+        eps = 1e-7 * delta
+        foot = (xk - d[k] * n)[:, None]
+        mats = [float(f(foot + sgn * eps * n[:, None])[0]) for sgn in (1, -1)
+                for f in (model.lam_at, model.mu_at)]
+        S = traction_jump_matrix(n, R, *mats, xi_p=-d[k] * n, degree=degree)
+        lam_x, mu_x = (mats[0], mats[1]) if d[k] >= 0 else (mats[2], mats[3])
+        Nvol = navier_of_fit(C, n, R, d[k] >= 0, lam_x, mu_x) if degree == 2 else 0.0
+        out[:, k] = Lu[:, k] - LPi + Nvol + (kappa / delta) * (S @ C.ravel())
+    return out

@@ -1,0 +1,265 @@
+"""Old public paths keep working with a DeprecationWarning, and every spelling the docs use resolves.
+
+The old module paths are those of the flat layout (``git log`` shows the renames
+``nlfem/{ => app}/scene.py``, ...); :data:`nlfem._compat.MOVED` is the table.
+"""
+from __future__ import annotations
+
+import ast
+import importlib
+import pathlib
+import re
+import subprocess
+import sys
+import warnings
+
+import pytest
+
+import nlfem
+from nlfem._compat import MOVED
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+#: the renames of the restructure (a6acfa6), written out here so that the table cannot drift
+EXPECTED = {
+    "nlfem.cli": "nlfem.app.cli", "nlfem.io": "nlfem.app.io", "nlfem.meshes": "nlfem.app.meshes",
+    "nlfem.scene": "nlfem.app.scene", "nlfem.study": "nlfem.app.study",
+    "nlfem.assembly": "nlfem.core.assembly", "nlfem.factors": "nlfem.core.factors",
+    "nlfem.materials": "nlfem.core.materials", "nlfem.neighbours": "nlfem.core.mesh",
+    "nlfem.model": "nlfem.core.model", "nlfem.quadrature": "nlfem.core.quadrature",
+    "nlfem.geometry": "nlfem.interface.geometry", "nlfem.elasticity": "nlfem.pointwise.elasticity",
+}
+
+
+def test_table_covers_the_renames():
+    assert MOVED == EXPECTED
+
+
+@pytest.fixture
+def fresh(monkeypatch):
+    """Forget every old path (sys.modules entry and attribute of nlfem) for the test's duration."""
+    for old in MOVED:
+        monkeypatch.delitem(sys.modules, old, raising=False)
+        monkeypatch.delitem(vars(nlfem), old.rpartition(".")[2], raising=False)
+    return monkeypatch
+
+
+def _a_public_name(module) -> str:
+    names = getattr(module, "__all__", None) or [n for n in vars(module) if not n.startswith("_")]
+    return names[0]
+
+
+def _one_warning(record, new: str):
+    dep = [w for w in record if issubclass(w.category, DeprecationWarning)]
+    assert len(dep) == 1, [str(w.message) for w in record]
+    assert new in str(dep[0].message) and "deprecated" in str(dep[0].message)
+    return dep[0]
+
+
+@pytest.mark.parametrize("old,new", sorted(MOVED.items()))
+def test_import_statement(fresh, old, new):
+    """``import nlfem.geometry`` and ``import nlfem.geometry as g``."""
+    target = importlib.import_module(new)
+    ns: dict = {}
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        exec(f"import {old} as alias\nimport {old}\nroot = {old}", ns)
+    assert ns["alias"] is target and ns["root"] is target
+    _one_warning(rec, new)                          # once: then it is in sys.modules
+    assert sys.modules[old] is target
+    assert target.__name__ == new and target.__spec__.name == new    # the new module, untouched
+
+
+@pytest.mark.parametrize("old,new", sorted(MOVED.items()))
+def test_from_import(fresh, old, new):
+    """``from nlfem.geometry import Sphere`` yields the very object of the new path."""
+    target = importlib.import_module(new)
+    name = _a_public_name(target)
+    ns: dict = {}
+    with pytest.warns(DeprecationWarning, match=re.escape(new)):
+        exec(f"from {old} import {name}", ns)
+    assert ns[name] is getattr(target, name)
+
+
+@pytest.mark.parametrize("old,new", sorted(MOVED.items()))
+def test_attribute_of_the_package(fresh, old, new):
+    """``nlfem.geometry.Sphere`` after ``import nlfem``, and ``from nlfem import geometry``."""
+    target = importlib.import_module(new)
+    short = old.rpartition(".")[2]
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        got = getattr(nlfem, short)
+    w = _one_warning(rec, new)
+    assert got is target
+    assert w.filename == __file__                   # attributed to the caller, not to nlfem
+    ns: dict = {}
+    with pytest.warns(DeprecationWarning, match=re.escape(new)):
+        exec(f"from nlfem import {short}", ns)
+    assert ns[short] is target
+
+
+@pytest.mark.parametrize("old,new", sorted(MOVED.items()))
+def test_import_module(fresh, old, new):
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        got = importlib.import_module(old)
+    w = _one_warning(rec, new)
+    assert got is importlib.import_module(new)
+    assert w.filename == __file__
+
+
+def test_geometry_sphere_of_the_earlier_docs(fresh):
+    """The spelling that broke a user script: ``nlfem.geometry.Sphere(...)``."""
+    from nlfem.interface.geometry import Sphere
+    with pytest.warns(DeprecationWarning, match=r"nlfem\.interface\.geometry"):
+        s = nlfem.geometry.Sphere((0.5, 0.5, 0.5), 0.25)
+    assert isinstance(s, Sphere)
+    assert nlfem.Sphere is Sphere
+
+
+def test_top_level_geometry_names():
+    from nlfem.interface import geometry
+    for name in ("Plane", "Sphere", "LevelSet", "FacetInterface"):
+        assert getattr(nlfem, name) is getattr(geometry, name)
+        assert name in nlfem.__all__
+
+
+def test_current_paths_do_not_warn():
+    code = ("import warnings; warnings.simplefilter('error')\n"
+            "import nlfem, nlfem.interface, nlfem.pointwise, nlfem.interface.geometry\n"
+            "import nlfem.app.scene, nlfem.core.mesh, nlfem.pointwise.elasticity\n"
+            "from nlfem.interface import outer_basis_matrix\n"
+            "from nlfem.pointwise import SINGLE_LEVELS, DOUBLE_LEVELS, evaluate_corrected\n"
+            "from nlfem.interface.corrected import evaluate_corrected as e, KAPPA, basis_values\n"
+            "import nlfem.reconstruction as r\n"
+            "assert e is evaluate_corrected and KAPPA == r.KAPPA and basis_values is r.basis_values\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+
+
+def test_unknown_attribute_still_raises():
+    with pytest.raises(AttributeError, match="no attribute 'no_such_module'"):
+        nlfem.no_such_module
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module("nlfem.no_such_module")
+
+
+def test_warning_shows_in_a_user_script(tmp_path):
+    """Under the default filters a DeprecationWarning shows only when attributed to ``__main__``:
+    each spelling's warning names the script's own line."""
+    script = tmp_path / "old_script.py"
+    script.write_text("import nlfem\n"
+                      "s = nlfem.geometry.Sphere((0, 0, 0), 1.0)\n"
+                      "import nlfem.scene\n"
+                      "from nlfem.neighbours import check_mesh\n"
+                      "from nlfem import study\n"
+                      "print(type(s).__module__)\n")
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "nlfem.interface.geometry"
+    for line, new in ((2, "nlfem.interface.geometry"), (3, "nlfem.app.scene"),
+                      (4, "nlfem.core.mesh"), (5, "nlfem.app.study")):
+        assert f"{script}:{line}: DeprecationWarning" in r.stderr, r.stderr
+        assert new in r.stderr
+
+
+# --------------------------------------------------------------------------- the docs' spellings
+DOC_FILES = sorted([*ROOT.glob("docs/**/*.md"), ROOT / "README.md",
+                    *(p for p in ROOT.glob("examples/**/*") if p.is_file()
+                      and p.suffix in (".py", ".md", ".toml"))])
+DOTTED = re.compile(r"(?<![\w.])nlfem(?:\.[A-Za-z_]\w*)+")
+FROM_IMPORT = re.compile(r"from\s+(nlfem(?:\.\w+)*)\s+import\s+(\([^)]*\)|[^\n]+)")
+
+
+def doc_spellings(text: str) -> set[str]:
+    """Dotted ``nlfem.…`` names and the names of ``from nlfem… import a, b as c`` in ``text``."""
+    found = set(DOTTED.findall(text))
+    for base, names in FROM_IMPORT.findall(text):
+        names = names.split("#")[0].strip("()\\ \t")
+        for part in names.split(","):
+            name = part.strip().strip("()\\` ").split(" as ")[0].strip()
+            if re.fullmatch(r"[A-Za-z_]\w*", name):
+                found.add(f"{base}.{name}")
+            elif name not in ("", "*"):
+                raise AssertionError(f"cannot read the import {base!r}: {part!r}")
+    return found
+
+
+def resolve(dotted: str):
+    """The object a dotted name denotes: the longest importable module prefix, then attributes."""
+    parts = dotted.split(".")
+    for k in range(len(parts), 0, -1):
+        name = ".".join(parts[:k])
+        try:
+            obj = importlib.import_module(name)
+        except ModuleNotFoundError as e:
+            if e.name is not None and not name.startswith(e.name):
+                raise                                   # a dependency is missing, not the name
+            continue
+        for attr in parts[k:]:
+            obj = getattr(obj, attr)
+        return obj
+    raise ModuleNotFoundError(dotted)
+
+
+def test_doc_spelling_reader():
+    text = ("see `nlfem.solve.layer_dofs`, nlfem.Plane; not mynlfem.x\n"
+            "```python\nfrom nlfem.app.study import (make_basis,\n    run as r)\n"
+            "from nlfem import lame_from_young  # comment\nimport nlfem.app.io\n```\n")
+    assert doc_spellings(text) == {"nlfem.solve.layer_dofs", "nlfem.Plane", "nlfem.app.study",
+                                   "nlfem.app.study.make_basis", "nlfem.app.study.run",
+                                   "nlfem.lame_from_young", "nlfem.app.io"}
+    assert resolve("nlfem.solve.layer_dofs") is importlib.import_module("nlfem.solve").layer_dofs
+    with pytest.raises(AttributeError):
+        resolve("nlfem.solve.no_such_function")
+
+
+def test_every_spelling_the_docs_use_resolves():
+    """Every ``nlfem.…`` name of docs/, README.md and examples/ denotes an object; an old path
+    (if a page still shows one) must resolve through the alias to the object of its new path."""
+    spellings: dict[str, set] = {}
+    for f in DOC_FILES:
+        for name in doc_spellings(f.read_text(encoding="utf-8")):
+            spellings.setdefault(name, set()).add(str(f.relative_to(ROOT)))
+    assert len(spellings) > 100, "the reader found too few names"
+    bad = []
+    for name, where in sorted(spellings.items()):
+        with warnings.catch_warnings(record=True) as rec:
+            warnings.simplefilter("always")
+            try:
+                obj = resolve(name)
+            except (ImportError, AttributeError) as e:
+                bad.append(f"{name} ({', '.join(sorted(where))}): {type(e).__name__}: {e}")
+                continue
+        dep = [w for w in rec if issubclass(w.category, DeprecationWarning)]
+        old = next((o for o in MOVED if name == o or name.startswith(o + ".")), None)
+        if old is not None:
+            assert obj is resolve(MOVED[old] + name[len(old):]), name
+        else:
+            assert not dep, f"{name}: {[str(w.message) for w in dep]}"
+    assert not bad, "names in the docs that do not resolve:\n" + "\n".join(bad)
+
+
+def test_example_imports_parse():
+    """The examples' import statements (parsed, not regex-read) are among the checked names."""
+    for f in ROOT.glob("examples/*.py"):
+        tree = ast.parse(f.read_text(encoding="utf-8"))
+        text_names = doc_spellings(f.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("nlfem"):
+                for a in node.names:
+                    assert f"{node.module}.{a.name}" in text_names, (f.name, a.name)
+
+
+def test_docs_show_old_paths_only_beside_the_new_ones():
+    """An old path may appear in the docs only on a line that also names its new path (a
+    migration note such as ``nlfem.geometry → nlfem.interface.geometry``), never alone as
+    the spelling to use (the earlier docs' ``geometry.Sphere(...)`` broke a user script)."""
+    stale = []
+    for f in DOC_FILES:
+        for k, line in enumerate(f.read_text(encoding="utf-8").splitlines(), 1):
+            for name in doc_spellings(line):
+                old = next((o for o in MOVED if name == o or name.startswith(o + ".")), None)
+                if old is not None and MOVED[old] not in line:
+                    stale.append(f"{f.relative_to(ROOT)}:{k}: {name} (now {MOVED[old]})")
+    assert not stale, "docs teach a deprecated path:\n" + "\n".join(stale)
