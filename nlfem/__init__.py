@@ -27,8 +27,8 @@ __all__ = ["LPS", "Plane", "Sphere", "LevelSet", "FacetInterface", "assemble", "
            "ball_volume", "lame_from_young", "Quadrature", "Interface", "Surface", "Options"]
 __version__ = "0.1.0"
 
-_SUBMODULES = {"core", "interface", "pointwise", "coupling", "solve", "manufactured", "app",
-               "distributed", "reconstruction"}
+_SUBMODULES = {"core", "interface", "pointwise", "coupling", "solve", "solvers", "loads",
+               "surface", "manufactured", "app", "distributed", "reconstruction"}
 
 _compat.install()       # `import nlfem.geometry` and the other old paths: warn, then the new module
 
