@@ -15,10 +15,11 @@ from pathlib import Path
 
 MODULES = ["nlfem",
            "nlfem.core.model", "nlfem.core.materials", "nlfem.core.quadrature", "nlfem.core.mesh",
-           "nlfem.core.threads", "nlfem.core.assembly", "nlfem.core.factors",
-           "nlfem.interface.geometry", "nlfem.interface.forms",
+           "nlfem.core.threads", "nlfem.core.options", "nlfem.core.assembly", "nlfem.core.factors",
+           "nlfem.interface.geometry", "nlfem.interface.forms", "nlfem.interface.corrected",
+           "nlfem.reconstruction", "nlfem.surface",
            "nlfem.pointwise.operators", "nlfem.pointwise.elasticity",
-           "nlfem.solve", "nlfem.manufactured",
+           "nlfem.loads", "nlfem.solve", "nlfem.solvers", "nlfem.manufactured",
            "nlfem.app.scene", "nlfem.app.meshes", "nlfem.app.io", "nlfem.app.study", "nlfem.app.cli"]
 LIST_SECTIONS = {"Parameters", "Returns", "Raises", "Attributes", "Yields", "Other Parameters"}
 

@@ -25,7 +25,7 @@ from .coupling import near  # also registers region= with assemble
 
 __all__ = ["LPS", "Plane", "Sphere", "LevelSet", "FacetInterface", "assemble", "near",
            "ball_volume", "lame_from_young", "Quadrature", "Interface", "Surface", "Options"]
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 _SUBMODULES = {"core", "interface", "pointwise", "coupling", "solve", "solvers", "loads",
                "surface", "manufactured", "app", "distributed", "reconstruction"}
