@@ -20,13 +20,15 @@ A scene is a TOML file (or the equivalent Python dict) with these tables::
     # delta = 0.25                              # or an absolute δ
 
     [model]
-    variant = "plain"                           # plain LPS, or an interface variant (alali-gunzburger)
+    variant = "plain"                           # plain LPS, or an interface variant (corrected, alali-gunzburger)
+    surface = "none"                            # free-surface model: none (the paper's) | corrected | ...
     # region = { near_interface = 0.3 }         # coupling: nonlocal only there (or "2delta");
     #   { subdomains = ["inclusion"] } | { box = [x0, y0, z0, x1, y1, z1] }; local FE elsewhere
 
     [constraints]                               # the volume-constraint layer
     layer = 2.0                                 # width in units of δ
-    where = "boundary"                          # or a list of box faces ["xmin", "xmax"]
+    where = "boundary"                          # or boundary names ["xmin", "clamp"] (box
+                                                #   faces, mesh.boundaries, Gmsh surfaces)
     # subdomain = "clamp"                       # or a volume physical group
     value = "exact"                             # exact | zero | [gx, gy, gz] | {xmax = [..]}
 
@@ -34,12 +36,19 @@ A scene is a TOML file (or the equivalent Python dict) with these tables::
     solution = "cubic"                          # manufactured: affine | quadratic | cubic
     # body_force = [0.0, 0.0, -1.0]             # or a constant body force
 
+    # [[load.traction]]                         # surface loads (not with load.solution):
+    # on = "xmax"                               #   a boundary name or a list of names
+    # value = [0.1, 0.0, 0.0]                   #   traction t (force per area)
+    # [[load.pressure]]
+    # on = ["ymax", "zmax"]
+    # value = 0.05                              #   pressure p: t = -p n
+
     [quadrature]
     strategy = "rays"                           # rays (accurate) | indicator (cheap)
     options = {}                                # passed to nlfem.assemble
 
     [solver]
-    method = "auto"
+    method = "auto"                             # auto | direct | cg | gmres | nlfem.solvers.register(...)
 
     [output]
     directory = "."                             # relative to the working directory
@@ -62,8 +71,11 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from ..core.assembly import surfaces
+from ..solvers import methods as solver_methods
+
 __all__ = ["Scene", "MeshSpec", "Material", "Horizon", "ModelSpec", "Constraints", "Load",
-           "QuadratureSpec", "SolverSpec", "OutputSpec", "SceneError", "ManufacturedSolution",
+           "SurfaceLoad", "QuadratureSpec", "SolverSpec", "OutputSpec", "SceneError", "ManufacturedSolution",
            "MANUFACTURED", "GENERATORS", "load_scene", "parse_scene", "apply_overrides",
            "scene_to_dict"]
 
@@ -140,7 +152,6 @@ GENERATORS: dict[str, dict[str, str]] = {
 ELEMENTS = ("P1", "P2")
 VARIANTS = ("plain",)
 STRATEGIES = ("rays", "indicator")
-SOLVERS = ("auto", "direct", "cg", "gmres")
 MAX_LAYER = 10.0     # constraints.layer (units of δ): wider layers only inflate the padded mesh
 FORMATS = ("vtu", "xdmf")
 FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
@@ -201,6 +212,8 @@ class ModelSpec:
     """The nonlocal model: ``variant`` "plain" is the LPS operator of eqs. Ldel_s_2, Ldel_d_2."""
 
     variant: str = "plain"
+    #: the free-surface model (``nlfem.assemble(surface=)``): "none" is the paper's model
+    surface: str = "none"
     #: where the nonlocal model is used (:mod:`nlfem.coupling`): None (everywhere),
     #: ("near_interface", r) with r a length or "<k>delta", ("subdomains", names), ("box", 6 numbers)
     region: tuple | None = None
@@ -211,10 +224,14 @@ class Constraints:
     """The volume-constraint layer and its data.
 
     ``where`` is "boundary" (a layer of width ``layer · δ`` around the whole
-    mesh boundary) or a tuple of bounding-box faces (the rest of the boundary
-    is a free surface); ``subdomain`` instead constrains every dof of a named
-    subdomain.  ``value`` is "exact", "zero", a 3-tuple, or a tuple of
-    ``(face, 3-tuple)`` pairs.
+    mesh boundary) or a tuple of boundary names — bounding-box faces
+    (:data:`FACES`), keys of ``mesh.boundaries`` such as Gmsh physical surfaces;
+    one layer per name, the rest of the boundary is a free surface.  The names
+    are checked against the mesh when the problem is set up
+    (:func:`nlfem.app.setup.constrained_dofs`).  ``subdomain`` instead
+    constrains every dof of a named subdomain.  ``value`` is "exact", "zero", a
+    3-tuple, or a tuple of ``(name, 3-tuple)`` pairs (one value per name of
+    ``where``; names left out are held at zero).
     """
 
     layer: float = 2.0
@@ -224,16 +241,45 @@ class Constraints:
 
 
 @dataclass(frozen=True)
+class SurfaceLoad:
+    """A traction or a pressure on named boundaries (``[[load.traction]]``, ``[[load.pressure]]``).
+
+    ``kind`` is "traction" (``value`` a 3-tuple t, force per area) or "pressure"
+    (``value`` a float p, the traction ``t = −p n`` with n the outward normal);
+    ``on`` a tuple of boundary names (:func:`nlfem.loads.boundary_names`), the
+    load acting on their union.  Assembled by :func:`nlfem.loads.traction_load`
+    and :func:`nlfem.loads.pressure_load`.
+    """
+
+    kind: str
+    on: tuple
+    value: Any
+
+
+@dataclass(frozen=True)
 class Load:
-    """The body force: a manufactured ``solution`` (b = −N u) or a constant ``body_force``."""
+    """The loads: a body force and surface loads.
+
+    The body force is a manufactured ``solution`` (b = −N u) or a constant
+    ``body_force`` (or none); ``traction`` and ``pressure`` are tuples of
+    :class:`SurfaceLoad`, summed with the body force.  Surface loads cannot be
+    combined with a manufactured solution (its loads are fixed by u).
+    """
 
     solution: str | None = None
     body_force: tuple | None = None
+    traction: tuple = ()
+    pressure: tuple = ()
 
     @property
     def manufactured(self) -> ManufacturedSolution | None:
         """The manufactured solution, if any."""
         return MANUFACTURED[self.solution] if self.solution else None
+
+    @property
+    def surface(self) -> tuple:
+        """All surface loads: the tractions, then the pressures (:class:`SurfaceLoad`)."""
+        return tuple(self.traction) + tuple(self.pressure)
 
 
 @dataclass(frozen=True)
@@ -246,7 +292,7 @@ class QuadratureSpec:
 
 @dataclass(frozen=True)
 class SolverSpec:
-    """The linear solver: ``method`` as understood by :func:`nlfem.solve.solve`."""
+    """The linear solver: ``method``, a strategy registered in :mod:`nlfem.solvers`."""
 
     method: str = "auto"
 
@@ -485,10 +531,16 @@ def available_variants() -> tuple:
 
 def _parse_model(tbl: dict) -> ModelSpec:
     w = "model"
-    _no_extra(tbl, ("variant", "region"), w)
+    _no_extra(tbl, ("variant", "surface", "region"), w)
     allowed = available_variants()
     return ModelSpec(variant=_string(tbl, "variant", w, allowed, default="plain"),
+                     surface=_string(tbl, "surface", w, available_surfaces(), default="none"),
                      region=_parse_region(tbl["region"]) if "region" in tbl else None)
+
+
+def available_surfaces() -> tuple:
+    """Free-surface models this installation can assemble (``"none"`` first)."""
+    return surfaces()
 
 
 REGION_KINDS = ("near_interface", "subdomains", "box")
@@ -527,17 +579,62 @@ def _parse_region(v) -> tuple:
     return (kind, tuple(float(x) for x in val))
 
 
+SURFACE_LOADS = ("traction", "pressure")
+NAMES_HINT = "boundary names: box faces xmin .. zmax, mesh.boundaries / Gmsh physical surfaces"
+
+
+def _names(v, f: str) -> tuple:
+    """A boundary name or a non-empty list of names, as a tuple without repeats."""
+    if isinstance(v, str):
+        v = [v]
+    if (not isinstance(v, list) or not v
+            or not all(isinstance(n, str) and n.strip() for n in v)):
+        raise _fail(f, v, f"expected a boundary name or a non-empty list of names ({NAMES_HINT})",
+                    "wrong type")
+    return tuple(dict.fromkeys(v))
+
+
+def _parse_surface_loads(tbl: dict, kind: str) -> tuple:
+    """``[[load.traction]]`` / ``[[load.pressure]]``: a tuple of :class:`SurfaceLoad`."""
+    f = f"load.{kind}"
+    items = tbl.get(kind, [])
+    what = "[tx, ty, tz]" if kind == "traction" else "p"
+    if not isinstance(items, list) or not all(isinstance(i, Mapping) for i in items):
+        raise _fail(f, items, f"expected an array of tables [[{f}]], each with on = a boundary "
+                    f"name (or a list) and value = {what}", "wrong type")
+    out = []
+    for k, item in enumerate(items):
+        w = f"{f}[{k}]"
+        _no_extra(item, ("on", "value"), w)
+        for key in ("on", "value"):
+            if key not in item:
+                raise SceneError(f"{w}.{key}: missing required key (each [[{f}]] needs on = "
+                                 f"a boundary name and value = {what})")
+        on = _names(item["on"], f"{w}.on")
+        if kind == "traction":
+            value = _vector3(item["value"], f"{w}.value")
+        else:
+            value = _number(item, "value", w)
+        out.append(SurfaceLoad(kind=kind, on=on, value=value))
+    return tuple(out)
+
+
 def _parse_load(tbl: dict) -> Load:
     w = "load"
-    _no_extra(tbl, ("solution", "body_force"), w)
+    _no_extra(tbl, ("solution", "body_force") + SURFACE_LOADS, w)
     if "solution" in tbl and "body_force" in tbl:
         raise SceneError("load: give either load.solution (a manufactured solution) or "
                          "load.body_force (a constant vector), not both")
+    surface = {kind: _parse_surface_loads(tbl, kind) for kind in SURFACE_LOADS}
     if "solution" in tbl:
+        given = [k for k in SURFACE_LOADS if surface[k]]
+        if given:
+            raise SceneError(f"load.{given[0]}: surface loads cannot be combined with the "
+                             "manufactured solution load.solution (it fixes the loads); use "
+                             "load.body_force or no body force with them")
         return Load(solution=_string(tbl, "solution", w, tuple(MANUFACTURED)))
-    if "body_force" in tbl:
-        return Load(body_force=_vector3(tbl["body_force"], "load.body_force"))
-    return Load()
+    body = _vector3(tbl["body_force"], "load.body_force") if "body_force" in tbl else None
+    return Load(body_force=body, **surface)
 
 
 def _parse_constraints(tbl: dict, load: Load) -> Constraints:
@@ -554,24 +651,22 @@ def _parse_constraints(tbl: dict, load: Load) -> Constraints:
     if isinstance(where, str):
         if where != "boundary":
             raise _fail("constraints.where", where,
-                        f"allowed: 'boundary' or a list of faces from {', '.join(FACES)}")
+                        f"allowed: 'boundary' or a list of {NAMES_HINT} (e.g. ['xmin'])")
     elif isinstance(where, list):
-        bad = [f for f in where if f not in FACES]
-        if not where or bad:
+        if not where or not all(isinstance(n, str) and n.strip() for n in where):
             raise _fail("constraints.where", where,
-                        f"expected a non-empty list of faces from {', '.join(FACES)}")
+                        f"expected a non-empty list of {NAMES_HINT}")
         where = tuple(dict.fromkeys(where))
     else:
         raise _fail("constraints.where", where,
-                    f"expected 'boundary' or a list of faces from {', '.join(FACES)}",
-                    "wrong type")
+                    f"expected 'boundary' or a list of {NAMES_HINT}", "wrong type")
     subdomain = _string(tbl, "subdomain", w)
     default = "exact" if load.solution else "zero"
     value = tbl.get("value", default)
     if isinstance(value, str):
         if value not in ("exact", "zero"):
             raise _fail("constraints.value", value,
-                        "allowed: 'exact', 'zero', [gx, gy, gz] or a table {face = [gx, gy, gz]}")
+                        "allowed: 'exact', 'zero', [gx, gy, gz] or a table {name = [gx, gy, gz]}")
         if value == "exact" and not load.solution:
             raise SceneError("constraints.value: 'exact' needs a manufactured solution "
                              "(load.solution); use 'zero' or a vector instead")
@@ -579,18 +674,21 @@ def _parse_constraints(tbl: dict, load: Load) -> Constraints:
         value = _vector3(value, "constraints.value")
     elif isinstance(value, Mapping):
         if not isinstance(where, tuple):
-            raise SceneError("constraints.value: a table of face values needs "
-                             "constraints.where to be a list of faces")
+            raise SceneError("constraints.value: a table of values per boundary name needs "
+                             "constraints.where to be a list of boundary names")
+        if not value:
+            raise SceneError("constraints.value: empty table; give {name = [gx, gy, gz]} for "
+                             f"names in constraints.where ({', '.join(where)})")
         items = []
-        for face, vec in value.items():
-            if face not in where:
-                raise _fail(f"constraints.value.{face}", face,
-                            f"faces in constraints.where: {', '.join(where)}", "unknown face")
-            items.append((face, _vector3(vec, f"constraints.value.{face}")))
+        for name, vec in value.items():
+            if name not in where:
+                raise _fail(f"constraints.value.{name}", name,
+                            f"names in constraints.where: {', '.join(where)}", "unknown name")
+            items.append((name, _vector3(vec, f"constraints.value.{name}")))
         value = tuple(items)
     else:
         raise _fail("constraints.value", value,
-                    "expected 'exact', 'zero', [gx, gy, gz] or a table {face = [gx, gy, gz]}",
+                    "expected 'exact', 'zero', [gx, gy, gz] or a table {name = [gx, gy, gz]}",
                     "wrong type")
     return Constraints(layer=layer, where=where, subdomain=subdomain, value=value)
 
@@ -615,6 +713,11 @@ def _strategies() -> tuple:
         return STRATEGIES
 
 
+#: keys of ``[quadrature] options``: the fields of nlfem.Quadrature and of nlfem.Options
+QUADRATURE_OPTIONS = ("outer_order", "directions", "radial_points", "threads", "chunk",
+                      "group_size")
+
+
 def _parse_quadrature(tbl: dict) -> QuadratureSpec:
     w = "quadrature"
     _no_extra(tbl, ("strategy", "options"), w)
@@ -628,6 +731,9 @@ def _parse_quadrature(tbl: dict) -> QuadratureSpec:
         if k in reserved:
             raise SceneError(f"quadrature.options.{k}: set by nlfem itself; not allowed "
                              "as an option")
+        if k not in QUADRATURE_OPTIONS:
+            raise SceneError(f"quadrature.options.{k}: unknown option; allowed: "
+                             f"{', '.join(QUADRATURE_OPTIONS)}")
     items = tuple(sorted((k, _option_value(v, f"quadrature.options.{k}"))
                          for k, v in opts.items()))
     return QuadratureSpec(strategy=strategy, options=items)
@@ -676,6 +782,9 @@ def parse_scene(data: Mapping, base_dir=None, source=None) -> Scene:
     """
     if not isinstance(data, Mapping):
         raise SceneError(f"scene: expected a table of tables, got {type(data).__name__}")
+    if "loads" in data:
+        raise SceneError("loads: unknown table; surface loads belong to the [load] table: write "
+                         "[[load.traction]] or [[load.pressure]] (with on = and value =)")
     extra = [k for k in data if k not in TABLES]
     if extra:
         raise SceneError(f"{extra[0]}: unknown table or key; allowed: {', '.join(TABLES)}")
@@ -693,7 +802,8 @@ def parse_scene(data: Mapping, base_dir=None, source=None) -> Scene:
     quadrature = _parse_quadrature(_table(data, "quadrature", ""))
     solver_tbl = _table(data, "solver", "")
     _no_extra(solver_tbl, ("method",), "solver")
-    solver = SolverSpec(method=_string(solver_tbl, "method", "solver", SOLVERS, default="auto"))
+    solver = SolverSpec(method=_string(solver_tbl, "method", "solver",
+                                       solver_methods(aliases=True), default="auto"))
     output = _parse_output(_table(data, "output", ""), stem)
     scene = Scene(mesh=mesh, materials=materials, horizon=horizon, model=model,
                   constraints=constraints, load=load, quadrature=quadrature, solver=solver,
@@ -767,7 +877,7 @@ def scene_to_dict(scene: Scene) -> dict:
                  **{k: list(v) if isinstance(v, tuple) else v for k, v in scene.mesh.params}},
         "materials": {m.name: {"lam": m.lam, "mu": m.mu} for m in scene.materials},
         "horizon": {"delta": scene.horizon.delta, "delta_over_h": scene.horizon.delta_over_h},
-        "model": {"variant": scene.model.variant, "region": None if scene.model.region is None
+        "model": {"variant": scene.model.variant, "surface": scene.model.surface, "region": None if scene.model.region is None
                   else {scene.model.region[0]: list(scene.model.region[1])
                         if isinstance(scene.model.region[1], tuple) else scene.model.region[1]}},
         "constraints": {"layer": c.layer, "where": list(c.where) if isinstance(c.where, tuple)
@@ -775,7 +885,11 @@ def scene_to_dict(scene: Scene) -> dict:
                         "value": dict(c.value) if (isinstance(c.value, tuple) and c.value
                                                    and isinstance(c.value[0], tuple))
                         else c.value},
-        "load": {"solution": scene.load.solution, "body_force": scene.load.body_force},
+        "load": {"solution": scene.load.solution, "body_force": None
+                 if scene.load.body_force is None else list(scene.load.body_force),
+                 **{kind: [{"on": list(s.on), "value": list(s.value) if isinstance(s.value, tuple)
+                            else s.value} for s in getattr(scene.load, kind)]
+                    for kind in SURFACE_LOADS}},
         "quadrature": {"strategy": scene.quadrature.strategy,
                        "options": dict(scene.quadrature.options)},
         "solver": {"method": scene.solver.method},

@@ -29,6 +29,7 @@ from . import meshes
 from .. import solve as _solve
 from ..core.assembly import assemble as _assemble, legacy_arguments
 from ..core.options import Interface, Surface
+from ..loads import boundary_facets, layer_dofs_on, pressure_load, traction_load
 from .io import atomic_path, check_outputs, read_mesh, vertex_values, write_results, write_summary
 from .scene import MANUFACTURED, Scene, SceneError, scene_to_dict
 
@@ -185,11 +186,24 @@ def dof_components(basis) -> np.ndarray:
 
 
 def constrained_dofs(scene: Scene, basis, delta: float) -> dict[str, np.ndarray]:
-    """The prescribed dofs: ``{group: dofs}`` with group "boundary", a face, or a subdomain.
+    """The prescribed dofs: ``{group: dofs}`` with group "boundary", a boundary name, or a
+    subdomain.
 
     A dof is prescribed when its basis function reaches into the layer, so
     each remaining equation involves only points whose neighbourhood lies in
-    the meshed region (issue 2, patch test).
+    the meshed region (issue 2, patch test).  ``constraints.where`` names the
+    layers: a bounding-box face (the elements with a vertex in the slab of
+    width ``layer · δ`` along that face, :func:`nlfem.app.meshes.box_face_elements`)
+    or any other boundary name of the mesh (``mesh.boundaries``, e.g. Gmsh physical
+    surfaces, which take precedence over a box face of the same name: the layer of
+    :func:`nlfem.loads.layer_dofs_on`).
+
+    Raises
+    ------
+    SceneError
+        For a name that is not a boundary of the mesh (the message lists
+        :func:`nlfem.loads.boundary_names`), an empty boundary group, a layer that
+        covers the whole mesh, or an unknown ``constraints.subdomain``.
     """
     c = scene.constraints
     mesh = basis.mesh
@@ -202,10 +216,17 @@ def constrained_dofs(scene: Scene, basis, delta: float) -> dict[str, np.ndarray]
         return {c.subdomain: np.unique(basis.element_dofs[:, subs[c.subdomain]])}
     if c.where == "boundary":
         return {"boundary": np.unique(np.asarray(_solve.layer_dofs(basis, width)))}
+    groups = mesh.boundaries or {}
     out = {}
-    for face in c.where:
-        elems = meshes.box_face_elements(mesh, face, width)
-        out[face] = np.unique(basis.element_dofs[:, elems])
+    for name in c.where:
+        if name in meshes.BOX_FACES and name not in groups:
+            elems = meshes.box_face_elements(mesh, name, width)
+            out[name] = np.unique(basis.element_dofs[:, elems])
+            continue
+        try:
+            out[name] = np.asarray(layer_dofs_on(basis, name, width), dtype=np.int64)
+        except ValueError as err:
+            raise SceneError(f"constraints.where: {err}") from None
     return out
 
 
@@ -222,9 +243,9 @@ def prescribed_values(scene: Scene, basis, groups: dict[str, np.ndarray]) -> np.
         vals = sol.u(basis.doflocs[:, dofs])
         x[dofs] = vals[comp[dofs], np.arange(dofs.size)]
         return x
-    if isinstance(value[0], tuple):  # per face
-        for face, vec in value:
-            dofs = groups[face]
+    if isinstance(value[0], tuple):  # per boundary name (the later one wins where layers meet)
+        for name, vec in value:
+            dofs = groups[name]
             x[dofs] = np.asarray(vec)[comp[dofs]]
         return x
     dofs = np.unique(np.concatenate(list(groups.values())))
@@ -242,6 +263,68 @@ def load_function(scene: Scene) -> Callable | None:
         return lambda x: np.broadcast_to(
             vec.reshape((3,) + (1,) * (np.ndim(x) - 1)), np.shape(x)).copy()
     return None
+
+
+def surface_loads(scene: Scene, basis, D: np.ndarray) -> tuple[np.ndarray, list]:
+    """The load vector of the scene's tractions and pressures, and a record of each.
+
+    ``F = Σ ∫_{Γ_k} t_k · φ ds`` over ``scene.load.traction`` and
+    ``scene.load.pressure`` (:func:`nlfem.loads.traction_load`,
+    :func:`nlfem.loads.pressure_load`, ``t = −p n`` for a pressure); the same
+    vector loads the nonlocal and the local problem.
+
+    Parameters
+    ----------
+    scene
+        The scene.
+    basis
+        The vector basis of the run.
+    D
+        The prescribed dofs: a load acting only on them is refused
+        (:func:`nlfem.loads.check_not_constrained`).
+
+    Returns
+    -------
+    F : ndarray, shape (basis.N,)
+        Zero when the scene has no surface loads.
+    records : list of dict
+        Per load, in the order tractions then pressures: ``kind``, ``on``,
+        ``value``, the loaded ``area`` and the resultant ``force`` (the sums of
+        ``F_k`` over the dofs of each displacement component).
+
+    Raises
+    ------
+    SceneError
+        Naming the load (``load.traction[k].on``): an unknown boundary name (the
+        message lists :func:`nlfem.loads.boundary_names`), an empty facet set, or
+        a load on a face whose dofs are all prescribed.
+    """
+    F = np.zeros(basis.N)
+    records = []
+    comp = dof_components(basis)
+    counts = {}
+    for s in scene.load.surface:
+        k = counts[s.kind] = counts.get(s.kind, -1) + 1
+        where = s.on[0] if len(s.on) == 1 else list(s.on)
+        assemble_load = traction_load if s.kind == "traction" else pressure_load
+        try:
+            Fk = np.asarray(assemble_load(basis, where, s.value, constrained=D), dtype=float)
+            facets = boundary_facets(basis.mesh, where)
+        except ValueError as err:
+            raise SceneError(f"load.{s.kind}[{k}].on: {err}") from None
+        F += Fk
+        records.append({"kind": s.kind, "on": list(s.on),
+                        "value": list(s.value) if isinstance(s.value, tuple) else s.value,
+                        "area": facet_area(basis.mesh, facets),
+                        "force": [float(Fk[comp == i].sum()) for i in range(3)]})
+    return F, records
+
+
+def facet_area(mesh, facets) -> float:
+    """The total area of the triangles ``mesh.facets[:, facets]``."""
+    p = mesh.p[:, mesh.facets[:, np.asarray(facets, dtype=np.int64)]]   # (3, 3 verts, n)
+    return float(0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0], axis=0),
+                                      axis=0).sum())
 
 
 def l2_norm(basis, u: np.ndarray | None = None, exact: Callable | None = None,
@@ -323,9 +406,10 @@ def coupling_region(scene: Scene, mesh, delta: float, D: np.ndarray):
 class Problem:
     """What a scene run assembles and solves on ``mesh``: :func:`set_up`.
 
-    ``f`` is the body force ``∫ b·φ`` (local model); ``f_nl`` the load of the
-    nonlocal model (:func:`nlfem.interface.interface_load` for an interface
-    variant); ``options`` the keywords of :func:`nlfem.assemble` (``quadrature``,
+    ``f`` is the load of the local model, the body force ``∫ b·φ`` plus the surface
+    loads ``∫ t·φ ds`` (:func:`surface_loads`); ``f_nl`` the load of the nonlocal
+    model, the same surface loads plus the body force
+    (:func:`nlfem.interface.interface_load` for an interface variant); ``options`` the keywords of :func:`nlfem.assemble` (``quadrature``,
     ``options`` and, for an interface variant or a surface model, ``interface`` /
     ``surface``: :func:`assembly_arguments`), Γ also in ``interface``.
     """
@@ -344,6 +428,8 @@ class Problem:
     options: dict
     f_nl: np.ndarray
     interface: object = None
+    #: the surface loads, one record per load (:func:`surface_loads`)
+    loads: list = field(default_factory=list)
 
 
 def assembly_arguments(scene: Scene, gamma=None) -> dict:
@@ -389,21 +475,22 @@ def set_up(scene: Scene, mesh, prog: "Progress") -> Problem:
                              f" x delta = {scene.constraints.layer * delta:.4g}) covers every dof;"
                              " refine the mesh, make delta smaller, or reduce constraints.layer")
         x = prescribed_values(scene, basis, groups)
+        f_surface, records = surface_loads(scene, basis, D)
         bfun = load_function(scene)
-        f = np.zeros(basis.N) if bfun is None else np.asarray(_solve.body_force(basis, bfun))
-    f_nl, gamma_i = f, None
+        f_body = np.zeros(basis.N) if bfun is None else np.asarray(_solve.body_force(basis, bfun))
+    f_nl_body, gamma_i = f_body, None
     if scene.model.variant != "plain":
         # interface model: Γ = the facets between the mesh's two subdomains
         from ..interface.forms import interface_load
 
         gamma_i = interface_of(scene.model.variant, mesh)
         if bfun is not None:
-            f_nl = np.asarray(interface_load(basis, bfun, gamma_i, delta=delta,
-                                             variant=scene.model.variant))
+            f_nl_body = np.asarray(interface_load(basis, bfun, gamma_i, delta=delta,
+                                                  variant=scene.model.variant))
     options = assembly_arguments(scene, gamma_i)
     return Problem(h=h, delta=delta, mid=mid, lam=lam, mu=mu, basis=basis, groups=groups, D=D,
-                   x=x, f=f, model=LPS(delta, lam, mu), options=options, f_nl=f_nl,
-                   interface=gamma_i)
+                   x=x, f=f_body + f_surface, model=LPS(delta, lam, mu), options=options,
+                   f_nl=f_nl_body + f_surface, interface=gamma_i, loads=records)
 
 
 def write_outputs(result: "RunResult", out_dir, prog: "Progress") -> None:
@@ -532,6 +619,7 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
         "solver": {"nonlocal": _info_dict(info_nl), "local": _info_dict(info_loc)},
         "errors": errors,
         "gamma_delta_elements": int(gamma.sum()) if gamma is not None else 0,
+        "loads": pb.loads,
         "coupling": coupling_info,
         "times": dict(prog.times),
         "files": [],
