@@ -447,6 +447,53 @@ def block_pattern(nsdofs, own_ptr, own_sets, lptr, lsets, full: bool, nthreads: 
     return indptr.astype(np.int64), indices
 
 
+def write_counts(setup: "Setup", dilatation=True) -> dict:
+    """Scattered additions into K that pass 2 of a ray assembly makes, counted from the reach sets.
+
+    What :func:`nlfem.core.kernels.assemble_rays` and :func:`~nlfem.core.kernels.scatter_yy`
+    add into the block data, one ``+=`` of one float each (``nloc`` scalar dofs per
+    element, ``r_G`` the size of group G's reach set):
+
+    * ``shear_rows``: every outer element T of group G adds its rows ``Krow`` (own dof ×
+      the group's reach set, 3×3 blocks) and their mirrored blocks: ``2 · 9 · nloc · r_G``;
+    * ``yy``: the per-element y–y blocks, every element of the mesh (outer or not):
+      ``9 nloc²``;
+    * ``dilatation``: ``Dᵀ diag(W (λ−μ)) D`` over the group's reach set, ``(3 r_G)²`` per
+      group whose outer weights ``W (λ−μ)`` are not all zero (the others write nothing).
+
+    ``dilatation``: ``True`` (λ ≠ μ: every group), ``False`` (λ = μ everywhere: no
+    dilatation form) or the ``(ne, nq)`` values of λ − μ at the outer points.  The count is
+    exact for groups of one element (the default) and for groups whose weights are all
+    zero or all nonzero, an upper bound otherwise (a reach dof seen only from zero-weight
+    points writes nothing).  It does not depend on the thread count; the final addition
+    of the workers' private rows (contiguous, only with several threads) is not counted.
+    Returns a dict of ints: ``shear_rows``, ``yy``, ``dilatation``, ``shear`` (= rows + yy)
+    and ``total``.
+    """
+    g = setup.groups
+    ne, nloc = setup.edofs.shape
+    r = np.diff(g.lptr).astype(np.int64)                 # reach-set size per group
+    m = np.diff(g.gptr).astype(np.int64)                 # outer elements per group
+    shear_rows = int(18 * nloc * np.dot(m, r))
+    yy = int(9 * nloc * nloc * ne)
+    if dilatation is True:
+        active = np.ones(r.shape, bool)
+    elif dilatation is False or dilatation is None:
+        active = np.zeros(r.shape, bool)
+    else:
+        c = np.asarray(dilatation)
+        if c.ndim != 2 or c.shape[0] != ne:
+            raise ValueError(f"dilatation must be True, False or the (ne, nq) values of λ − μ, "
+                             f"got shape {c.shape}")
+        nz = (c != 0.0).any(axis=1)[g.gel]              # per outer element (in group order)
+        active = np.add.reduceat(nz.astype(np.int64), g.gptr[:-1]) > 0 if nz.size else \
+            np.zeros(r.shape, bool)
+        active &= m > 0
+    dil = int(9 * np.dot(r[active], r[active]))
+    return dict(shear_rows=shear_rows, yy=yy, dilatation=dil, shear=shear_rows + yy,
+                total=shear_rows + yy + dil)
+
+
 def worker_parts(groups, nworkers: int):
     """Split the groups (Morton order) into ``nworkers`` contiguous parts of about equal work.
 
