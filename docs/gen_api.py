@@ -20,7 +20,9 @@ MODULES = ["nlfem",
            "nlfem.reconstruction", "nlfem.surface",
            "nlfem.pointwise.operators", "nlfem.pointwise.elasticity",
            "nlfem.loads", "nlfem.solve", "nlfem.solvers", "nlfem.manufactured",
-           "nlfem.app.scene", "nlfem.app.meshes", "nlfem.app.io", "nlfem.app.study", "nlfem.app.cli"]
+           "nlfem.app.scene", "nlfem.app.meshes", "nlfem.app.io", "nlfem.app.problem",
+           "nlfem.app.run", "nlfem.app.accuracy", "nlfem.app.convergence", "nlfem.app.progress",
+           "nlfem.app.cli"]
 LIST_SECTIONS = {"Parameters", "Returns", "Raises", "Attributes", "Yields", "Other Parameters"}
 
 

@@ -14,7 +14,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import nlfem.app.study as study_mod
+import nlfem.app.convergence as study_mod   # where study() looks up run, build_mesh
 from nlfem.app.cli import main
 from nlfem.app.scene import SceneError, parse_scene
 from nlfem.app.study import (COLUMNS, build_mesh, make_basis, run, scene_for_delta, study,

@@ -124,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
 # --------------------------------------------------------------------------- commands
 def _cmd_run(args) -> int:
     from .scene import load_scene
-    from .study import run
+    from .run import run
 
     scene = load_scene(args.scene, args.overrides)
     from ..distributed.run import under_mpi  # (imports neither mpi4py nor petsc4py)
@@ -151,7 +151,7 @@ def _cmd_run(args) -> int:
 
 def _cmd_study(args) -> int:
     from .scene import load_scene
-    from .study import study, study_markdown
+    from .convergence import study, study_markdown
 
     scene = load_scene(args.scene, args.overrides)
     res = study(scene, args.delta, out_dir=args.out, progress=not args.quiet,
@@ -172,7 +172,7 @@ def _cmd_info(args) -> int:
     dilatation = True
     if path.suffix == ".toml":
         from .scene import load_scene
-        from .study import build_mesh
+        from .problem import build_mesh
         from .meshes import mesh_size
 
         scene = load_scene(path)
@@ -255,7 +255,7 @@ def _coupling_info(scene, mesh, element: str, delta: float):
         return None
     from ..coupling import plan
     from ..core.model import LPS
-    from .study import coupling_region, make_basis
+    from .problem import coupling_region, make_basis
 
     basis = make_basis(mesh, element)
     region = coupling_region(scene, mesh, delta, None)
@@ -296,7 +296,7 @@ def demo_scene(n: int = 8, delta_over_h: float = 1.0, element: str = "P1",
 
 
 def _cmd_demo(args) -> int:
-    from .study import run
+    from .run import run
 
     if args.n < 1:
         raise ValueError(f"--n: must be a positive integer, got {args.n}")

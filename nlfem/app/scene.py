@@ -63,6 +63,7 @@ allowed.
 """
 from __future__ import annotations
 
+import copy
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -71,7 +72,9 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from ..core.assembly import surfaces
+from ..core.assembly import STRATEGIES as ASSEMBLY_STRATEGIES, surfaces
+from ..core.assembly import variants as registered_variants
+from ..interface.forms import VARIANTS as INTERFACE_VARIANTS
 from ..solvers import methods as solver_methods
 
 __all__ = ["Scene", "MeshSpec", "Material", "Horizon", "ModelSpec", "Constraints", "Load",
@@ -228,7 +231,7 @@ class Constraints:
     (:data:`FACES`), keys of ``mesh.boundaries`` such as Gmsh physical surfaces;
     one layer per name, the rest of the boundary is a free surface.  The names
     are checked against the mesh when the problem is set up
-    (:func:`nlfem.app.setup.constrained_dofs`).  ``subdomain`` instead
+    (:func:`nlfem.app.problem.constrained_dofs`).  ``subdomain`` instead
     constrains every dof of a named subdomain.  ``value`` is "exact", "zero", a
     3-tuple, or a tuple of ``(name, 3-tuple)`` pairs (one value per name of
     ``where``; names left out are held at zero).
@@ -520,13 +523,10 @@ def _parse_horizon(tbl: dict) -> Horizon:
 
 
 def available_variants() -> tuple:
-    """Model variants this installation can assemble (``nlfem.interface.VARIANTS``)."""
-    try:
-        from ..interface.forms import VARIANTS as iv
-        from ..core.assembly import variants as registered   # includes "corrected"
-    except ImportError:
-        return VARIANTS
-    return tuple(dict.fromkeys(VARIANTS + tuple(iv) + tuple(registered())))
+    """Model variants this installation can assemble: "plain", the interface variants
+    (``nlfem.interface.VARIANTS``) and those registered with the assembler (e.g.
+    "corrected", registered when :mod:`nlfem.interface.corrected` is imported)."""
+    return tuple(dict.fromkeys(VARIANTS + tuple(INTERFACE_VARIANTS) + tuple(registered_variants())))
 
 
 def _parse_model(tbl: dict) -> ModelSpec:
@@ -705,12 +705,8 @@ def _option_value(v, f):
 
 
 def _strategies() -> tuple:
-    """The quadrature strategies the installed assembler offers (``STRATEGIES`` as fallback)."""
-    try:
-        from ..core.assembly import STRATEGIES as available
-        return tuple(available)
-    except ImportError:
-        return STRATEGIES
+    """The quadrature strategies the assembler offers (:data:`nlfem.core.assembly.STRATEGIES`)."""
+    return tuple(ASSEMBLY_STRATEGIES)
 
 
 #: keys of ``[quadrature] options``: the fields of nlfem.Quadrature and of nlfem.Options
@@ -821,8 +817,6 @@ def apply_overrides(data: dict, overrides) -> dict:
     ``"mesh.n=4"`` sets ``data["mesh"]["n"] = 4``; a value that is not valid
     TOML is taken as a string (``"mesh.generator=box"``).  Returns a new dict.
     """
-    import copy
-
     data = copy.deepcopy(dict(data))
     for item in overrides or ():
         if "=" not in item:

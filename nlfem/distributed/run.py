@@ -1,6 +1,6 @@
 """A scene on N MPI ranks: :func:`run` (what ``mpiexec -n N nlfem run scene.toml`` calls).
 
-The pipeline of :func:`nlfem.app.study.run` with the nonlocal matrix assembled
+The pipeline of :func:`nlfem.app.run.run` with the nonlocal matrix assembled
 and solved by :mod:`nlfem.distributed` (PETSc); the mesh is built on rank 0 and
 broadcast, the local (scikit-fem) comparison is solved on rank 0, and rank 0
 writes the same files (VTU/XDMF + JSON) as a serial run, the JSON summary with
@@ -48,7 +48,7 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
         comm=None):
     """Solve ``scene`` on the ranks of ``comm`` (default ``PETSc.COMM_WORLD``); collective.
 
-    Returns the :class:`nlfem.app.study.RunResult` on rank 0 (files written
+    Returns the :class:`nlfem.app.run.RunResult` on rank 0 (files written
     there) and None on the other ranks.  ``model.region`` (coupling) is not
     supported distributed (ValueError).
     """
@@ -56,8 +56,10 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
     from ..app import meshes
     from ..app.io import check_outputs
     from ..app.scene import SceneError, scene_to_dict
-    from ..app.study import (Progress, RunResult, build_mesh, field_errors, output_paths, set_up,
-                             write_outputs)
+    from ..app.accuracy import field_errors
+    from ..app.problem import build_mesh, set_up
+    from ..app.progress import Progress
+    from ..app.run import RunResult, output_paths, write_outputs
     from ..solve import local_stiffness, solve
     from . import assembly, solver
 
@@ -117,6 +119,7 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
                    "local": {k: v for k, v in info_loc.items() if isinstance(v, keep)}},
         "errors": errors,
         "gamma_delta_elements": int(gamma.sum()) if gamma is not None else 0,
+        "loads": pb.loads,
         "times": dict(prog.times),
         "distributed": {"ranks": comm.getSize(), "per_rank": stats},
         "files": [],
