@@ -140,6 +140,7 @@ def test_a_registered_surface_model_gets_the_assembled_matrix(small):
         assembly._SURFACE_FORMS.pop("test-halve", None)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", [v for v in variants() if v != "plain"])
 def test_region_with_every_registered_variant(variant):
     """Issue 19 item 0: the splice goes through the variant registry (``"corrected"`` included).

@@ -142,6 +142,7 @@ def test_small_horizons_close_to_local_fe(ratio):
     assert r["err"] <= 2.0 * r["local"]
 
 
+@pytest.mark.slow
 def test_p2_beats_p1_at_equal_dofs():
     delta = 0.25
     # P1 on n=8 body cells and P2 on n=4 have the same vertex+edge count per side
@@ -219,6 +220,7 @@ def test_unsupported_mesh_and_element():
         nlfem.assemble(vector_basis(tet), nlfem.LPS(0.3, 1.0, 1.0), quadrature="magic")
 
 
+@pytest.mark.slow
 def test_local_limit_smooth_heterogeneous_material():
     """‖u_δ − u_local‖ → 0 as δ → 0 with h ∝ δ (smooth λ(x), μ(x), smooth load)."""
     import sys
@@ -278,6 +280,7 @@ def _consistency_residual(n, ratio, strategy):
     return np.linalg.norm(r) / np.linalg.norm(F[free])
 
 
+@pytest.mark.slow
 def test_crude_indicator_rule_is_not_asymptotically_compatible():
     """δ = 2h: the ray rule is consistent to round-off, the indicator rule's defect does not shrink."""
     rays = [_consistency_residual(n, 2.0, "rays") for n in (4, 6)]

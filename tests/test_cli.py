@@ -194,6 +194,7 @@ def test_run_example_scene(capsys, tmp_path, name):
         assert np.allclose(u[x > 2.0 - 1e-9], 0.02) and np.allclose(u[x < 1e-9], 0.0)
 
 
+@pytest.mark.slow
 def test_study_refines_with_delta(capsys, tmp_path):
     rc, out, err = call(capsys, "study", "-q", EXAMPLES / "step1_local.toml", "-o", tmp_path,
                         "--delta", "0.5", "0.25")

@@ -64,6 +64,7 @@ def test_plain_variant_is_core_and_interface_form_is_nonsymmetric():
     assert set(rows) <= set(band_dofs(basis, plane, 0.25))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("order,tol", [(2, 0.12)])   # order 4: 0.033 (docs)
 def test_P2_quadratic_weak_form_against_closed_form(order, tol):
     """K_Γ I u = −∫_{Γ_δ} L_Γδ u φ_i for quadratic u (P2 exact), up to the outer-rule error in y."""
@@ -91,6 +92,7 @@ def test_P2_quadratic_weak_form_against_closed_form(order, tol):
     assert err < tol
 
 
+@pytest.mark.slow
 def test_bimaterial_weak_form_against_pointwise():
     """vᵀ K_Γ I u = −∫_{Γ_δ} L_Γδ u · v for a piecewise-linear u across Γ (P1 exact, conforming).
 
