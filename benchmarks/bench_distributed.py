@@ -27,6 +27,9 @@ import sys
 import time
 from pathlib import Path
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import timing  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "distributed.md"
 RAW = ROOT / "benchmarks" / "bench_distributed.json"
@@ -58,11 +61,19 @@ def single_mpi(n, nu, out):
 
     comm = PETSc.COMM_WORLD
     basis, model, D, f = problem(n, nu)
-    comm.barrier()
-    t0 = time.perf_counter()
-    dA = nd.assemble(basis, model)
-    comm.barrier()
-    t_asm = time.perf_counter() - t0
+    # the best of timing.NONLOCAL_CALLS assemblies (benchmarks/timing.py), as the serial
+    # baseline; the previous matrix is destroyed on every rank before the next call
+    times, dA = [], None
+    for _ in range(timing.NONLOCAL_CALLS):
+        if dA is not None:
+            dA.mat.destroy()
+            dA = None
+        comm.barrier()
+        t0 = time.perf_counter()
+        dA = nd.assemble(basis, model)
+        comm.barrier()
+        times.append(time.perf_counter() - t0)
+    t_asm = min(times)
     t0 = time.perf_counter()
     u, info = nd.solve(dA, f, D=D, tol=TOL)
     t_solve = time.perf_counter() - t0
@@ -83,9 +94,10 @@ def single_serial(n, out):
     from nlfem.solve import solve
 
     basis, model, D, f = problem(n)
-    t0, c0 = time.perf_counter(), time.process_time()
-    K = nlfem.assemble(basis, model)
-    t_asm, cpu = time.perf_counter() - t0, time.process_time() - c0
+    timing.jit_warmup(1)
+    tk = timing.best_of(lambda: nlfem.assemble(basis, model))    # benchmarks/timing.py
+    K, t_asm, cpu = tk.value, tk.wall, tk.cpu
+    del tk
     t0 = time.perf_counter()
     _, info = solve(K, f, D=D, method="cg", tol=TOL, basis=basis)
     t_solve = time.perf_counter() - t0
@@ -245,7 +257,9 @@ larger than the mesh, petsc4py missing) give one clear error.
 
 "serial" is `nlfem.assemble` with the default threads (2) and `nlfem.solve.solve(method="cg")`
 (pyamg) in one process: the baseline the distributed runs are measured against. "assembly" is
-wall time (halo, kernels and PETSc insertion, up to a barrier); "kernel CPU per rank" is the
+wall time (halo, kernels and PETSc insertion, up to a barrier), the best of 2 calls in the
+process for the serial and the distributed runs alike (`benchmarks/timing.py`; JIT warmed up
+first); "kernel CPU per rank" is the
 CPU time of the serial kernels on each rank (`time.process_time`), which measures the work
 split independently of the load on the machine. The load average while this page was made
 is in the machine line above. Peak RSS includes Python, numpy, scikit-fem, numba and PETSc

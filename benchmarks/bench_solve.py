@@ -38,6 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import timing  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 JSON = ROOT / "benchmarks" / "bench_solve.json"
 DOC = ROOT / "docs" / "solvers.md"
@@ -92,13 +95,19 @@ def single(N, face_max=16, colamd_at=12):
     model = nlfem.LPS(delta, LAM, MU)
     small = skfem.Basis(mesh(3), skfem.ElementVector(skfem.ElementTetP1()))
     matrix_free_operator(small, nlfem.LPS(0.3, LAM, MU))         # JIT warm-up
-    nlfem.assemble(small, nlfem.LPS(0.3, LAM, MU))
+    timing.jit_warmup(1)
     basis = skfem.Basis(mesh(N), skfem.ElementVector(skfem.ElementTetP1()))
-    out = {"N": N, "ndofs": int(basis.N), "delta_over_h": 2, "load_start": os.getloadavg()[0]}
-    _, out["t_local"], out["cpu_local"] = timed(local_stiffness, basis, LAM, MU)
-    K, out["t_assemble"], out["cpu_assemble"] = timed(nlfem.assemble, basis, model)
+    out = {"N": N, "ndofs": int(basis.N), "delta_over_h": 2, "load_start": os.getloadavg()[0],
+           "timing": timing.caption(1)}
+    # benchmarks/timing.py: local warm (min of 3 after one discarded), nonlocal best of 2
+    tl = timing.warm_local(basis, LAM, MU, assemble=lambda b: local_stiffness(b, LAM, MU))
+    out["t_local"], out["cpu_local"] = tl.wall, tl.cpu
+    tk = timing.best_of(lambda: nlfem.assemble(basis, model))
+    K, out["t_assemble"], out["cpu_assemble"] = tk.value, tk.wall, tk.cpu
     out.update(nnz_K=int(K.nnz), bytes_K=csr_bytes(K))
-    op, out["t_factors"], out["cpu_factors"] = timed(matrix_free_operator, basis, model)
+    tf = timing.best_of(lambda: matrix_free_operator(basis, model))
+    op, out["t_factors"], out["cpu_factors"] = tf.value, tf.wall, tf.cpu
+    del tl, tk, tf
     out.update(nnz_Ks=int(op.Ks.nnz), nnz_D=int(op.D.nnz), bytes_factors=op.nbytes)
     u = cubic_field(1)
     Nu = u.navier(LAM, MU)
@@ -317,7 +326,10 @@ def render(results, fitted, ex):
              + "), which inflates wall-clock times several-fold; the solvers are "
              "single-threaded, so their CPU time is their wall-clock time on an idle machine, "
              "and the two-threaded assembly's CPU time is about twice its idle wall-clock "
-             "time.\n")
+             "time.  The assembly columns follow `benchmarks/timing.py`: the local K is "
+             "timed warm (one call discarded, then the fastest of 3 in the process), K and the "
+             "factors are the fastest of 2 calls after a JIT warm-up on a tiny mesh (one "
+             "process per N here).\n")
     L.append("## What solves what\n")
     col = [(r["N"], r["configs"]["face"]) for r in results
            if "colamd" in r["configs"].get("face", {})]

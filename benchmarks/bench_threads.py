@@ -1,42 +1,55 @@
 """Thread scaling of the default assembly on the issue's target case (16³ cells, δ = 2h).
 
-Prints the scikit-fem local elasticity assembly time and the nonlocal assembly
-time with 1 and 2 threads (JIT warmed up first), and the λ = μ case (no
-dilatation form), all in one process:
+Prints the nonlocal assembly time with 1 and 2 threads and the λ = μ case (no
+dilatation form, 2 threads) against scikit-fem's local elasticity assembly, timed by
+the rule of ``benchmarks/timing.py``: each row in fresh processes (``--processes``,
+default 3), the local assembly warm (minimum of 3 calls after one discarded), the
+nonlocal one the best of 2 after a JIT warm-up; the spread (min–max) over the processes:
 
-    python benchmarks/bench_threads.py [N]
+    python benchmarks/bench_threads.py [N] [--processes P]
 """
+import argparse
+import json
+import os
 import sys
-import time
 
-import numpy as np
-import skfem
-from skfem.models.elasticity import linear_elasticity
-
-import nlfem
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import timing  # noqa: E402
 
 
-def main(N=16):
+def one(N, threads, lam, process=0):
+    import numpy as np
+    import skfem
+    import nlfem
+    timing.jit_warmup(1, None, threads)
     g = np.linspace(0, 1, N + 1)
     b = skfem.Basis(skfem.MeshTet.init_tensor(g, g, g), skfem.ElementVector(skfem.ElementTetP1()))
-    small = np.linspace(0, 1, 4)
-    nlfem.assemble(skfem.Basis(skfem.MeshTet.init_tensor(small, small, small),
-                               skfem.ElementVector(skfem.ElementTetP1())), nlfem.LPS(0.3, 1.5, 1.0))
-    skfem.asm(linear_elasticity(1.5, 1.0), b)
-    t = time.perf_counter()
-    skfem.asm(linear_elasticity(1.5, 1.0), b)
-    tl = time.perf_counter() - t
-    for th in (1, 2):
-        t = time.perf_counter()
-        K = nlfem.assemble(b, nlfem.LPS(2 / N, 1.5, 1.0), options=nlfem.Options(threads=th))
-        ta = time.perf_counter() - t
-        print(f"threads={th} local={tl:.2f}s nonlocal={ta:.2f}s ratio={ta / tl:.1f}x nnz={K.nnz:,}",
+    tl = timing.warm_local(b, 1.5, 1.0).wall
+    model = nlfem.LPS(2 / N, lam, 1.0)
+    tm = timing.best_of(lambda: nlfem.assemble(b, model, options=nlfem.Options(threads=threads)))
+    return dict(t_local=tl, t_asm=tm.wall, nnz=int(tm.value.nnz))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("N", nargs="?", type=int, default=16)
+    ap.add_argument("--processes", type=int, default=timing.PROCESSES)
+    ap.add_argument("--one", help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.one:
+        spec = json.loads(a.one)
+        print(json.dumps(one(spec["N"], spec["threads"], spec["lam"])))
+        return
+    print(timing.caption(a.processes))
+    for label, th, lam in (("threads=1", 1, 1.5), ("threads=2", 2, 1.5),
+                           ("lambda=mu (no dilatation form), threads=2", 2, 1.0)):
+        r = timing.combine(timing.fresh_runs(__file__, dict(N=a.N, threads=th, lam=lam),
+                                             a.processes))
+        print(f"{label}: local={timing.fmt_spread(r['t_local_runs'])}s "
+              f"nonlocal={timing.fmt_spread(r['t_asm_runs'])}s "
+              f"ratio={timing.fmt_spread(r['x_local_runs'], '{:.1f}', 'x')} nnz={r['nnz']:,}",
               flush=True)
-    t = time.perf_counter()
-    K = nlfem.assemble(b, nlfem.LPS(2 / N, 1.0, 1.0))
-    ta = time.perf_counter() - t
-    print(f"lambda=mu (no dilatation form) nonlocal={ta:.2f}s ratio={ta / tl:.1f}x nnz={K.nnz:,}")
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 16)
+    main()

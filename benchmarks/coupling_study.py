@@ -29,8 +29,10 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.join(HERE, "..")
 sys.path.insert(0, os.path.join(ROOT, "tests"))
 sys.path.insert(0, os.path.join(ROOT, "examples"))
+sys.path.insert(0, HERE)
 
 import nlfem  # noqa: E402
+import timing  # noqa: E402  (benchmarks/timing.py)
 import nlfem.coupling as C  # noqa: E402
 from nlfem.manufactured import cubic_field  # noqa: E402
 from nlfem.solve import (body_force, interpolate, l2_error, layer_dofs, local_stiffness,  # noqa: E402
@@ -55,15 +57,22 @@ def padded(n, ratio, degree=1, jitter=0.0):
 
 
 def timed_parts(basis, model, region):
-    """Coupled matrix from its parts, with the nonlocal and local assembly times."""
-    t0 = time.perf_counter()
-    pl = C.plan(basis, model, region)
-    K_nl = nlfem.assemble(basis, model, elements=pl.outer_elements)
-    t1 = time.perf_counter()
-    K_loc = local_stiffness(basis, model.lam, model.mu)
-    t2 = time.perf_counter()
-    K = C.splice(K_nl, K_loc, C.row_mask(basis, pl.nonlocal_rows))
-    return K, pl, t1 - t0, t2 - t1
+    """Coupled matrix from its parts, with the nonlocal and local assembly times.
+
+    Timed by the rule of ``benchmarks/timing.py``: the partial nonlocal assembly (plan
+    included) the best of 2 calls, the local one warm (fastest of 3 after one discarded).
+    """
+    def partial():
+        pl = C.plan(basis, model, region)
+        return pl, nlfem.assemble(basis, model, elements=pl.outer_elements)
+
+    tn = timing.best_of(partial)
+    (pl, K_nl), t_nl = tn.value, tn.wall
+    del tn
+    tl = timing.warm_local(basis, model.lam, model.mu,
+                           assemble=lambda b: local_stiffness(b, model.lam, model.mu))
+    K = C.splice(K_nl, tl.value, C.row_mask(basis, pl.nonlocal_rows))
+    return K, pl, t_nl, tl.wall
 
 
 # ---------------------------------------------------------------------- 1. patch test
@@ -236,14 +245,15 @@ def sphere_rows(hs=(0.1,), sizes=(1.0,)):
         model = LPS(delta, lam, mu)
         eb = make_basis(mesh, "P1", intorder=4)
         zero = lambda p: np.zeros_like(p)  # noqa: E731
-        t0 = time.perf_counter()
-        K_loc = local_stiffness(basis, lam, mu)
-        t_loc = time.perf_counter() - t0
+        timing.jit_warmup(1)
+        tl = timing.warm_local(basis, lam, mu, assemble=lambda b: local_stiffness(b, lam, mu))
+        K_loc, t_loc = tl.value, tl.wall
+        del tl
         u_loc, _ = solve(K_loc, f, D, x)
         tracemalloc.start()
-        t0 = time.perf_counter()
-        K = nlfem.assemble(basis, model)
-        t_full = time.perf_counter() - t0
+        tk = timing.best_of(lambda: nlfem.assemble(basis, model))
+        K, t_full = tk.value, tk.wall
+        del tk
         peak_full = tracemalloc.get_traced_memory()[1] / 2 ** 20
         tracemalloc.stop()
         big = size > 1
@@ -373,7 +383,9 @@ against the fully nonlocal model. "Nonlocal assembly s" is the partial LPS assem
 (with the plan), "speed-up" its ratio to the full assembly; the last two columns are the
 difference to the fully nonlocal solution relative to the fully nonlocal one's
 difference to local FE, and the difference to local FE. Peak memory: tracemalloc peak
-during assembly.
+during assembly. Times follow `benchmarks/timing.py`: the nonlocal assemblies (full, and
+partial with the plan) are the best of 2 calls after a JIT warm-up, the local one is warm
+(one call discarded, then the fastest of 3); all rows of one mesh share one process.
 """
 
 SPHERE_EXPLAIN = """
