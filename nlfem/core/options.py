@@ -70,25 +70,52 @@ class Surface:
     variant
         ``"none"`` (default: the paper's model, balls truncated by the boundary), or a
         name registered with :func:`nlfem.core.assembly.register_surface`
-        (:mod:`nlfem.surface`).
+        (:mod:`nlfem.surface`: ``"corrected"``, ``"symmetric"``).
     width
         Rows within this distance of the free boundary are treated (default: the
-        variant's own choice).
+        variant's own choice, ``2δ + h`` for ``"corrected"``); ``float("inf")``: every row.
     degree
-        Degree of the reconstruction the variant fits (default: the variant's own).
+        Degree of the reconstruction the variant fits (1, 2 or 3; default: the variant's
+        own).
+    radius
+        Radius of the reconstruction ball in units of δ (default: the variant's own).
+    facets
+        The boundary facets (indices into ``mesh.facets``) that are free surfaces
+        (default: every boundary facet of the mesh); stored as a sorted tuple.
+    weights
+        The ray weights of the LPS part on the balls cut by the boundary: ``"plain"``
+        (the paper's), ``"shear"`` or ``"full"`` (mirrored weights on the shear form, or
+        on shear and dilatation, :mod:`nlfem.surface.weights`); default: the variant's own.
     """
 
     variant: str = "none"
     width: float | None = None
     degree: int | None = None
+    radius: float | None = None
+    facets: Any = None
+    weights: str | None = None
 
     def __post_init__(self):
         if not isinstance(self.variant, str):
             raise ValueError(f"Surface variant must be a name (str), got {self.variant!r}")
         if self.width is not None and not (float(self.width) > 0):
             raise ValueError(f"Surface width must be a positive length, got {self.width!r}")
-        if self.degree is not None and self.degree not in (1, 2):
-            raise ValueError(f"Surface degree must be 1 or 2, got {self.degree!r}")
+        if self.degree is not None and self.degree not in (1, 2, 3):
+            raise ValueError(f"Surface degree must be 1, 2 or 3, got {self.degree!r}")
+        if self.radius is not None and not (0 < float(self.radius) < float("inf")):
+            raise ValueError(f"Surface radius must be a positive multiple of δ, got {self.radius!r}")
+        if self.weights is not None and self.weights not in ("plain", "shear", "full"):
+            raise ValueError(f"Surface weights must be 'plain', 'shear' or 'full', got "
+                             f"{self.weights!r}")
+        if self.facets is not None:
+            raw = self.facets.ravel().tolist() if hasattr(self.facets, "ravel") else self.facets
+            try:
+                f = tuple(sorted({int(i) for i in raw}))
+            except (TypeError, ValueError):
+                raise ValueError("Surface facets must be facet indices (integers)") from None
+            if not f:
+                raise ValueError("Surface facets: the set of free boundary facets is empty")
+            object.__setattr__(self, "facets", f)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,286 @@
+"""The surface models (``surface="corrected"``, ``"symmetric"``) against plain LPS and local FE.
+
+Issue 17, part 2.  Parts (numbers into ``benchmarks/surface_study.json``, tables into
+``docs/surfaces.md`` between ``<!-- surfaces:start -->`` and ``<!-- surfaces:end -->``
+with ``--write``):
+
+* **bar**: the free-surface patch test.  Bar [0, 1] × [0, 0.5]², meshed from
+  x = −2δ (the constraint layer x < 0 carries the exact solution), traction
+  (σ₀, 0, 0) on the far face, every other face free, E = 1, ν = 0.3, δ = 2h; the
+  exact solution is affine (uniaxial stress, lateral contraction −ν σ₀/E).  Meshes:
+  structured, jittered (interior vertices moved by up to 0.2 h in each coordinate)
+  and oblique (the far face is the plane x = 1 + 0.3 y: the mesh sheared).
+* **cantilever**: 2 × 0.5 × 0.5, clamped by the layer x ≤ 0 (u = 0), transverse end
+  traction (0, 0, −τ) on x = 2, δ = 2h.  Relative L² difference on the body to local
+  P1 on the same mesh and to a fine local P2 reference (h = 1/16), rates in h.
+* **cube**: the first six elastic eigenvalues (7th–12th) of the free unit cube at
+  δ = 2h, generalized problem ``K v = ω² M v`` with the P1 mass matrix; relative to
+  local P1 on the same mesh and to local P2 on the same mesh (≈ the continuum).
+* **cost**: the correction's time against the plain assembly on the free cube at
+  12³ and 16³ cells, δ = 2h.
+
+    python benchmarks/surface_study.py --write            # all parts (indicative times)
+    python benchmarks/surface_study.py --part bar cube    # some parts; the others' JSON reused
+    python benchmarks/surface_study.py --quick            # the smallest cases only
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import time
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+import skfem
+
+import nlfem
+import nlfem.surface  # noqa: F401  (registers the surface models)
+from nlfem.core.options import Surface
+from nlfem.solve import interpolate, local_stiffness, solve
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+JSON = pathlib.Path(__file__).with_suffix(".json")
+DOC = ROOT / "docs" / "surfaces.md"
+START, END = "<!-- surfaces:start -->", "<!-- surfaces:end -->"
+E, NU = 1.0, 0.3
+LAM, MU = nlfem.lame_from_young(E, NU)
+
+#: the models compared: name → Surface (None: plain LPS)
+MODELS = {"plain": None,
+          "corrected": Surface("corrected"),
+          "corrected, all rows": Surface("corrected", width=float("inf")),
+          "symmetric": Surface("symmetric")}
+
+
+# --------------------------------------------------------------------------- meshes
+def box_mesh(lengths, h, x0=0.0, jitter=0.0, shear=0.0, seed=0):
+    """Tetrahedral box [x0, Lx] × [0, Ly] × [0, Lz] of spacing ``h`` (init_tensor).
+
+    ``jitter``: interior vertices moved by uniform(−jitter h, jitter h) per coordinate;
+    ``shear``: x += shear · y · (x − x0)/(Lx − x0), so that the face x = Lx becomes
+    the plane x = Lx + shear · y while x = x0 stays.
+    """
+    Lx, Ly, Lz = lengths
+    grids = [np.linspace(x0, Lx, int(round((Lx - x0) / h)) + 1),
+             np.linspace(0, Ly, int(round(Ly / h)) + 1), np.linspace(0, Lz, int(round(Lz / h)) + 1)]
+    m = skfem.MeshTet.init_tensor(*grids)
+    p = m.p.copy()
+    if jitter:
+        inner = np.ones(p.shape[1], bool)
+        inner[m.boundary_nodes()] = False
+        rng = np.random.default_rng(seed)
+        p[:, inner] += jitter * h * rng.uniform(-1, 1, (3, int(inner.sum())))
+    if shear:
+        p[0] = p[0] + shear * p[1] * (p[0] - x0) / (Lx - x0)
+    return skfem.MeshTet(p, m.t)
+
+
+def vector_basis(mesh, degree=1):
+    el = skfem.ElementTetP1() if degree == 1 else skfem.ElementTetP2()
+    return skfem.Basis(mesh, skfem.ElementVector(el))
+
+
+def facet_load(basis, facets, t):
+    """``F_i = ∫ t · φ_i ds`` over ``facets`` (scikit-fem FacetBasis; t a constant vector)."""
+    fb = skfem.FacetBasis(basis.mesh, basis.elem, facets=facets)
+    tv = np.asarray(t, dtype=float)
+
+    @skfem.LinearForm
+    def load(v, w):
+        return tv[0] * v[0] + tv[1] * v[1] + tv[2] * v[2]
+
+    return load.assemble(fb)
+
+
+def traction_stress_load(basis, facets, sigma):
+    """``F_i = ∫ σ n · φ_i ds`` for a constant stress ``σ`` (3, 3) over ``facets``."""
+    fb = skfem.FacetBasis(basis.mesh, basis.elem, facets=facets)
+    S = np.asarray(sigma, dtype=float)
+
+    @skfem.LinearForm
+    def load(v, w):
+        n = w.n
+        t = [sum(S[i, j] * n[j] for j in range(3)) for i in range(3)]
+        return t[0] * v[0] + t[1] * v[1] + t[2] * v[2]
+
+    return load.assemble(fb)
+
+
+def face_facets(mesh, predicate):
+    """Boundary facets whose midpoints satisfy ``predicate(mid)``."""
+    bf = mesh.boundary_facets()
+    mid = mesh.p[:, mesh.facets[:, bf]].mean(axis=1)
+    return bf[predicate(mid)]
+
+
+def matrix(basis, model, surface, K=None):
+    """The model's matrix (plain LPS when ``surface`` is None), reusing ``K`` when given."""
+    if K is None:
+        return nlfem.assemble(basis, model, surface=surface)
+    if surface is None:
+        return K
+    from nlfem.core.assembly import surface_form
+
+    return surface_form(surface.variant)(basis, model, surface, K=K)
+
+
+def rel_l2(basis, u, ref, elements=None):
+    """Relative L² norm of ``u − ref`` (ref: dof vector on ``basis`` or values at its quadrature points)."""
+    uq = np.asarray(basis.interpolate(u))
+    rq = np.asarray(basis.interpolate(ref)) if np.ndim(ref) == 1 else ref
+    dx = basis.dx
+    sel = slice(None) if elements is None else elements
+    num = (((uq - rq) ** 2).sum(axis=0) * dx)[sel].sum()
+    den = ((rq ** 2).sum(axis=0) * dx)[sel].sum()
+    return float(np.sqrt(num / den))
+
+
+# --------------------------------------------------------------------------- bar
+def bar_case(n, kind="structured", degree=1):
+    """The bar scene at h = 1/n: (basis, model, load F, prescribed dofs D, exact dof vector)."""
+    h = 1.0 / n
+    delta = 2 * h
+    shear = 0.3 if kind == "oblique" else 0.0
+    mesh = box_mesh((1.0, 0.5, 0.5), h, x0=-2 * delta, jitter=0.2 if kind == "jittered" else 0.0,
+                    shear=shear)
+    basis = vector_basis(mesh, degree)
+    model = nlfem.LPS(delta, LAM, MU)
+    s0 = 1.0
+    far = face_facets(mesh, lambda m: np.abs(m[0] - 1.0 - shear * m[1]) < 1e-9)
+    F = traction_stress_load(basis, far, np.diag([s0, 0.0, 0.0]))
+
+    def exact(x):
+        return np.stack([s0 / E * x[0], -NU * s0 / E * x[1], -NU * s0 / E * x[2]])
+
+    D = np.flatnonzero(basis.doflocs[0] < -1e-9 * h)
+    return basis, model, F, D, interpolate(basis, exact)
+
+
+def bar_part(ns, kinds=("structured", "jittered", "oblique"), degrees=(1,)):
+    rows = []
+    for degree in degrees:
+        for kind in kinds:
+            for n in ns:
+                basis, model, F, D, uI = bar_case(n, kind, degree)
+                t0 = time.perf_counter()
+                K = nlfem.assemble(basis, model)
+                t_plain = time.perf_counter() - t0
+                free = np.setdiff1d(np.arange(basis.N), D)
+                for name, surf in MODELS.items():
+                    t0 = time.perf_counter()
+                    A = matrix(basis, model, surf, K)
+                    t_model = time.perf_counter() - t0
+                    u, _ = solve(A, F, D, uI, method="direct", symmetric=False)
+                    res = A @ uI - F
+                    rows.append(dict(kind=kind, P=degree, n=n, h=1.0 / n, dofs=int(basis.N),
+                                     model=name, err=rel_l2(basis, u, uI),
+                                     res=float(np.abs(res[free]).max() / np.abs(F).max()),
+                                     end=float(u[np.argmax(uI)] / uI.max()),
+                                     t_plain=t_plain, t_model=t_model))
+                    print(rows[-1], flush=True)
+    return rows
+
+
+# --------------------------------------------------------------------------- cantilever
+TAU = 1e-2
+
+
+def cantilever_case(n, degree=1):
+    h = 1.0 / n
+    delta = 2 * h
+    mesh = box_mesh((2.0, 0.5, 0.5), h, x0=-2 * delta)
+    basis = vector_basis(mesh, degree)
+    model = nlfem.LPS(delta, LAM, MU)
+    F = facet_load(basis, face_facets(mesh, lambda m: np.abs(m[0] - 2.0) < 1e-9), (0, 0, -TAU))
+    D = np.flatnonzero(basis.doflocs[0] < 1e-9 * h)
+    return basis, model, F, D
+
+
+def cantilever_reference(n_ref):
+    """Local P2 on the body [0, 2] × [0, 0.5]² clamped at x = 0 (h = 1/n_ref): (basis, u)."""
+    mesh = box_mesh((2.0, 0.5, 0.5), 1.0 / n_ref)
+    basis = vector_basis(mesh, 2)
+    K = local_stiffness(basis, LAM, MU)
+    F = facet_load(basis, face_facets(mesh, lambda m: np.abs(m[0] - 2.0) < 1e-9), (0, 0, -TAU))
+    D = np.flatnonzero(basis.doflocs[0] < 1e-9)
+    u, _ = solve(K, F, D, np.zeros(basis.N), method="direct")
+    return basis, u
+
+
+def _at_points(ref_basis, u_ref, basis, elements):
+    """The reference field at the quadrature points of ``elements`` of ``basis``: (3, ne, nq)."""
+    X = basis.mapping.F(basis.X)                      # (3, ne, nq)
+    shape = X.shape
+    pts = X[:, elements].reshape(3, -1)
+    vals = (ref_basis.probes(pts) @ u_ref).reshape(3, -1)
+    out = np.zeros(shape)
+    out[:, elements] = vals.reshape(3, len(elements), shape[2])
+    return out
+
+
+def cantilever_part(ns, n_ref=16):
+    ref_basis, u_ref = cantilever_reference(n_ref)
+    rows = []
+    for n in ns:
+        basis, model, F, D = cantilever_case(n)
+        mesh = basis.mesh
+        body = np.flatnonzero(mesh.p[0, mesh.t].mean(axis=0) > 0)
+        Kl = local_stiffness(basis, LAM, MU)
+        u_loc, _ = solve(Kl, F, D, np.zeros(basis.N), method="direct")
+        ref_q = _at_points(ref_basis, u_ref, basis, body)
+        K = nlfem.assemble(basis, model)
+        rows.append(dict(n=n, h=1.0 / n, dofs=int(basis.N), model="local P1",
+                         vs_local=0.0, vs_ref=rel_l2(basis, u_loc, ref_q, body)))
+        for name, surf in MODELS.items():
+            A = matrix(basis, model, surf, K)
+            u, _ = solve(A, F, D, np.zeros(basis.N), method="direct", symmetric=False)
+            rows.append(dict(n=n, h=1.0 / n, dofs=int(basis.N), model=name,
+                             vs_local=rel_l2(basis, u, u_loc, body),
+                             vs_ref=rel_l2(basis, u, ref_q, body)))
+            print(rows[-1], flush=True)
+    return rows
+
+
+# --------------------------------------------------------------------------- cube
+def mass_matrix(basis):
+    @skfem.BilinearForm
+    def m(u, v, w):
+        return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+
+    return m.assemble(basis).tocsr()
+
+
+def elastic_eigenvalues(A, M, symmetric, k=12):
+    """The eigenvalues 7..k of ``A v = ω² M v`` (shift-invert at a small negative shift)."""
+    if symmetric:
+        w = spla.eigsh(A, k=k, M=M, sigma=-1e-2, return_eigenvectors=False)
+    else:
+        w = spla.eigs(A, k=k, M=M, sigma=-1e-2, return_eigenvectors=False)
+    w = w[np.argsort(w.real)]
+    return w[6:]
+
+
+def cube_part(ns):
+    rows = []
+    for n in ns:
+        mesh = box_mesh((1.0, 1.0, 1.0), 1.0 / n)
+        basis = vector_basis(mesh)
+        model = nlfem.LPS(2.0 / n, LAM, MU)
+        M = mass_matrix(basis)
+        w_p1 = elastic_eigenvalues(local_stiffness(basis, LAM, MU), M, True).real
+        b2 = vector_basis(mesh, 2)
+        w_p2 = elastic_eigenvalues(local_stiffness(b2, LAM, MU), mass_matrix(b2), True).real
+        K = nlfem.assemble(basis, model)
+        rows.append(dict(n=n, model="local P1", eig=w_p1.tolist(), vs_p1=[0.0] * 6,
+                         vs_p2=(w_p1 / w_p2 - 1).tolist(), imag=0.0, sym=0.0))
+        for name, surf in MODELS.items():
+            A = matrix(basis, model, surf, K)
+            sym = float(abs(A - A.T).max() / abs(A).max())
+            w = elastic_eigenvalues(A, M, sym < 1e-12)
+            rows.append(dict(n=n, model=name, eig=w.real.tolist(),
+                             vs_p1=(w.real / w_p1 - 1).tolist(), vs_p2=(w.real / w_p2 - 1).tolist(),
+                             imag=float(np.abs(w.imag).max()), sym=sym))
+            print(rows[-1], flush=True)
+    return rows

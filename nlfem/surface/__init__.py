@@ -1,0 +1,24 @@
+"""Free-surface models: ``nlfem.assemble(basis, model, surface=...)``.
+
+* ``"corrected"`` (:mod:`nlfem.surface.corrected`): rows near the free boundary replaced
+  by ``K[i] − (K − K_loc)[i] P^{(g)}`` (nonlocal operator on the fluctuation, local
+  elasticity on a polynomial reconstruction); passes the free-surface patch test,
+  non-symmetric;
+* ``"symmetric"`` (:mod:`nlfem.surface.symmetric`): the LPS energy with mirrored ray
+  weights on the balls cut by the boundary (exact energy density for affine fields),
+  symmetric with exact rigid modes.
+
+Importing this package registers the models with
+:func:`nlfem.core.assembly.register_surface`.
+"""
+from ..core.assembly import register_surface
+from .corrected import corrected_form
+from .symmetric import symmetric_form
+
+__all__ = ["corrected_form", "symmetric_form", "SURFACES"]
+
+#: the surface models this package registers
+SURFACES = ("corrected", "symmetric")
+
+register_surface("corrected", corrected_form)
+register_surface("symmetric", symmetric_form)

@@ -1,0 +1,76 @@
+r"""The symmetric surface model: ``assemble(basis, model, surface="symmetric")``.
+
+The LPS energy with mirrored ray weights on the balls cut by the boundary
+(:mod:`nlfem.surface.weights`):
+
+.. math::
+    K_s = K + \sum_{x:\ \text{ball cut}} \big(k_s(x) - k(x)\big),
+
+``k(x)`` the contribution of outer point ``x`` to ``K`` (shear bonds with weights
+``ω_d``, dilatation ``W (λ−μ) D(x) D(x)ᵀ``) and ``k_s(x)`` the same with ``ω_d s_d(x)``.
+The energy density is exact for every affine field at every outer point, ``K_s`` is
+symmetric, positive semi-definite with exactly the rigid motions in its kernel.
+
+What it does not do: the energy is right for affine fields, its first variation is
+not the local one.  ``K_s u`` for affine ``u`` is not the traction load on the rows
+near the boundary, so the free-surface patch test is **not** passed; use
+``surface="corrected"`` (which is built on ``K_s`` and passes it) where it matters
+(measured in ``docs/surfaces.md``).
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..core.options import Surface
+from .corrected import interface_rows, keep_rows
+from .weights import DEFAULT_WEIGHTS, mirrored_matrix
+
+__all__ = ["symmetric_form"]
+
+
+def symmetric_form(basis, model, surface: Surface | str = "symmetric", *, K, quadrature=None,
+                   options=None, interface=None, rows=None):
+    r"""``K_s = K + (K_s − K)``: the LPS matrix with mirrored ray weights near the free boundary.
+
+    Parameters
+    ----------
+    basis, model
+        As for :func:`nlfem.assemble`.
+    surface
+        :class:`nlfem.Surface` (``variant="symmetric"``; ``weights``: ``"full"``
+        (default) or ``"shear"``; ``facets``: the free boundary facets whose cut balls are
+        treated, default all).  ``width``, ``degree`` and ``radius`` do not apply.
+    K
+        The assembled LPS matrix (an interface form in it is kept as it is).
+    quadrature, options
+        The quadrature of the assembly (rays, antipodal directions) and its threads.
+    interface
+        The :class:`nlfem.Interface` of the assembly, if any: with variant ``"corrected"``
+        the weights of its rows are not changed (they are the interface model's rows).
+    rows
+        Scalar dofs whose rows belong to the nonlocal model (``region=`` coupling);
+        the other rows are kept.  Default: all.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix
+        Symmetric when ``K`` is; ``K_s r = 0`` for the rigid motions.
+    """
+    if isinstance(surface, str):
+        surface = Surface(surface)
+    for name in ("width", "degree", "radius"):
+        if getattr(surface, name) is not None:
+            raise ValueError(f"surface 'symmetric' has no {name} (it changes the ray weights "
+                             "of the cut balls, it fits nothing)")
+    weights = surface.weights or DEFAULT_WEIGHTS
+    if weights == "plain":
+        raise ValueError("surface 'symmetric' with weights='plain' is the plain model; "
+                         "use weights 'full' or 'shear', or surface='none'")
+    M = mirrored_matrix(basis, model, quadrature, weights=weights,
+                        threads=getattr(options, "threads", None), facets=surface.facets)
+    own = np.arange(basis.N // 3) if rows is None else np.unique(np.asarray(rows, np.int64))
+    own = np.setdiff1d(own, interface_rows(basis, model, interface))
+    if own.size < basis.N // 3:
+        M = keep_rows(M, own)
+    return (sp.csr_matrix(K) + M).tocsr()
