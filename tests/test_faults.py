@@ -230,12 +230,12 @@ def test_existing_output_needs_force(tmp_path, capsys):
 
 
 def test_interrupt_during_assembly_leaves_no_files(tmp_path, capsys, monkeypatch):
-    from nlfem.app import study
+    from nlfem.app import run as run_module       # where the scene run calls nlfem.assemble
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(study, "_assemble", interrupted)
+    monkeypatch.setattr(run_module, "_assemble", interrupted)
     out = tmp_path / "out"
     assert cli.main(["run", str(_scene(tmp_path)), "-o", str(out), "-q"]) == 130
     err = capsys.readouterr().err.strip().splitlines()
