@@ -22,6 +22,7 @@ from .core.options import Interface, Options, Surface
 from .interface import FacetInterface, LevelSet, Plane, Sphere  # registers its variants
 from .interface import corrected as _corrected  # registers variant="corrected"
 from .coupling import near  # also registers region= with assemble
+from . import surface as _surface  # registers surface="corrected" / "symmetric" with assemble
 
 __all__ = ["LPS", "Plane", "Sphere", "LevelSet", "FacetInterface", "assemble", "near",
            "ball_volume", "lame_from_young", "Quadrature", "Interface", "Surface", "Options"]
