@@ -93,7 +93,7 @@ def test_mixing_old_and_new_spellings_is_an_error(small):
     (lambda: nlfem.Interface(nlfem.Plane((1, 0, 0), (0, 0, 0)), 3), "must be a name"),
     (lambda: nlfem.Interface(nlfem.Plane((1, 0, 0), (0, 0, 0)), band_halfwidth=-1.0), "positive"),
     (lambda: nlfem.Surface(width=0.0), "positive"),
-    (lambda: nlfem.Surface(degree=3), "1 or 2"),
+    (lambda: nlfem.Surface(degree=4), "Surface degree must be"),
     (lambda: nlfem.Options(threads=0), "positive integer"),
     (lambda: nlfem.Options(chunk=True), "positive integer"),
 ])
