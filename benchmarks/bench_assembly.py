@@ -495,8 +495,9 @@ def _how(res):
 
 WRITES = ("\"writes / nnz\": the scattered additions into K that the assembly makes "
           "(`nlfem.core.assembly.write_counts`: per outer element 18 · nloc · r for the shear "
-          "rows and their mirrors, per element 9 · nloc² for the y–y blocks, per dilatation "
-          "group (3 r)², r the size of the group's reach set) divided by nnz(K).")
+          "rows and their mirrors, r the size of its reach set; per element 9 · nloc² for the "
+          "y–y blocks; per dilatation group of `DEFAULT_GROUP_SIZE` neighbouring elements 9 "
+          "for every pair of dofs that one of its elements reaches both of) divided by nnz(K).")
 
 
 def write_page():

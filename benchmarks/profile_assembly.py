@@ -35,7 +35,7 @@ LAM, MU = 1.5, 1.0
 PHASES = [("reach", "horizon search (pass 1)"), ("block_pattern", "block pattern"),
           ("pass2", "pass 2: ray kernels on the threads"), ("add_private", "merge private rows"),
           ("scatter_yy", "y–y scatter"), ("csr", "CSR finish"),
-          ("other", "other (points, coefficients, buffers, eliminate_zeros)")]
+          ("other", "other (points, coefficients, buffers)")]
 
 
 def _wrapped(times):

@@ -178,9 +178,9 @@ def runs_of(row: dict, key: str) -> list:
 def write_counts(basis, model, quadrature=None, threads=None) -> dict:
     """:func:`nlfem.core.assembly.write_counts` of ``assemble(basis, model, quadrature)``.
 
-    Runs the horizon search (pass 1) again, untimed, with the groups the assembly uses
-    (or, for ``strategy="indicator"``, builds its candidate sets); the dilatation is
-    counted on the groups whose λ − μ is not zero.
+    Runs the horizon search (pass 1) again, untimed (or, for ``strategy="indicator"``,
+    builds its candidate sets: groups of one); the dilatation is counted on the elements
+    whose λ − μ is not zero, in the pass-2 groups :func:`assemble` forms.
     """
     from types import SimpleNamespace
 
@@ -199,7 +199,6 @@ def write_counts(basis, model, quadrature=None, threads=None) -> dict:
         cptr, cand = assembly._candidate_elements(m, X, model.horizon)
         lptr, lsets = assembly._candidate_dofs(edofs, cptr, cand, gel)
         su = SimpleNamespace(groups=kernels.Groups(gptr, gel, lptr, lsets), edofs=edofs)
-    else:
-        size = assembly.DEFAULT_GROUP_SIZE if dil is not False else 1
-        su = assembly.setup(basis, model.horizon, quad, None, size, threads)
-    return assembly.write_counts(su, dil)
+        return assembly.write_counts(su, dil)
+    su = assembly.setup(basis, model.horizon, quad, None, 1, threads)   # elements' own sets
+    return assembly.write_counts(su, dil)       # pass-2 groups as assemble forms them

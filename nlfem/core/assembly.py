@@ -58,8 +58,14 @@ STRATEGIES = ("rays", "indicator")
 #: ``setup`` warns when elements smaller than δ / GRADING_WARN sit in a mesh with elements > δ
 GRADING_WARN = 30.0
 
-#: outer elements that share one dilatation block when λ ≠ μ (``assemble(group_size=)``)
-DEFAULT_GROUP_SIZE = 1
+#: neighbouring outer elements (Morton order) whose dilatation rows pass 2 forms as one dense
+#: product over the union of their reach sets when λ ≠ μ (``Options(group_size=)``); the
+#: pattern stays that of each element's own set, and each block is written once per group
+#: (issue 18 §3: 12³ cells, P1, CPU time of one thread: δ = 3h 1.8×, δ = 2h 1.25× faster than
+#: groups of one; P2 at 5³, δ = 2h: 1.15×)
+DEFAULT_GROUP_SIZE = 8
+#: the most elements one group may hold (one bit each in the kernels' reach masks)
+MAX_GROUP_SIZE = 62
 
 #: extra forms that ``Interface(geometry, variant=name)`` adds; :mod:`nlfem.interface` registers its own
 _VARIANT_FORMS: dict = {}
@@ -447,49 +453,59 @@ def block_pattern(nsdofs, own_ptr, own_sets, lptr, lsets, full: bool, nthreads: 
     return indptr.astype(np.int64), indices
 
 
-def write_counts(setup: "Setup", dilatation=True) -> dict:
+def write_counts(setup: "Setup", dilatation=True, group_size=None) -> dict:
     """Scattered additions into K that pass 2 of a ray assembly makes, counted from the reach sets.
 
     What :func:`nlfem.core.kernels.assemble_rays` and :func:`~nlfem.core.kernels.scatter_yy`
     add into the block data, one ``+=`` of one float each (``nloc`` scalar dofs per
-    element, ``r_G`` the size of group G's reach set):
+    element, ``r_T`` the size of element T's reach set, ``U_G`` the union of the sets
+    of the elements of group G, :func:`pass2_groups`):
 
-    * ``shear_rows``: every outer element T of group G adds its rows ``Krow`` (own dof ×
-      the group's reach set, 3×3 blocks) and their mirrored blocks: ``2 · 9 · nloc · r_G``;
+    * ``shear_rows``: every outer element T adds its rows (own dof × its reach set,
+      3×3 blocks) and their mirrored blocks: ``2 · 9 · nloc · r_T``;
     * ``yy``: the per-element y–y blocks, every element of the mesh (outer or not):
       ``9 nloc²``;
-    * ``dilatation``: ``Dᵀ diag(W (λ−μ)) D`` over the group's reach set, ``(3 r_G)²`` per
-      group whose outer weights ``W (λ−μ)`` are not all zero (the others write nothing).
+    * ``dilatation``: ``Dᵀ diag(W (λ−μ)) D`` once per group, 9 additions for every pair
+      (i, j) of ``U_G`` that one element of G with λ ≠ μ reaches both of — ``(3 r_T)²``
+      per element for groups of one.
 
-    ``dilatation``: ``True`` (λ ≠ μ: every group), ``False`` (λ = μ everywhere: no
-    dilatation form) or the ``(ne, nq)`` values of λ − μ at the outer points.  The count is
-    exact for groups of one element (the default) and for groups whose weights are all
-    zero or all nonzero, an upper bound otherwise (a reach dof seen only from zero-weight
-    points writes nothing).  It does not depend on the thread count; the final addition
-    of the workers' private rows (contiguous, only with several threads) is not counted.
-    Returns a dict of ints: ``shear_rows``, ``yy``, ``dilatation``, ``shear`` (= rows + yy)
-    and ``total``.
+    ``setup``: a :class:`Setup` with groups of one element (``setup(..., group_size=1)``,
+    what :func:`assemble` builds); ``group_size``: the elements per pass-2 group
+    (default: ``DEFAULT_GROUP_SIZE`` with the dilatation, 1 without, as
+    :func:`assemble`).  ``dilatation``: ``True`` (λ ≠ μ everywhere), ``False`` (λ = μ
+    everywhere: no dilatation form) or the ``(ne, nq)`` values of λ − μ at the outer
+    points (an element takes part where one of its values is not zero).  A Setup built
+    with ``group_size > 1`` (groups that share one reach set) is counted as if each
+    element reached its whole group's set.  The counts do not depend on the thread
+    count; the final addition of the workers' private rows (contiguous, only with
+    several threads) is not counted.  Returns a dict of ints: ``shear_rows``, ``yy``,
+    ``dilatation``, ``shear`` (= rows + yy) and ``total``.
     """
     g = setup.groups
     ne, nloc = setup.edofs.shape
     r = np.diff(g.lptr).astype(np.int64)                 # reach-set size per group
     m = np.diff(g.gptr).astype(np.int64)                 # outer elements per group
-    shear_rows = int(18 * nloc * np.dot(m, r))
-    yy = int(9 * nloc * nloc * ne)
     if dilatation is True:
-        active = np.ones(r.shape, bool)
+        act = np.ones(g.gel.size, bool)
     elif dilatation is False or dilatation is None:
-        active = np.zeros(r.shape, bool)
+        act = np.zeros(g.gel.size, bool)
     else:
         c = np.asarray(dilatation)
         if c.ndim != 2 or c.shape[0] != ne:
             raise ValueError(f"dilatation must be True, False or the (ne, nq) values of λ − μ, "
                              f"got shape {c.shape}")
-        nz = (c != 0.0).any(axis=1)[g.gel]              # per outer element (in group order)
-        active = np.add.reduceat(nz.astype(np.int64), g.gptr[:-1]) > 0 if nz.size else \
-            np.zeros(r.shape, bool)
-        active &= m > 0
-    dil = int(9 * np.dot(r[active], r[active]))
+        act = (c != 0.0).any(axis=1)[g.gel]              # per outer element (in group order)
+    shear_rows = int(18 * nloc * np.dot(m, r))
+    yy = int(9 * nloc * nloc * ne)
+    if np.all(m == 1):                                   # the elements' own sets
+        size = (DEFAULT_GROUP_SIZE if act.any() else 1) if group_size is None else group_size
+        size = max(1, min(int(size), MAX_GROUP_SIZE))
+        n = g.gel.size
+        gptr = np.append(np.arange(0, n, size), n).astype(np.int64)
+        dil = 9 * int(_kernels.dilatation_pairs(gptr, g.lptr, g.lsets, act, setup.nsdofs))
+    else:                                                # groups sharing one set
+        active = np.add.reduceat(act.astype(np.int64), g.gptr[:-1]) > 0
+        dil = int(9 * np.dot(r[active], r[active]))
     return dict(shear_rows=shear_rows, yy=yy, dilatation=dil, shear=shear_rows + yy,
                 total=shear_rows + yy + dil)
 
@@ -508,7 +524,8 @@ def worker_parts(groups, nworkers: int):
     return np.unique(np.concatenate([[0], np.clip(cuts, 0, ng), [ng]])).astype(np.int64)
 
 
-def _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chunk, pairs):
+def _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chunk, pairs,
+                own_sets=None):
     """Pass 2 on threads, straight into one CSR matrix (block order, reordered in place).
 
     Every worker owns a contiguous part of the groups (:func:`worker_parts`).  Worker 0
@@ -548,6 +565,7 @@ def _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chun
         boff[both] = -2 - np.concatenate([[0], np.cumsum(lens)[:-1]]).astype(np.int64)
         targets.append(_kernels.Target(bptr, bind, boff, data, np.zeros(9 * int(lens.sum()))))
     del touched, count
+    eptr, esets = own_sets if own_sets is not None else (groups.lptr, groups.lsets)
     YYs = [np.zeros((ne, npair, 6)) for _ in range(nworkers)]
     locs = [-np.ones(nsdofs, np.int64) for _ in range(nworkers)]
     jobs = [[(g0, min(g0 + size, cuts[w + 1])) for g0 in range(cuts[w], cuts[w + 1], size)]
@@ -557,7 +575,7 @@ def _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chun
     def run(wid, job):
         if pairs is None:
             return _kernels.assemble_rays(job[0], job[1], rays, forms, groups, targets[wid],
-                                          YYs[wid], locs[wid])
+                                          YYs[wid], locs[wid], eptr, esets)
         return _kernels.assemble_pairs(job[0], job[1], rays, forms, groups, pairs[0], pairs[1],
                                        targets[wid], YYs[wid], locs[wid])
 
@@ -886,20 +904,49 @@ def _assemble_rays(basis, model, quad, elements, nthreads, progress, chunk, grou
     pts = outer_points(mesh, quad.resolved(element_degree(basis))[0])
     muv, cq = _coefficients(model, mesh, pts[0])
     with_dil = bool(np.any(cq != 0.0))
-    if group_size is None:
-        group_size = DEFAULT_GROUP_SIZE
-    su = setup(basis, model.horizon, quad, elements, group_size if with_dil else 1, nthreads,
-               progress, chunk, points=pts)
+    su = setup(basis, model.horizon, quad, elements, 1, nthreads, progress, chunk, points=pts)
     B = ball_volume(model.horizon)
     forms = _kernels.Forms(su.W, cq, muv, 15.0 / (2.0 * B), 3.0 / B, with_dil)
-    return _finish(basis, su.rays(), forms, su.groups, with_dil, nthreads, progress, chunk, None)
+    groups, own_sets = pass2_groups(su, group_size if with_dil else 1)
+    return _finish(basis, su.rays(), forms, groups, with_dil, nthreads, progress, chunk, None,
+                   own_sets)
 
 
-def _finish(basis, rays, forms, groups, with_dil, nthreads, progress, chunk, pairs):
-    """Block pattern of the groups' reach sets, then pass 2 into it (:func:`_accumulate`)."""
-    own = rays.edofs[groups.gel]                       # own dofs per group (groups of one)
+def pass2_groups(su: "Setup", group_size=None):
+    """The groups pass 2 forms its rows over, and each element's own reach set.
+
+    ``su`` has groups of one (the elements' own reach sets, in Morton order); groups of
+    ``group_size`` consecutive elements (``DEFAULT_GROUP_SIZE`` for None) get the union of
+    their sets, over which one dense dilatation product serves them all.  Returns
+    ``(groups, (eptr, esets))``; the pattern is built from the elements' own sets, so it
+    is the same for every group size.
+    """
+    g = su.groups
+    size = DEFAULT_GROUP_SIZE if group_size is None else int(group_size)
+    size = max(1, min(size, MAX_GROUP_SIZE))             # one mask bit per element
+    if g.gptr.shape[0] - 1 != g.gel.shape[0]:
+        raise ValueError("pass2_groups needs a Setup with groups of one element")
+    own = (g.lptr, g.lsets)
+    if size == 1:
+        return g, own
+    n = g.gel.size
+    gptr = np.append(np.arange(0, n, size), n).astype(np.int64)
+    uptr, usets = _kernels.group_unions(gptr, g.lptr, g.lsets, su.nsdofs)
+    return _kernels.Groups(gptr, g.gel, uptr, usets), own
+
+
+def _finish(basis, rays, forms, groups, with_dil, nthreads, progress, chunk, pairs,
+            own_sets=None):
+    """Block pattern of the elements' reach sets, then pass 2 into it (:func:`_accumulate`).
+
+    ``own_sets``: each element's own reach set ``(eptr, esets)`` (position in
+    ``groups.gel``) when the groups hold several elements; None: the groups' sets.
+    """
+    own = rays.edofs[groups.gel]                       # own dofs per element
     optr, osets = np.arange(0, own.size + 1, own.shape[1]), np.ascontiguousarray(own.ravel())
-    lptr, lsets = groups.lptr, groups.lsets
+    if own_sets is None:
+        own_sets = (groups.lptr, groups.lsets)
+    lptr, lsets = own_sets
     ne, nloc = rays.edofs.shape
     if groups.gel.size < ne:
         # elements=: the y–y blocks land on the local pairs of every element a ray reaches,
@@ -909,7 +956,8 @@ def _finish(basis, rays, forms, groups, with_dil, nthreads, progress, chunk, pai
         optr, osets = np.concatenate([optr, optr[-1] + loc]), np.concatenate([osets, eds])
         lptr, lsets = np.concatenate([lptr, lptr[-1] + loc]), np.concatenate([lsets, eds])
     bptr, bind = block_pattern(basis.N // 3, optr, osets, lptr, lsets, with_dil, nthreads)
-    return _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chunk, pairs)
+    return _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chunk, pairs,
+                       own_sets)
 
 
 def _assemble_indicator(basis, model, quad, elements, nthreads, progress, chunk):

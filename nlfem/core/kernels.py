@@ -193,6 +193,86 @@ def local_sets(g0, g1, gptr, gel, A, nbr, edofs, X, dirs, delta, mark, out_ptr, 
     return pos, fails, full, maxn
 
 
+@njit(cache=True, nogil=True)
+def group_unions(gptr, lptr, lsets, nsdofs):
+    """Reach sets of groups of consecutive per-element reach sets: their sorted unions.
+
+    Group ``G`` unites the sets ``lsets[lptr[t]:lptr[t+1]]`` of ``gptr[G] ≤ t < gptr[G+1]``.
+    Returns ``(uptr, usets)`` (CSR).
+    """
+    ng = gptr.shape[0] - 1
+    mark = np.zeros(nsdofs, np.int64)
+    uptr = np.zeros(ng + 1, np.int64)
+    for G in range(ng):
+        k = 0
+        for t in range(gptr[G], gptr[G + 1]):
+            for i in range(lptr[t], lptr[t + 1]):
+                c = lsets[i]
+                if mark[c] != G + 1:
+                    mark[c] = G + 1
+                    k += 1
+        uptr[G + 1] = uptr[G] + k
+    usets = np.empty(uptr[ng], np.int64)
+    mark[:] = 0
+    for G in range(ng):
+        k = uptr[G]
+        for t in range(gptr[G], gptr[G + 1]):
+            for i in range(lptr[t], lptr[t + 1]):
+                c = lsets[i]
+                if mark[c] != G + 1:
+                    mark[c] = G + 1
+                    usets[k] = c
+                    k += 1
+        usets[uptr[G]:k] = np.sort(usets[uptr[G]:k])
+    return uptr, usets
+
+
+@njit(cache=True, nogil=True)
+def dilatation_pairs(gptr, lptr, lsets, active, nsdofs):
+    """Σ over groups of the reach-dof pairs (i, j) that one active element of the group
+    reaches both of: the 3×3 blocks :func:`_scatter_dilatation` writes.
+
+    ``lptr, lsets``: per-element reach sets (position t in the groups' element order),
+    ``active[t]``: element t has λ ≠ μ at some outer point.
+    """
+    ng = gptr.shape[0] - 1
+    mask = np.zeros(nsdofs, np.int64)
+    touched = np.empty(nsdofs, np.int64)
+    total = 0
+    for G in range(ng):
+        n = 0
+        for t in range(gptr[G], gptr[G + 1]):
+            if not active[t]:
+                continue
+            bit = np.int64(1) << np.int64(t - gptr[G])
+            for i in range(lptr[t], lptr[t + 1]):
+                c = lsets[i]
+                if mask[c] == 0:
+                    touched[n] = c
+                    n += 1
+                mask[c] |= bit
+        if n == 0:
+            continue
+        m = np.empty(n, np.int64)
+        for i in range(n):
+            m[i] = mask[touched[i]]
+            mask[touched[i]] = 0
+        m = np.sort(m)
+        vals = np.empty(n, np.int64)
+        cnts = np.zeros(n, np.int64)
+        k = 0
+        for i in range(n):
+            if k == 0 or m[i] != vals[k - 1]:
+                vals[k] = m[i]
+                k += 1
+            cnts[k - 1] += 1
+        for a in range(k):
+            for b in range(k):
+                if (vals[a] & vals[b]) != 0:
+                    total += cnts[a] * cnts[b]
+    return total
+
+
 @njit(cache=True, nogil=True, inline="always")
 def _row_columns(g, ne, rptr, rsets, cptr, csets, inc_ptr, inc_el, mark, out, n, write):
     """The distinct columns of block row g (see :func:`build_pattern`): their count, and
@@ -348,11 +428,13 @@ def _finish_point(nloc, n, ownloc, phix, Ws, Mxx, C, Krow, with_dil, DT, col, cd
 
 
 @njit(cache=True)
-def _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow):
+def _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow, emask, bit):
     """Add element T's shear rows (own dofs × reach set) and their mirror blocks.
 
-    Returns the number of blocks missing from the pattern or from this worker's
-    rows (0 unless something is broken; nothing is written for a missing block).
+    Only the columns j of the group's reach set that T's own reach set holds
+    (``emask[j] & bit``; every column for groups of one) are written: the others
+    are zero.  Returns the number of blocks missing from the pattern or from this
+    worker's rows (0 unless something is broken; nothing is written for a missing block).
     """
     miss = 0
     bptr, bind = tg.bptr, tg.bind
@@ -364,6 +446,8 @@ def _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow):
         end = bptr[ga + 1]
         p = _lower_bound(bind, bptr[ga], end, lsets[l0])
         for j in range(n):
+            if (emask[j] & bit) == 0:
+                continue
             gj = lsets[l0 + j]
             while p < end and bind[p] < gj:
                 p += 1
@@ -372,6 +456,8 @@ def _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow):
                 continue
             _add_block(tg, ga, p, Krow, 3 * a, 3 * j)
     for j in range(n):
+        if (emask[j] & bit) == 0:
+            continue
         gj = lsets[l0 + j]
         if tg.boff[gj] == -1:
             miss += 1
@@ -386,20 +472,16 @@ def _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow):
 
 
 @njit(cache=True)
-def _scatter_dilatation(n, l0, m, wc, DT, lsets, tg, R, pp):
-    """``K_d += Dᵀ diag(w) D`` over a group's reach set (``m`` outer points, rows ``DT[:m]``).
-
-    Block row by block row: the three scalar rows of reach dof i are formed as
-    contiguous AXPYs over the outer points (``R[u] = Σ_p w_p D_p[3i+u] D_p``,
-    vectorised) and added along that row of the pattern, so the writes of one row
-    stay together in memory (no scattered mirror writes).  Returns the number of
-    blocks missing from the pattern (0 unless it is broken).
-    """
+def _scatter_dilatation(n, l0, m, wc, DT, lsets, tg, R, pp, dmask):
+    """v1: full rows, mask-selected blocks."""
     miss = 0
     bptr, bind = tg.bptr, tg.bind
     lo = lsets[l0]
     n3 = 3 * n
     for i in range(n):
+        mi = dmask[i]
+        if mi == 0:
+            continue
         gi = lsets[l0 + i]
         if tg.boff[gi] == -1:
             miss += 1
@@ -408,7 +490,6 @@ def _scatter_dilatation(n, l0, m, wc, DT, lsets, tg, R, pp):
         for u in range(3):
             for t in range(n3):
                 R[u, t] = 0.0
-        nz = False
         for cc in range(m):
             w = wc[cc]
             a0 = w * DT[cc, s0]
@@ -416,18 +497,17 @@ def _scatter_dilatation(n, l0, m, wc, DT, lsets, tg, R, pp):
             a2 = w * DT[cc, s0 + 2]
             if a0 == 0.0 and a1 == 0.0 and a2 == 0.0:
                 continue
-            nz = True
             for t in range(n3):
                 d = DT[cc, t]
                 R[0, t] += a0 * d
                 R[1, t] += a1 * d
                 R[2, t] += a2 * d
-        if not nz:
-            continue
         end = bptr[gi + 1]
         p = _lower_bound(bind, bptr[gi], end, lo)
         out, o0 = _row_data(tg, gi)
         for j in range(n):
+            if (dmask[j] & mi) == 0:
+                continue
             gj = lsets[l0 + j]
             while p < end and bind[p] < gj:
                 p += 1
@@ -444,8 +524,15 @@ def _scatter_dilatation(n, l0, m, wc, DT, lsets, tg, R, pp):
 
 
 @njit(cache=True, nogil=True)
-def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of):
+def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
     """Pass 2: accumulate the shear and dilatation forms of element groups ``g0..g1``.
+
+    ``eptr, esets``: the reach set of each outer element on its own (position t in
+    ``groups.gel``; the groups' sets themselves for groups of one): a group's rows are
+    formed over the union of its elements' sets (one dense dilatation product per
+    group), and each block is written only where one of its elements reaches both
+    dofs (:func:`_scatter_rows`, :func:`_scatter_dilatation`), i.e. into the pattern
+    of the elements' own sets.
 
     For outer point x (weight W) of element T and ray direction e (weight ω):
 
@@ -504,6 +591,8 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of):
     R = np.zeros((3, 3 * maxl))
     wc = np.zeros(ncol)
     pp = np.zeros(maxl, np.int64)
+    emask = np.zeros(maxl, np.int64)
+    dmask = np.zeros(maxl, np.int64)
     ownloc = np.empty(nloc, np.int64)
     # y–y pair sums of one direction, per element the rays of that direction cross
     ne = edofs.shape[0]
@@ -521,6 +610,20 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of):
         mcols = (gptr[G + 1] - gptr[G]) * nq
         if with_dil:
             DT[:mcols, :3 * n] = 0.0
+        emask[:n] = 0
+        dmask[:n] = 0
+        for t in range(gptr[G], gptr[G + 1]):
+            bit = np.int64(1) << np.int64(t - gptr[G])
+            active = False
+            if with_dil:
+                for q in range(nq):
+                    if cq[gel[t], q] != 0.0:
+                        active = True
+            for k in range(eptr[t], eptr[t + 1]):
+                j = loc_of[esets[k]]
+                emask[j] |= bit
+                if active:
+                    dmask[j] |= bit
         for t in range(gptr[G], gptr[G + 1]):
             T = gel[t]
             col0 = (t - gptr[G]) * nq
@@ -617,9 +720,10 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of):
             for q in range(nq):
                 _finish_point(nloc, n, ownloc, phix[q], cshear * Wq[T, q], Mxx[q], C[q], Krow,
                               with_dil, DT, col0 + q, cdil, tx[q])
-            miss += _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow)
+            miss += _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow, emask,
+                                  np.int64(1) << np.int64(t - gptr[G]))
         if with_dil:
-            miss += _scatter_dilatation(n, l0, mcols, wc, DT, lsets, tg, R, pp)
+            miss += _scatter_dilatation(n, l0, mcols, wc, DT, lsets, tg, R, pp, dmask)
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
     return fails, full, miss
@@ -876,6 +980,7 @@ def assemble_pairs(g0, g1, rays, forms, groups, cptr, cand, tg, YY, loc_of):
     R = np.zeros((3, 3 * maxl))
     wc = np.zeros(nq)
     pp = np.zeros(maxl, np.int64)
+    ones = np.ones(maxl, np.int64)
     ownloc = np.empty(nloc, np.int64)
     d2 = delta * delta
     miss = 0
@@ -944,9 +1049,14 @@ def assemble_pairs(g0, g1, rays, forms, groups, cptr, cand, tg, YY, loc_of):
                     for c in range(3):
                         tx[c] += Wy / r * e[c]
             _finish_point(nloc, n, ownloc, phix, Ws, Mxx, C, Krow, with_dil, DT, q, cdil, tx)
-        miss += _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow)
+        miss += _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow, ones, 1)
         if with_dil:
-            miss += _scatter_dilatation(n, l0, nq, wc, DT, lsets, tg, R, pp)
+            act = False
+            for q in range(nq):
+                if wc[q] != 0.0:
+                    act = True
+            if act:
+                miss += _scatter_dilatation(n, l0, nq, wc, DT, lsets, tg, R, pp, ones)
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
     return 0, 0, miss
