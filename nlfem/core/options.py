@@ -131,9 +131,9 @@ class Options:
     chunk
         Groups per work unit (progress granularity).
     group_size
-        Neighbouring outer elements that share one reach set and one dilatation block
-        (default ``nlfem.core.assembly.DEFAULT_GROUP_SIZE``; larger groups trade fewer
-        scattered writes for more flops and a looser intermediate pattern).
+        Neighbouring outer elements whose dilatation is formed as one dense product and
+        written once per group (default ``nlfem.core.assembly.DEFAULT_GROUP_SIZE`` = 8);
+        the pattern and the matrix, to round-off, do not depend on it.
     """
 
     threads: int | None = None
