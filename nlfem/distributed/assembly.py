@@ -208,7 +208,7 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
              "t_insert": t3 - t2,
              "peak_mib": peak_memory_mib()}
     return DistributedMatrix(mat=A, layout=lay, halo=hl, basis=basis, stats=stats,
-                             symmetric=form is None)
+                             symmetric=iface is None or iface.variant == "plain")
 
 
 def _piece(K, rowmap, itype):
