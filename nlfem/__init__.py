@@ -10,8 +10,8 @@ factors), :mod:`nlfem.pointwise` (strong-form operators at points) and
 Layout: ``nlfem.core`` (model, quadrature, mesh topology, kernels, assembly,
 factors), ``nlfem.interface``, ``nlfem.pointwise``, ``nlfem.solve``,
 ``nlfem.manufactured`` and ``nlfem.app`` (scenes, studies, CLI, files).
-The module paths of the earlier flat layout (``nlfem.geometry``, ``nlfem.scene``,
-...) still work and warn (:mod:`nlfem._compat`).
+The module paths of the earlier flat layout still work and warn (:mod:`nlfem._compat`):
+``nlfem.geometry`` is now ``nlfem.interface.geometry``, ``nlfem.scene`` now ``nlfem.app.scene``, ...
 """
 import importlib
 
