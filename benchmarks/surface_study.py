@@ -50,6 +50,7 @@ LAM, MU = nlfem.lame_from_young(E, NU)
 #: the models compared: name → Surface (None: plain LPS)
 MODELS = {"plain": None,
           "corrected": Surface("corrected"),
+          "corrected, plain weights": Surface("corrected", weights="plain"),
           "corrected, all rows": Surface("corrected", width=float("inf")),
           "symmetric": Surface("symmetric")}
 
@@ -138,17 +139,22 @@ def rel_l2(basis, u, ref, elements=None):
 
 
 # --------------------------------------------------------------------------- bar
-def bar_case(n, kind="structured", degree=1):
-    """The bar scene at h = 1/n: (basis, model, load F, prescribed dofs D, exact dof vector)."""
+def bar_case(n, kind="structured", degree=1, section=0.5, length=1.0):
+    """The bar scene at h = 1/n: (basis, model, load F, prescribed dofs D, exact dof vector).
+
+    ``section``, ``length``: side of the square cross-section and length of the body
+    (0.5 and 1: issue 17's bar; a larger block has rows whose stencil reaches no face,
+    which stay plain rows of the corrected model).
+    """
     h = 1.0 / n
     delta = 2 * h
     shear = 0.3 if kind == "oblique" else 0.0
-    mesh = box_mesh((1.0, 0.5, 0.5), h, x0=-2 * delta, jitter=0.2 if kind == "jittered" else 0.0,
-                    shear=shear)
+    mesh = box_mesh((length, section, section), h, x0=-2 * delta,
+                    jitter=0.2 if kind == "jittered" else 0.0, shear=shear)
     basis = vector_basis(mesh, degree)
     model = nlfem.LPS(delta, LAM, MU)
     s0 = 1.0
-    far = face_facets(mesh, lambda m: np.abs(m[0] - 1.0 - shear * m[1]) < 1e-9)
+    far = face_facets(mesh, lambda m: np.abs(m[0] - length - shear * m[1]) < 1e-9)
     F = traction_stress_load(basis, far, np.diag([s0, 0.0, 0.0]))
 
     def exact(x):
@@ -158,28 +164,36 @@ def bar_case(n, kind="structured", degree=1):
     return basis, model, F, D, interpolate(basis, exact)
 
 
-def bar_part(ns, kinds=("structured", "jittered", "oblique"), degrees=(1,)):
+def end_ratio(basis, u, uI, shear=0.0, length=1.0):
+    """Mean x-displacement of the loaded face's dofs over the exact one."""
+    X = basis.doflocs
+    on = np.flatnonzero((np.arange(basis.N) % 3 == 0)
+                        & (np.abs(X[0] - length - shear * X[1]) < 1e-9))
+    return float(u[on].mean() / uI[on].mean())
+
+
+def bar_part(cases):
+    """``cases``: (n, kind, P, section, length) tuples; every model of :data:`MODELS` on each."""
     rows = []
-    for degree in degrees:
-        for kind in kinds:
-            for n in ns:
-                basis, model, F, D, uI = bar_case(n, kind, degree)
-                t0 = time.perf_counter()
-                K = nlfem.assemble(basis, model)
-                t_plain = time.perf_counter() - t0
-                free = np.setdiff1d(np.arange(basis.N), D)
-                for name, surf in MODELS.items():
-                    t0 = time.perf_counter()
-                    A = matrix(basis, model, surf, K)
-                    t_model = time.perf_counter() - t0
-                    u, _ = solve(A, F, D, uI, method="direct", symmetric=False)
-                    res = A @ uI - F
-                    rows.append(dict(kind=kind, P=degree, n=n, h=1.0 / n, dofs=int(basis.N),
-                                     model=name, err=rel_l2(basis, u, uI),
-                                     res=float(np.abs(res[free]).max() / np.abs(F).max()),
-                                     end=float(u[np.argmax(uI)] / uI.max()),
-                                     t_plain=t_plain, t_model=t_model))
-                    print(rows[-1], flush=True)
+    for n, kind, degree, section, length in cases:
+        basis, model, F, D, uI = bar_case(n, kind, degree, section, length)
+        t0 = time.perf_counter()
+        K = nlfem.assemble(basis, model)
+        t_plain = time.perf_counter() - t0
+        free = np.setdiff1d(np.arange(basis.N), D)
+        for name, surf in MODELS.items():
+            t0 = time.perf_counter()
+            A = matrix(basis, model, surf, K)
+            t_model = time.perf_counter() - t0
+            u, _ = solve(A, F, D, uI, method="direct", symmetric=False)
+            res = A @ uI - F
+            rows.append(dict(kind=kind, P=degree, n=n, h=1.0 / n, section=section, length=length,
+                             dofs=int(basis.N), model=name, err=rel_l2(basis, u, uI),
+                             res=float(np.abs(res[free]).max() / np.abs(F).max()),
+                             end=end_ratio(basis, u, uI, 0.3 if kind == "oblique" else 0.0,
+                                           length),
+                             t_plain=t_plain, t_model=t_model))
+            print(rows[-1], flush=True)
     return rows
 
 
@@ -284,3 +298,172 @@ def cube_part(ns):
                              imag=float(np.abs(w.imag).max()), sym=sym))
             print(rows[-1], flush=True)
     return rows
+
+
+# --------------------------------------------------------------------------- cost
+def cost_part(ns):
+    """Time of the plain assembly and of each surface model's extra work (one process)."""
+    import sys
+
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+    from timing import best_of, jit_warmup
+
+    from nlfem.core.assembly import surface_form
+    from nlfem.surface.band import band_elements, surface_dofs
+    from nlfem.surface.weights import mirrored_matrix
+
+    jit_warmup()
+    small = box_mesh((1.0, 1.0, 1.0), 0.25)
+    sb = vector_basis(small)
+    sm = nlfem.LPS(0.5, LAM, MU)
+    Ks = nlfem.assemble(sb, sm)
+    for surf in MODELS.values():                        # JIT warm-up of the surface kernels
+        if surf is not None:
+            surface_form(surf.variant)(sb, sm, surf, K=Ks)
+    rows = []
+    for n in ns:
+        mesh = box_mesh((1.0, 1.0, 1.0), 1.0 / n)
+        basis = vector_basis(mesh)
+        model = nlfem.LPS(2.0 / n, LAM, MU)
+        tk = best_of(lambda: nlfem.assemble(basis, model))
+        K = tk.value
+        row = dict(n=n, dofs=int(basis.N), nnz=int(K.nnz), t_plain=tk.wall,
+                   band_elements=float(band_elements(mesh, model.horizon).size / mesh.t.shape[1]),
+                   rows=float(surface_dofs(basis, model.horizon).size / (basis.N // 3)))
+        tm = best_of(lambda: mirrored_matrix(basis, model))
+        row["t_mirrored"] = tm.wall
+        row["t_mirrored_shear"] = best_of(lambda: mirrored_matrix(basis, model, weights="shear")).wall
+        for name, surf in MODELS.items():
+            if surf is None:
+                continue
+            t = best_of(lambda: surface_form(surf.variant)(basis, model, surf, K=K))
+            row["t_" + name] = t.wall
+            row["nnz_" + name] = int(t.value.nnz)
+        rows.append(row)
+        print(row, flush=True)
+    return rows
+
+
+# --------------------------------------------------------------------------- tables
+def _rate(prev, cur, key):
+    if prev is None or prev[key] <= 0 or cur[key] <= 0:
+        return ""
+    return f"{np.log(prev[key] / cur[key]) / np.log(cur['n'] / prev['n']):.2f}"
+
+
+def tables(res) -> str:
+    out = []
+    if res.get("bar"):
+        out += ["### Free-surface patch test (uniaxial tension, δ = 2h)", "",
+                "Bar [0, L] × [0, s]², layer x ∈ [−2δ, 0) carrying the exact affine solution, "
+                "traction (1, 0, 0) on the far face, the other faces free, E = 1, ν = 0.3. "
+                "`L²` = relative L² error of the solve against the exact solution, `res` = "
+                "max |(K I u − F)_free| / max |F|, `end` = mean x-displacement of the loaded face / exact.",
+                "`s (model)`: seconds of the surface form on top of the plain assembly.",
+                "", "| mesh | P | L × s | h | dofs | model | L² | res | end | s (model) |",
+                "|---|---|---|---|---|---|---|---|---|---|"]
+        for r in res["bar"]:
+            out.append(f"| {r['kind']} | {r['P']} | {r.get('length', 1.0):g} × {r['section']:g} | "
+                       f"1/{r['n']} | {r['dofs']} | "
+                       f"{r['model']} | {r['err']:.2e} | {r['res']:.1e} | {r['end']:.3f} | "
+                       f"{r['t_model']:.1f} |")
+        out.append("")
+    if res.get("cantilever"):
+        out += ["### Cantilever with an end traction (δ = 2h)", "",
+                "2 × 0.5 × 0.5, clamped by the layer x ≤ 0 (u = 0, mesh from x = −2δ), traction "
+                f"(0, 0, −{TAU:g}) on x = 2. Relative L² difference on the body to local P1 on "
+                "the same mesh (`vs local P1`) and to local P2 at h = 1/16 (`vs reference`); "
+                "`rate`: observed order in h.", "",
+                "| h | dofs | model | vs local P1 | rate | vs reference | rate |",
+                "|---|---|---|---|---|---|---|"]
+        by = {}
+        for r in res["cantilever"]:
+            by.setdefault(r["model"], []).append(r)
+        for name, rs in by.items():
+            prev = None
+            for r in rs:
+                out.append(f"| 1/{r['n']} | {r['dofs']} | {name} | {r['vs_local']:.3e} | "
+                           f"{_rate(prev, r, 'vs_local') if name != 'local P1' else ''} | "
+                           f"{r['vs_ref']:.3e} | {_rate(prev, r, 'vs_ref')} |")
+                prev = r
+        out.append("")
+    if res.get("cube"):
+        out += ["### Free cube: eigenvalues 7–12 (δ = 2h)", "",
+                "`K v = ω² M v` with the P1 mass matrix; deviation of each eigenvalue from local "
+                "P1 on the same mesh and from local P2 on the same mesh (the P2 values are close "
+                "to the continuum: local P1 itself is far above them at these sizes); `sym` = "
+                "max |K − Kᵀ| / max |K|, `imag` = largest imaginary part.", "",
+                "| cells | model | vs local P1 (%) | vs local P2 (%) | max vs P1 | max vs P2 | "
+                "sym | imag |", "|---|---|---|---|---|---|---|---|"]
+        for r in res["cube"]:
+            p1 = ", ".join(f"{100 * v:+.1f}" for v in r["vs_p1"])
+            p2 = ", ".join(f"{100 * v:+.1f}" for v in r["vs_p2"])
+            out.append(f"| {r['n']}³ | {r['model']} | {p1} | {p2} | "
+                       f"{100 * np.abs(r['vs_p1']).max():.1f} % | "
+                       f"{100 * np.abs(r['vs_p2']).max():.1f} % | {r['sym']:.0e} | {r['imag']:.0e} |")
+        out.append("")
+    if res.get("cost"):
+        names = [k for k, v in MODELS.items() if v is not None]
+        out += ["### Cost (free cube, δ = 2h)", "",
+                "Wall-clock seconds in one process on 2 shared cores (indicative only: other "
+                "jobs shared the CPU): the plain assembly (best of 2 after a JIT warm-up) and "
+                "each surface model's form on top of it (`+%`: relative to the plain "
+                "assembly); `mirrored`: the mirrored-weight pass alone (full / shear only); "
+                "`band`: share of elements with a cut ball, `rows`: share of replaced rows.", "",
+                "| cells | dofs | plain | band | rows | mirrored (full / shear) | "
+                + " | ".join(names) + " |", "|---|---|---|---|---|---|" + "---|" * len(names)]
+        for r in res["cost"]:
+            cells = " | ".join(f"{r['t_' + k]:.1f} (+{100 * r['t_' + k] / r['t_plain']:.0f} %)"
+                               for k in names)
+            out.append(f"| {r['n']}³ | {r['dofs']} | {r['t_plain']:.1f} | "
+                       f"{100 * r['band_elements']:.0f} % | {100 * r['rows']:.0f} % | "
+                       f"{r['t_mirrored']:.1f} / {r['t_mirrored_shear']:.1f} | {cells} |")
+        out.append("")
+    return "\n".join(out)
+
+
+def write_doc(text: str) -> None:
+    doc = DOC.read_text()
+    a, b = doc.index(START), doc.index(END)
+    head = (f"{START}\n<!-- generated by benchmarks/surface_study.py; edit the script, not this "
+            f"block -->\n")
+    DOC.write_text(doc[:a] + head + text + "\n" + doc[b:])
+
+
+PARTS = ("bar", "cantilever", "cube", "cost")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--part", nargs="+", choices=PARTS + ("none",), default=list(PARTS))
+    ap.add_argument("--quick", action="store_true", help="the smallest cases only")
+    ap.add_argument("--write", action="store_true", help="update docs/surfaces.md")
+    args = ap.parse_args(argv)
+    res = json.loads(JSON.read_text()) if JSON.exists() else {}
+    q = args.quick
+    todo = [p for p in args.part if p != "none"]
+    for part in todo:
+        t0 = time.perf_counter()
+        if part == "bar":
+            kinds = ("structured", "jittered", "oblique")
+            cases = ([(4, k, 1, 0.5, 1.0) for k in kinds] if q else
+                     [(n, k, 1, 0.5, 1.0) for n in (8, 16) for k in kinds]
+                     + [(24, "structured", 1, 0.5, 1.0), (8, "jittered", 1, 1.75, 1.5),
+                        (4, "structured", 2, 0.5, 1.0), (4, "jittered", 2, 0.5, 1.0)])
+            res[part] = bar_part(cases)
+        elif part == "cantilever":
+            res[part] = cantilever_part([4, 6] if q else [4, 6, 8, 12], n_ref=8 if q else 16)
+        elif part == "cube":
+            res[part] = cube_part([4] if q else [6, 10])
+        elif part == "cost":
+            res[part] = cost_part([6] if q else [12, 16])
+        res.setdefault("seconds", {})[part] = time.perf_counter() - t0
+        JSON.write_text(json.dumps(res, indent=1))
+    text = tables(res)
+    print(text)
+    if args.write:
+        write_doc(text)
+
+
+if __name__ == "__main__":
+    main()

@@ -269,13 +269,15 @@ def mirrored_difference(els, A, nbr, edofs, deg, lamq, X, dirs, dw, opp, gx, gw,
                             val = Krow[3 * a + u, 3 * j + v]
                             out[9 * p + 3 * u + v] += val
                             out[9 * p2 + 3 * v + u] += val
-            # dilatation: W (λ−μ) ((D + ΔD) ΔDᵀ + ΔD Dᵀ), row by row over the reach set
+            # dilatation: W (λ−μ) ((D + ΔD) ΔDᵀ + ΔD Dᵀ), row by row over the reach set; the
+            # change is symmetric: blocks j ≥ i are formed and mirrored to (j, i)
             if with_dil:
                 for i in range(n):
                     gi = lsets[l0 + i]
                     nz = False
+                    t0 = 3 * i
                     for u in range(3):
-                        for t in range(3 * n):
+                        for t in range(t0, 3 * n):
                             Rrow[u, t] = 0.0
                     for q in range(nq):
                         w = wc[q]
@@ -289,13 +291,13 @@ def mirrored_difference(els, A, nbr, edofs, deg, lamq, X, dirs, dw, opp, gx, gw,
                             nz = True
                             a1 = w * (di + ddi)
                             a2 = w * ddi
-                            for t in range(3 * n):
+                            for t in range(t0, 3 * n):
                                 Rrow[u, t] += a1 * dD[q, t] + a2 * D[q, t]
                     if not nz:
                         continue
                     p = bptr[gi]
                     end = bptr[gi + 1]
-                    for j in range(n):
+                    for j in range(i, n):
                         gj = lsets[l0 + j]
                         while p < end and bind[p] < gj:
                             p += 1
@@ -305,6 +307,14 @@ def mirrored_difference(els, A, nbr, edofs, deg, lamq, X, dirs, dw, opp, gx, gw,
                         for u in range(3):
                             for v in range(3):
                                 out[9 * p + 3 * u + v] += Rrow[u, 3 * j + v]
+                        if j > i:
+                            p2 = _find(bptr, bind, gj, gi)
+                            if p2 < 0:
+                                miss += 1
+                                continue
+                            for u in range(3):
+                                for v in range(3):
+                                    out[9 * p2 + 3 * v + u] += Rrow[u, 3 * j + v]
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
     return changed, fails, full, miss

@@ -32,19 +32,18 @@ reach block pattern of those elements: memory proportional to the result.
 """
 from __future__ import annotations
 
-import threading
-
 import numpy as np
 import scipy.sparse as sp
 
 from ..core.assembly import Quadrature, block_pattern, setup
 from ..core.model import (ball_volume, coefficient_at_points, coefficient_at_vertices,
                           coefficient_per_element)
-from ..core.threads import default_threads
+from ..core.threads import default_threads, run_threads
+from ..core import kernels as _core_kernels
 from . import _kernels
 from .band import band_elements
 
-__all__ = ["WEIGHTS", "DEFAULT_WEIGHTS", "MODE", "antipodes", "mirrored_matrix"]
+__all__ = ["WEIGHTS", "DEFAULT_WEIGHTS", "MODE", "antipodes", "blocks_to_csr", "mirrored_matrix"]
 
 #: the ray weightings a surface model can use: the paper's ("plain"), mirrored on the
 #: shear form only, mirrored on shear and dilatation ("full")
@@ -79,6 +78,26 @@ def _coefficients(model, mesh, X):
 
     return (np.ascontiguousarray(muv, dtype=float),
             np.ascontiguousarray(at_q(model.lam, "lam") - at_q(model.mu, "mu"), dtype=float))
+
+
+def blocks_to_csr(bptr, bind, out, N) -> sp.csr_matrix:
+    """CSR of the 3×3 blocks ``out[9p:9p+9]`` (row-major) on the block pattern ``bptr, bind``.
+
+    The core's layout routines (:func:`nlfem.core.kernels.blocks_to_csr`, ``csr_structure``):
+    ``out`` is reordered in place, no sort; explicit zeros (pattern entries no changed bond
+    reached) are dropped.
+    """
+    nnz = out.size
+    itype = np.int32 if nnz < 2 ** 31 - 1 else np.int64
+    _core_kernels.blocks_to_csr(out, bptr)
+    indptr = np.empty(3 * (bptr.size - 1) + 1, itype)
+    indices = np.empty(nnz, itype)
+    _core_kernels.csr_structure(bptr, bind, indptr, indices)
+    M = sp.csr_matrix((N, N))
+    M.data, M.indices, M.indptr = out, indices, indptr
+    M.has_sorted_indices = True
+    M.eliminate_zeros()
+    return M
 
 
 def mirrored_matrix(basis, model, quadrature: Quadrature | None = None, elements=None,
@@ -139,47 +158,36 @@ def mirrored_matrix(basis, model, quadrature: Quadrature | None = None, elements
     nloc = r.edofs.shape[1]
     npair = nloc * (nloc + 1) // 2
     ne = els.size
-    cuts = np.linspace(0, ne, min(nthreads, ne) + 1).astype(np.int64)
-    results = [None] * (cuts.size - 1)
+    nw = min(nthreads, ne)
+    bufs = [dict(out=np.zeros(9 * bind.size), YY=np.zeros((mesh.t.shape[1], npair, 6)),
+                 loc_of=-np.ones(su.nsdofs, np.int64)) for _ in range(nw)]
+    size = max(8, min(256, ne // (8 * nw) + 1))
+    jobs = [(a, min(ne, a + size)) for a in range(0, ne, size)]
 
-    def work(w):
-        a, b = cuts[w], cuts[w + 1]
-        out = np.zeros(9 * bind.size)
-        YY = np.zeros((mesh.t.shape[1], npair, 6))
-        loc_of = -np.ones(su.nsdofs, np.int64)
+    def work(w, job):
+        a, b = job
+        buf = bufs[w]
         lptr = g.lptr[a:b + 1] - g.lptr[a]
         lsets = g.lsets[g.lptr[a]:g.lptr[b]]
-        cnt = _kernels.mirrored_difference(
+        return _kernels.mirrored_difference(
             g.gel[a:b], r.A, r.nbr, r.edofs, r.deg, r.lamq, r.X, r.dirs, r.dw, opp, r.gx, r.gw,
             r.delta, r.maxseg, su.W, cq, muv, 15.0 / (2.0 * B), 3.0 / B, with_dil, lptr, lsets,
-            bptr, bind, int(mode), out, YY, loc_of, 1e-12)
-        touched = np.flatnonzero(np.any(YY != 0.0, axis=(1, 2))).astype(np.int64)
-        miss = _kernels.scatter_pairs(YY, r.edofs, touched, bptr, bind, out)
-        results[w] = (out, cnt, miss)
+            bptr, bind, int(mode), buf["out"], buf["YY"], buf["loc_of"], 1e-12)
 
-    if len(results) == 1:
-        work(0)
-    else:
-        ts = [threading.Thread(target=work, args=(w,)) for w in range(len(results))]
-        for t in ts:
-            t.start()
-        for t in ts:
-            t.join()
-    out = results[0][0]
-    for extra in results[1:]:
-        out += extra[0]
-    changed = sum(res[1][0] for res in results)
-    fails = sum(res[1][1] for res in results)
-    full = sum(res[1][2] for res in results)
-    miss = sum(res[1][3] + res[2] for res in results)
+    counts = run_threads(jobs, work, nw, False, "nlfem: mirrored weights")
+    miss = 0
+    for buf in bufs:
+        touched = np.flatnonzero(np.any(buf["YY"] != 0.0, axis=(1, 2))).astype(np.int64)
+        miss += _kernels.scatter_pairs(buf["YY"], r.edofs, touched, bptr, bind, buf["out"])
+    out = bufs[0]["out"]
+    for buf in bufs[1:]:
+        out += buf["out"]
+    changed, fails, full = (sum(c[k] for c in counts) for k in range(3))
+    miss += sum(c[3] for c in counts)
     if fails or full or miss:
         raise RuntimeError(f"internal error in the mirrored-weight pass: {fails} lost walks, "
                            f"{full} full segment buffers, {miss} blocks outside the pattern")
-    brow = np.repeat(np.arange(su.nsdofs, dtype=np.int64), np.diff(bptr))
-    rows = np.broadcast_to(3 * brow[:, None, None] + np.arange(3)[None, :, None], (brow.size, 3, 3))
-    cols = np.broadcast_to(3 * bind[:, None, None] + np.arange(3)[None, None, :], (brow.size, 3, 3))
-    M = sp.csr_matrix((out, (rows.ravel(), cols.ravel())), shape=(N, N))
-    M.eliminate_zeros()
+    M = blocks_to_csr(bptr, bind, out, N)
     if parts:
         return M, {"points": int(changed), "elements": int(ne)}
     return M
