@@ -16,27 +16,36 @@ For every scalar dof ``g`` (position ``x_g``) within ``w`` of the free boundary
 (default ``w = 2δ + h``: the rows whose stencil reaches the boundary through the
 dilatation; ``h`` the longest edge) let ``Π^{(g)} u`` be the least-squares fit of
 the nodal values of ``u`` at the dofs in ``B_R(x_g)`` (``R = 2δ``, the reach of
-``L``; the ball is truncated by the mesh, the fit is one-sided) onto the
-polynomials of degree ``p`` (``p = 2`` where the dofs determine it, else 1),
+``L``; the ball is truncated by the mesh, the fit is one-sided) onto the scaled
+monomials of degree ``≤ p`` (``p = 2`` by default, 1 or 3 on request; lowered where
+the dofs of the ball do not determine it),
 
 .. math::
     \Pi^{(g)} u = \sum_f c_f\, b_f\big((y - x_g)/R\big),\qquad
     c = C^{(g)} u|_{J_g},\quad C^{(g)} = (F_g^T F_g)^{-1} F_g^T ,
 
-``F_g`` the basis matrix at the dofs ``J_g`` of the ball.  Row ``i = 3g + k`` of the
-LPS matrix ``K`` becomes
+``F_g`` the basis matrix at the dofs ``J_g`` of the ball.  Row ``i = 3g + k`` becomes
 
 .. math::
-    a_h\big(u - \Pi^{(g)}u,\ \varphi_g e_k\big) + a_{\rm loc}\big(\Pi^{(g)}u,\ \varphi_g e_k\big),
-    \qquad\text{i.e.}\qquad K[i] - (K - K_{\rm loc})[i]\,P^{(g)},
+    a_s\big(u - \Pi^{(g)}u,\ \varphi_g e_k\big) + a_{\rm loc}\big(\Pi^{(g)}u,\ \varphi_g e_k\big),
+    \qquad\text{i.e.}\qquad K_s[i] - (K_s - K_{\rm loc})[i]\,P^{(g)},
 
+``K_s`` the LPS matrix with mirrored ray weights on the cut balls
+(:mod:`nlfem.surface.weights`; ``weights="plain"``: ``K_s = K``, the plain rows),
 ``K_loc`` the scikit-fem elasticity matrix with the same λ, μ
 (:func:`nlfem.solve.local_stiffness`) and ``P^{(g)} = B_g C^{(g)}`` the values of the
 fit at the dofs of the row's stencil (``B_g`` the basis there).  Computed as
-``((K − K_loc)[i] B_g) C^{(g)}``: one pass over the stored entries of the replaced
+``((K_s − K_loc)[i] B_g) C^{(g)}``: one pass over the stored entries of the replaced
 rows (:func:`row_moments`, JIT) gives the ``3 × 3 nb`` moments ``Z_g``, then
 ``Z_g (F_gᵀ F_g)^{-1} F_gᵀ`` lands on the dofs of the fit ball.  Memory is
 proportional to the result.
+
+Why ``K_s`` and not ``K``: both pass the patch test, but on the plain rows the
+correction ``(K − K_loc)[i] P^{(g)}`` is as large as the row itself near the surface,
+and for fields whose wavelength is comparable to the fit ball the fit is
+anti-correlated with the field, so the local term turns negative: on a thin
+cantilever the generalized eigenvalues of ``(K_c, K_loc)`` reach real parts of −0.85
+with plain weights, against +0.17 with mirrored ones (``docs/surfaces.md``).
 
 Why the patch test holds
 ------------------------
@@ -54,23 +63,20 @@ What is not symmetric
 ---------------------
 The row of ``φ_g`` uses its own fit ``P^{(g)}`` and the local form only on the
 reconstruction: ``K_c`` is not symmetric (``K_c ≠ K_cᵀ`` on the replaced rows) and
-does not derive from an energy.  It annihilates the rigid motions (``K r = 0`` and
+does not derive from an energy.  It annihilates the rigid motions (``K_s r = 0`` and
 ``K_loc r = 0`` and ``P^{(g)} r = r``).  A symmetric alternative is
 :mod:`nlfem.surface.symmetric`.
 
 Composition
 -----------
 * ``interface=Interface(Γ, "corrected")``: the interface rows (``|d(x_g)| < 2δ + h``)
-  keep the interface model's row; their kinked reconstruction contains the affine
-  (and, with degree 2, the quadratic) fields and is fitted over the mesh vertices, so
-  these rows already act as the local row on every field of the kinked space — the
-  free-surface patch test holds for them too.  When the interface is passed to the
-  form (``interface=``) these rows are skipped; otherwise the formula is applied to the
-  interface-corrected ``K`` and its correction vanishes there for the degree-2 fits (to
-  round-off).  Other interface variants: the formula is applied to their rows.
-* ``region=`` (splice coupling): the local rows of the spliced matrix are ``K_loc``
-  rows, on which the correction vanishes identically; the nonlocal rows near the
-  boundary are corrected.  Apply the form to the spliced matrix.
+  keep the interface model's row and get no mirrored weights: their kinked
+  reconstruction contains the affine and quadratic fields and is fitted over the mesh
+  vertices, so these rows already act as the local row on every field of the kinked
+  space.  This needs the interface passed to the form (``interface=``).  Other interface
+  variants: the formula is applied to their rows.
+* ``region=`` (splice coupling): pass the nonlocal rows (``rows=``); the local rows of
+  the spliced matrix are kept as they are.
 """
 from __future__ import annotations
 
