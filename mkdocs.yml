@@ -31,6 +31,7 @@ nav:
   - Theory: theory.md
   - "Verification: what holds in the paper": verification.md
   - Material interfaces: interfaces.md
+  - Free surfaces: surfaces.md
   - Speed, memory and scale: performance.md
   - Solving at scale: solvers.md
   - "Distributed runs (MPI + PETSc)": distributed.md

@@ -892,8 +892,10 @@ def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interfac
         if extra is not None:
             K = (K + extra).tocsr()
     if surface is not None:
+        extra = {"interface": interface} if interface is not None else {}   # rows near Γ too
         K = surface_form(surface.variant)(basis, model, surface, K=sp.csr_matrix(K),
-                                          quadrature=quadrature, options=as_options(options))
+                                          quadrature=quadrature, options=as_options(options),
+                                          **extra)
     return K
 
 
