@@ -329,22 +329,8 @@ def traction_load(basis, where, t, *, intorder: int | None = None, constrained=N
         A non-vector basis, a bad ``where`` (:func:`boundary_facets`), ``t`` of the wrong
         shape or not finite, or a traction only on constrained dofs.
     """
-    from skfem import LinearForm
-
-    _vector_basis(basis)
-    mesh = basis.mesh
-    facets = boundary_facets(mesh, where)
-    fb = _facet_basis(basis, facets, _degree(t), intorder)
-    T = _field(t, fb, facets, mesh.facets.shape[1], 3, "the traction t")
-
-    @LinearForm
-    def load(v, w):
-        return T[0] * v[0] + T[1] * v[1] + T[2] * v[2]
-
-    f = load.assemble(fb)
-    if constrained is not None:
-        check_not_constrained(basis, facets, constrained, load=f, what=_describe(where))
-    return f
+    return _surface_load(basis, where, t, 3, "the traction t", intorder, constrained,
+                         lambda T, v, w: T[0] * v[0] + T[1] * v[1] + T[2] * v[2])
 
 
 def pressure_load(basis, where, p, *, intorder: int | None = None,
@@ -369,20 +355,20 @@ def pressure_load(basis, where, p, *, intorder: int | None = None,
     -------
     ndarray, shape (basis.N,)
     """
+    return _surface_load(basis, where, p, 0, "the pressure p", intorder, constrained,
+                         lambda P, v, w: -P * (w.n[0] * v[0] + w.n[1] * v[1] + w.n[2] * v[2]))
+
+
+def _surface_load(basis, where, data, ncomp, name, intorder, constrained, integrand):
+    """``∫ integrand(data, v, w) ds`` over the facets of ``where`` (the traction and pressure loads)."""
     from skfem import LinearForm
 
     _vector_basis(basis)
     mesh = basis.mesh
     facets = boundary_facets(mesh, where)
-    fb = _facet_basis(basis, facets, _degree(p), intorder)
-    P = _field(p, fb, facets, mesh.facets.shape[1], 0, "the pressure p")
-
-    @LinearForm
-    def load(v, w):
-        n = w.n
-        return -P * (n[0] * v[0] + n[1] * v[1] + n[2] * v[2])
-
-    f = load.assemble(fb)
+    fb = _facet_basis(basis, facets, _degree(data), intorder)
+    values = _field(data, fb, facets, mesh.facets.shape[1], ncomp, name)
+    f = LinearForm(lambda v, w: integrand(values, v, w)).assemble(fb)
     if constrained is not None:
         check_not_constrained(basis, facets, constrained, load=f, what=_describe(where))
     return f
