@@ -313,3 +313,20 @@ def test_block_pattern_threads_and_brute_force(full):
         bptr, bind = block_pattern(n, ptr(own), cat(own), ptr(reach), cat(reach), full, nt)
         got = [bind[bptr[g]:bptr[g + 1]].tolist() for g in range(n)]
         assert got == ref
+
+
+def test_mesh_data_cache_follows_the_mesh():
+    """``mesh_data`` is cached per mesh object; a mesh moved in place gets new data (the same
+    matrix as a fresh copy of the moved mesh), an untouched one the cached object."""
+    import skfem
+    from nlfem.core.assembly import mesh_data
+    mesh = skfem.MeshTet.init_tensor(*[np.linspace(0, 1, 4)] * 3)
+    assert mesh_data(mesh) is mesh_data(mesh)
+    basis = skfem.Basis(mesh, skfem.ElementVector(skfem.ElementTetP1()))
+    model = nlfem.LPS(0.5, 1.5, 1.0)
+    nlfem.assemble(basis, model)
+    mesh.p[:, 5] += 0.02
+    fresh = skfem.MeshTet(mesh.p.copy(), mesh.t.copy())
+    K = nlfem.assemble(skfem.Basis(mesh, basis.elem), model)
+    K0 = nlfem.assemble(skfem.Basis(fresh, basis.elem), model)
+    assert abs(K - K0).max() <= 1e-14 * abs(K0).max()

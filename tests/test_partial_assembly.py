@@ -63,3 +63,37 @@ def test_bad_elements():
         nlfem.assemble(basis, model, elements=[0, ne])
     with pytest.raises(ValueError, match="mask must have shape"):
         nlfem.assemble(basis, model, elements=np.ones(ne + 1, bool))
+
+
+@pytest.mark.parametrize("degree", [1, 2])
+@pytest.mark.parametrize("strategy", ["rays", "indicator"])
+@pytest.mark.parametrize("lam", [1.0, 1.7])
+def test_rows_are_the_rows_of_the_full_matrix(degree, strategy, lam):
+    """``lps_matrix(..., rows=)``: the kept rows equal the full matrix's bit for bit (with
+    and without ``elements=``), the other rows are empty, and the pattern holds only them."""
+    from nlfem.core.assembly import Quadrature, lps_matrix
+    mesh = box_mesh(3, jitter=0.2)
+    basis = vector_basis(mesh, degree)
+    model = nlfem.LPS(0.45, lambda x: lam + x[0], 1.0)
+    q = Quadrature(strategy=strategy)
+    rng = np.random.default_rng(2)
+    rows = rng.choice(basis.N // 3, basis.N // 9, replace=False)
+    keep = np.zeros(basis.N, dtype=bool)
+    for k in range(3):
+        keep[3 * rows + k] = True
+    x = mesh.p[:, mesh.t].mean(axis=1)[0]
+    for elements in (None, np.flatnonzero(x < 0.6)):
+        K = lps_matrix(basis, model, q, elements)
+        Kr = lps_matrix(basis, model, q, elements, rows=rows)
+        assert abs(Kr[keep] - K[keep]).max() == 0.0
+        assert Kr[~keep].nnz == 0
+        assert np.diff(Kr.indptr)[~keep].max() == 0          # no stored entries off the rows
+        assert Kr.nnz == K[keep].nnz
+
+
+def test_bad_rows():
+    from nlfem.core.assembly import Quadrature, lps_matrix
+    mesh = box_mesh(2)
+    basis = vector_basis(mesh)
+    with pytest.raises(ValueError, match="rows must be scalar dofs"):
+        lps_matrix(basis, nlfem.LPS(0.6, 1.0, 1.0), Quadrature(), rows=[0, basis.N])

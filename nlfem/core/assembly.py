@@ -32,6 +32,7 @@ Where the work happens
 """
 from __future__ import annotations
 
+import hashlib
 import warnings
 import weakref
 from dataclasses import dataclass
@@ -216,15 +217,32 @@ class MeshData:
     hmin: float            # smallest element diameter (longest edge of an element)
 
 
-_MESH_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+#: id(mesh) -> (weak reference, fingerprint of p and t, MeshData); scikit-fem meshes are
+#: unhashable dataclasses, so a WeakKeyDictionary cannot hold them
+_MESH_CACHE: dict = {}
+_MESH_CACHE_SIZE = 8
+
+
+def _fingerprint(mesh) -> bytes:
+    """A digest of the vertex coordinates and the element table (a mesh changed in place
+    gets a new one)."""
+    h = hashlib.blake2b(digest_size=16)
+    for a in (mesh.p, mesh.t):
+        a = np.ascontiguousarray(a)
+        h.update(str((a.dtype, a.shape)).encode())
+        h.update(memoryview(a).cast("B"))
+    return h.digest()
 
 
 def mesh_data(mesh) -> MeshData:
-    """Topology and geometry of ``mesh`` for ray walking (cached per mesh object)."""
-    try:
-        return _MESH_CACHE[mesh]
-    except (KeyError, TypeError):
-        pass
+    """Topology and geometry of ``mesh`` for ray walking (cached per mesh object and content)."""
+    key = id(mesh)
+    hit = _MESH_CACHE.get(key)
+    fp = None
+    if hit is not None and hit[0]() is mesh:
+        fp = _fingerprint(mesh)
+        if hit[1] == fp:
+            return hit[2]
     check_mesh(mesh)
     vol = element_volumes(mesh)
     p = mesh.p[:, mesh.t]
@@ -240,9 +258,14 @@ def mesh_data(mesh) -> MeshData:
                     extent=float((mesh.p.max(axis=1) - mesh.p.min(axis=1)).max()),
                     hmin=float(diam.min()))
     try:
-        _MESH_CACHE[mesh] = data
-    except TypeError:  # pragma: no cover - unhashable mesh
-        pass
+        ref = weakref.ref(mesh)
+    except TypeError:  # pragma: no cover - an object without weak references: no caching
+        return data
+    for k in [k for k, v in _MESH_CACHE.items() if v[0]() is None]:
+        del _MESH_CACHE[k]
+    while len(_MESH_CACHE) >= _MESH_CACHE_SIZE:
+        del _MESH_CACHE[next(iter(_MESH_CACHE))]
+    _MESH_CACHE[key] = (ref, fp if fp is not None else _fingerprint(mesh), data)
     return data
 
 
@@ -411,14 +434,16 @@ def segment_capacity(md: MeshData, delta: float) -> int:
     return int(min(200000, 64 + 16 * np.ceil(delta / md.inradius)))
 
 
-def block_pattern(nsdofs, own_ptr, own_sets, lptr, lsets, full: bool, nthreads: int = 1):
+def block_pattern(nsdofs, own_ptr, own_sets, lptr, lsets, full: bool, nthreads: int = 1,
+                  keep=None):
     """Block sparsity (3×3 blocks on scalar dofs) of the nonlocal form.
 
     ``full``: all pairs within each group's reach set (the dilatation couples
     everything a ball sees); otherwise own dofs × reach set and its transpose
     (shear form only).  ``own_ptr, own_sets``: the own dofs of each group.
     The rows are built in ranges of about equal work on ``nthreads`` threads and
-    concatenated in order (the same pattern for any thread count).
+    concatenated in order (the same pattern for any thread count).  ``keep``: boolean
+    mask of the block rows wanted (None: all); the other rows are empty.
     """
     ng = lptr.shape[0] - 1
     if full:
@@ -430,6 +455,9 @@ def block_pattern(nsdofs, own_ptr, own_sets, lptr, lsets, full: bool, nthreads: 
         rows = np.concatenate([rsets, lsets])
         els = np.concatenate([np.repeat(np.arange(ng), np.diff(own_ptr)),
                               ng + np.repeat(np.arange(ng), np.diff(lptr))])
+    if keep is not None:
+        wanted = keep[rows]
+        rows, els = rows[wanted], els[wanted]
     order = np.argsort(rows, kind="stable")
     inc_el = np.ascontiguousarray(els[order].astype(np.int64))
     inc_ptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=nsdofs))]).astype(np.int64)
@@ -525,7 +553,7 @@ def worker_parts(groups, nworkers: int):
 
 
 def _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chunk, pairs,
-                own_sets=None):
+                own_sets=None, keep=None):
     """Pass 2 on threads, straight into one CSR matrix (block order, reordered in place).
 
     Every worker owns a contiguous part of the groups (:func:`worker_parts`).  Worker 0
@@ -533,6 +561,8 @@ def _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chun
     reach sets touch into the result too, and the rows it shares with another worker
     into a private buffer of just those rows, added into the result at the end.  So no
     thread holds a copy of the matrix and no two threads write the same entry.
+    ``keep``: mask of the block rows wanted (None: all); the others are marked
+    ``SKIP`` and nothing is formed or written for them.
     """
     nsdofs = basis.N // 3
     ne, nloc = rays.edofs.shape
@@ -547,12 +577,16 @@ def _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chun
     count = np.zeros(nsdofs, np.int32)
     for w in range(nworkers):
         rows = np.unique(groups.lsets[groups.lptr[cuts[w]]:groups.lptr[cuts[w + 1]]])
+        if keep is not None:
+            rows = rows[keep[rows]]
         touched.append(rows)
         count[rows] += 1
     targets = []
     empty = np.zeros(0)
     for w in range(nworkers):
-        boff = np.full(nsdofs, -1, np.int64)
+        boff = np.full(nsdofs, _kernels.NOT_MINE, np.int64)
+        if keep is not None:
+            boff[~keep] = _kernels.SKIP
         rows = touched[w]
         if w == 0:
             boff[rows] = bptr[rows]
@@ -562,7 +596,7 @@ def _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chun
         boff[mine] = bptr[mine]
         both = rows[count[rows] > 1]
         lens = bptr[both + 1] - bptr[both]
-        boff[both] = -2 - np.concatenate([[0], np.cumsum(lens)[:-1]]).astype(np.int64)
+        boff[both] = -3 - np.concatenate([[0], np.cumsum(lens)[:-1]]).astype(np.int64)
         targets.append(_kernels.Target(bptr, bind, boff, data, np.zeros(9 * int(lens.sum()))))
     del touched, count
     eptr, esets = own_sets if own_sets is not None else (groups.lptr, groups.lsets)
@@ -587,7 +621,10 @@ def _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chun
         targets[w] = None
         YY += YYs[w]
         YYs[w] = None
-    full = _kernels.Target(bptr, bind, bptr[:-1], data, np.zeros(0))
+    boff = bptr[:-1].copy()
+    if keep is not None:
+        boff[~keep] = _kernels.SKIP
+    full = _kernels.Target(bptr, bind, boff, data, np.zeros(0))
     check_walks(0, 0, _kernels.scatter_yy(YY, rays.edofs, full))
     YYs.clear()
     del YY
@@ -868,15 +905,26 @@ def assemble(basis, model: LPS, quadrature: Quadrature | str | None = None, *,
 
 
 def lps_matrix(basis, model: LPS, quadrature: Quadrature, elements=None,
-               options: Options | None = None) -> sp.csr_matrix:
-    """The plain LPS matrix (no interface or surface model) of the outer ``elements``."""
+               options: Options | None = None, rows=None) -> sp.csr_matrix:
+    """The plain LPS matrix (no interface or surface model) of the outer ``elements``.
+
+    ``rows``: scalar dofs (indices into ``basis.N // 3``) whose rows (all three
+    components) are wanted; the other rows are empty and nothing is formed for them
+    (the splice coupling's nonlocal rows).  Each kept row is the row of the matrix
+    without ``rows`` (for the same ``elements``).
+    """
     opts = as_options(options)
     nthreads = opts.threads or default_threads()
+    if rows is not None:
+        rows = np.unique(np.asarray(rows, dtype=np.int64).ravel())
+        if rows.size and (rows[0] < 0 or rows[-1] >= basis.N // 3):
+            raise ValueError(f"rows must be scalar dofs in [0, {basis.N // 3}), got "
+                             f"{rows[0]}..{rows[-1]}")
     if quadrature.strategy == "indicator":
         return _assemble_indicator(basis, model, quadrature, elements, nthreads, opts.progress,
-                                   opts.chunk)
+                                   opts.chunk, rows)
     return _assemble_rays(basis, model, quadrature, elements, nthreads, opts.progress, opts.chunk,
-                          opts.group_size)
+                          opts.group_size, rows)
 
 
 def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interface | None = None,
@@ -899,7 +947,8 @@ def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interfac
     return K
 
 
-def _assemble_rays(basis, model, quad, elements, nthreads, progress, chunk, group_size):
+def _assemble_rays(basis, model, quad, elements, nthreads, progress, chunk, group_size,
+                   rows=None):
     """The ray quadrature (``strategy="rays"``, the default) of :func:`assemble`."""
     mesh = basis.mesh
     mesh_data(mesh)                                    # mesh checks first
@@ -911,7 +960,7 @@ def _assemble_rays(basis, model, quad, elements, nthreads, progress, chunk, grou
     forms = _kernels.Forms(su.W, cq, muv, 15.0 / (2.0 * B), 3.0 / B, with_dil)
     groups, own_sets = pass2_groups(su, group_size if with_dil else 1)
     return _finish(basis, su.rays(), forms, groups, with_dil, nthreads, progress, chunk, None,
-                   own_sets)
+                   own_sets, rows)
 
 
 def pass2_groups(su: "Setup", group_size=None):
@@ -938,11 +987,12 @@ def pass2_groups(su: "Setup", group_size=None):
 
 
 def _finish(basis, rays, forms, groups, with_dil, nthreads, progress, chunk, pairs,
-            own_sets=None):
+            own_sets=None, rows=None):
     """Block pattern of the elements' reach sets, then pass 2 into it (:func:`_accumulate`).
 
     ``own_sets``: each element's own reach set ``(eptr, esets)`` (position in
     ``groups.gel``) when the groups hold several elements; None: the groups' sets.
+    ``rows``: the scalar dofs whose rows are wanted (None: all); the others stay empty.
     """
     own = rays.edofs[groups.gel]                       # own dofs per element
     optr, osets = np.arange(0, own.size + 1, own.shape[1]), np.ascontiguousarray(own.ravel())
@@ -957,12 +1007,16 @@ def _finish(basis, rays, forms, groups, with_dil, nthreads, progress, chunk, pai
         eds = np.ascontiguousarray(rays.edofs.ravel()).astype(np.int64)
         optr, osets = np.concatenate([optr, optr[-1] + loc]), np.concatenate([osets, eds])
         lptr, lsets = np.concatenate([lptr, lptr[-1] + loc]), np.concatenate([lsets, eds])
-    bptr, bind = block_pattern(basis.N // 3, optr, osets, lptr, lsets, with_dil, nthreads)
+    keep = None
+    if rows is not None:
+        keep = np.zeros(basis.N // 3, dtype=bool)
+        keep[rows] = True
+    bptr, bind = block_pattern(basis.N // 3, optr, osets, lptr, lsets, with_dil, nthreads, keep)
     return _accumulate(basis, rays, forms, groups, bptr, bind, nthreads, progress, chunk, pairs,
-                       own_sets)
+                       own_sets, keep)
 
 
-def _assemble_indicator(basis, model, quad, elements, nthreads, progress, chunk):
+def _assemble_indicator(basis, model, quad, elements, nthreads, progress, chunk, rows=None):
     """The crude point-pair rule (``strategy="indicator"``), for comparison."""
     mesh = basis.mesh
     md = mesh_data(mesh)
@@ -985,4 +1039,4 @@ def _assemble_indicator(basis, model, quad, elements, nthreads, progress, chunk)
                          np.zeros(0), float(delta), 1)
     forms = _kernels.Forms(Wq, cq, muv, 15.0 / (2.0 * B), 3.0 / B, with_dil)
     return _finish(basis, rays, forms, _kernels.Groups(gptr, gel, lptr, lsets), with_dil, nthreads,
-                   progress, chunk, (cptr, cand))
+                   progress, chunk, (cptr, cand), None, rows)

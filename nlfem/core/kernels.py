@@ -29,14 +29,18 @@ Forms = namedtuple("Forms", ["Wq", "cq", "muv", "cshear", "cdil", "with_dil"])
 Groups = namedtuple("Groups", ["gptr", "gel", "lptr", "lsets"])
 #: where a worker adds its blocks: the block pattern ``bptr, bind`` (3×3 blocks on scalar dofs)
 #: and the block data (row-major 3×3 each): block row g starts at ``9 boff[g]`` in ``out``
-#: (the shared result, ``boff[g] = bptr[g]``) when ``boff[g] ≥ 0``, at ``9 (−2 − boff[g])``
-#: in the worker's private buffer ``priv`` when ``boff[g] ≤ −2`` (rows another worker also
-#: writes); ``boff[g] = −1``: not this worker's row.  :func:`blocks_to_csr` reorders in place.
+#: (the shared result, ``boff[g] = bptr[g]``) when ``boff[g] ≥ 0``, at ``9 (−3 − boff[g])``
+#: in the worker's private buffer ``priv`` when ``boff[g] ≤ −3`` (rows another worker also
+#: writes); ``boff[g] = −1`` (:data:`NOT_MINE`): not this worker's row (a write there is
+#: counted as a miss); ``boff[g] = −2`` (:data:`SKIP`): a row the caller did not ask for
+#: (``rows=``), whose writes are dropped.  :func:`blocks_to_csr` reorders in place.
 Target = namedtuple("Target", ["bptr", "bind", "boff", "out", "priv"])
 
 EDGE_A = np.array([0, 1, 0, 0, 1, 2], dtype=np.int64)
 EDGE_B = np.array([1, 2, 2, 3, 3, 3], dtype=np.int64)
 MAXSTEP = 100000
+NOT_MINE = -1
+SKIP = -2
 
 
 @njit(cache=True, inline="always")
@@ -358,7 +362,7 @@ def _row_data(tg, g):
     b = tg.boff[g]
     if b >= 0:
         return tg.out, 9 * (b - tg.bptr[g])
-    return tg.priv, 9 * (-2 - b - tg.bptr[g])
+    return tg.priv, 9 * (-3 - b - tg.bptr[g])
 
 
 @njit(cache=True, inline="always")
@@ -440,8 +444,8 @@ def _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow, emask, bit):
     bptr, bind = tg.bptr, tg.bind
     for a in range(nloc):
         ga = edofs[T, a]
-        if tg.boff[ga] == -1:
-            miss += 1
+        if tg.boff[ga] == NOT_MINE or tg.boff[ga] == SKIP:
+            miss += tg.boff[ga] == NOT_MINE
             continue
         end = bptr[ga + 1]
         p = _lower_bound(bind, bptr[ga], end, lsets[l0])
@@ -459,8 +463,8 @@ def _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow, emask, bit):
         if (emask[j] & bit) == 0:
             continue
         gj = lsets[l0 + j]
-        if tg.boff[gj] == -1:
-            miss += 1
+        if tg.boff[gj] == NOT_MINE or tg.boff[gj] == SKIP:
+            miss += tg.boff[gj] == NOT_MINE
             continue
         for a in range(nloc):
             p = _find(bptr, bind, gj, edofs[T, a])
@@ -483,8 +487,8 @@ def _scatter_dilatation(n, l0, m, wc, DT, lsets, tg, R, pp, dmask):
         if mi == 0:
             continue
         gi = lsets[l0 + i]
-        if tg.boff[gi] == -1:
-            miss += 1
+        if tg.boff[gi] == NOT_MINE or tg.boff[gi] == SKIP:
+            miss += tg.boff[gi] == NOT_MINE
             continue
         s0 = 3 * i
         for u in range(3):
@@ -755,28 +759,29 @@ def scatter_yy(YY, edofs, tg):
                 k += 1
                 ga = edofs[T, a]
                 gb = edofs[T, b]
-                p = _find(tg.bptr, tg.bind, ga, gb)
-                if p < 0:
-                    miss += 1
-                    continue
-                _add_block(tg, ga, p, blk, 0, 0)
-                if a != b:
+                if tg.boff[ga] != SKIP:
+                    p = _find(tg.bptr, tg.bind, ga, gb)
+                    if p < 0:
+                        miss += 1
+                    else:
+                        _add_block(tg, ga, p, blk, 0, 0)
+                if a != b and tg.boff[gb] != SKIP:
                     p = _find(tg.bptr, tg.bind, gb, ga)
                     if p < 0:
                         miss += 1
-                        continue
-                    _add_block_t(tg, gb, p, blk, 0, 0)
+                    else:
+                        _add_block_t(tg, gb, p, blk, 0, 0)
     return miss
 
 
 @njit(cache=True, nogil=True)
 def add_private(tg):
-    """Add a worker's private rows (``boff ≤ −2``) into the shared result ``tg.out``."""
+    """Add a worker's private rows (``boff ≤ −3``) into the shared result ``tg.out``."""
     bptr, boff = tg.bptr, tg.boff
     for g in range(boff.shape[0]):
-        if boff[g] <= -2:
+        if boff[g] <= -3:
             a = 9 * bptr[g]
-            b = 9 * (-2 - boff[g])
+            b = 9 * (-3 - boff[g])
             for i in range(9 * (bptr[g + 1] - bptr[g])):
                 tg.out[a + i] += tg.priv[b + i]
 

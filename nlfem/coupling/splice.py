@@ -192,7 +192,9 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
     r"""The spliced local–nonlocal matrix ``P_N K_nl + (I − P_N) K_loc`` (handler of ``region=``).
 
     Called by :func:`nlfem.assemble` with ``region=R``.  ``K_nl`` is the LPS matrix of
-    the outer elements of :func:`plan` only, with the interface variant's form added
+    the outer elements of :func:`plan` only, formed on the rows ``N`` only
+    (:func:`nlfem.core.assembly.lps_matrix` with ``rows=``: memory and dilatation work
+    in proportion to the region's rows), with the interface variant's form added
     through the variant registry (:func:`nlfem.core.assembly.interface_form`: every
     registered variant, ``"corrected"`` included); ``K_loc`` is
     :func:`nlfem.solve.local_stiffness` with the model's λ, μ.  A surface model is not
@@ -214,7 +216,7 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
         check_constraints(basis, model, pl.nonlocal_rows, constrained,
                           outer_points(basis.mesh, quad.resolved(element_degree(basis))[0])[0])
     rows = row_mask(basis, pl.nonlocal_rows)
-    K_nl = lps_matrix(basis, model, quad, pl.outer_elements, options)
+    K_nl = lps_matrix(basis, model, quad, pl.outer_elements, options, rows=pl.nonlocal_rows)
     if interface is not None and interface.variant != "plain":
         if interface.geometry is None:
             raise ValueError(f"variant {interface.variant!r} needs an interface (nlfem.Plane, ...)")
