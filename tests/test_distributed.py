@@ -1,10 +1,13 @@
-"""nlfem.distributed on 2 MPI ranks against the serial assembly and solve.
+"""nlfem.distributed on 2 and 3 MPI ranks against the serial assembly and solve.
 
 One ``mpiexec -n 2`` run (tests/mpi_scripts/run_cases.py) assembles and solves
 every case of tests/mpi_scripts/dist_cases.py with PETSc and writes the
-gathered matrices and solutions; the tests here rebuild each case serially and
-compare.  Skipped (with the reason) without petsc4py, mpi4py or mpiexec.
+gathered matrices and solutions, one ``mpiexec -n 3`` run the coupling cases
+(``region=`` with the corrected and the Alali–Gunzburger variants); the tests here
+rebuild each case serially and compare.  Skipped (with the reason) without
+petsc4py, mpi4py or mpiexec.
 """
+import functools
 import importlib.util
 import json
 import os
@@ -22,7 +25,7 @@ import nlfem
 HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE / "mpi_scripts"))
 
-from dist_cases import CASES, NUS, build  # noqa: E402
+from dist_cases import CASES, NUS, REGION_CASES, build, build_region  # noqa: E402
 
 MISSING = [m for m in ("mpi4py", "petsc4py") if importlib.util.find_spec(m) is None]
 MPIEXEC = shutil.which("mpiexec")
@@ -33,20 +36,31 @@ needs_mpi = pytest.mark.skipif((bool(MISSING) or MPIEXEC is None) and not REQUIR
                                       "(docs/install.md, 'MPI and PETSc')")
 
 
-@pytest.fixture(scope="module")
-def mpi_run(tmp_path_factory):
+def _launch(tmp_path_factory, ranks, *extra):
     if MISSING or MPIEXEC is None:
         pytest.fail(f"NLFEM_REQUIRE_MPI=1 but {', '.join(MISSING) or 'mpiexec'} is missing")
     out = tmp_path_factory.mktemp("mpi") / "cases.npz"
-    cmd = [MPIEXEC, "-n", "2", "--allow-run-as-root", "--oversubscribe", sys.executable,
-           str(HERE / "mpi_scripts" / "run_cases.py"), str(out)]
+    cmd = [MPIEXEC, "-n", str(ranks), "--allow-run-as-root", "--oversubscribe", sys.executable,
+           str(HERE / "mpi_scripts" / "run_cases.py"), str(out), *extra]
     env = dict(os.environ, NLFEM_NUM_THREADS="1", OMP_NUM_THREADS="1")
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env,
                           cwd=str(HERE / "mpi_scripts"))
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     data = dict(np.load(out))
     meta = json.loads(pathlib.Path(str(out) + ".json").read_text())
+    assert meta["ranks"] == ranks
     return data, meta
+
+
+@pytest.fixture(scope="module")
+def mpi_run(tmp_path_factory):
+    return _launch(tmp_path_factory, 2)
+
+
+@pytest.fixture(scope="module")
+def mpi_runs(mpi_run, tmp_path_factory):
+    """``{ranks: (data, meta)}``: the 2-rank run (every case) and a 3-rank run (coupling)."""
+    return {2: mpi_run, 3: _launch(tmp_path_factory, 3, "--region")}
 
 
 def _matrix(data, key, N):
@@ -133,6 +147,88 @@ def test_bad_setups_raise_on_every_rank(mpi_run):
     assert errs[0]["empty_rank"].startswith("rank 1 of 2 owns no elements (384 elements")
     assert errs[0]["halo"].startswith("the halo (delta + h = 0.9 + ")
     assert "is larger than the mesh (largest bounding-box side 1)" in errs[0]["halo"]
+
+
+# ------------------------------------------------------------------ coupling and variants
+#: (ranks, case): region= with the corrected and the Alali–Gunzburger variant on 2 and 3
+#: ranks, and the corrected variant without a region (its rows rebuilt rank by rank)
+REGION_RUNS = [(2, "region_corrected"), (3, "region_corrected"), (2, "region_alali"),
+               (3, "region_alali"), (2, "corrected")]
+
+
+@functools.lru_cache(maxsize=None)
+def _serial_region(name):
+    basis, model, kw, D, f = build_region(name)
+    K = nlfem.assemble(basis, model, options=nlfem.Options(threads=1), **kw).tocsr()
+    K.eliminate_zeros()
+    K.sort_indices()
+    return basis, model, kw, K, D, f
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks,name", REGION_RUNS)
+def test_region_and_variant_gathered_matrix_equals_serial_assembly(mpi_runs, ranks, name):
+    data, meta = mpi_runs[ranks]
+    basis, _, _, Ks, _, _ = _serial_region(name)
+    Kd = _matrix(data, name, basis.N)
+    Kd.eliminate_zeros()
+    Kd.sort_indices()
+    assert np.array_equal(Kd.indptr, Ks.indptr) and np.array_equal(Kd.indices, Ks.indices)
+    assert abs(Kd - Ks).max() <= 1e-12 * abs(Ks).max()
+    assert abs(Ks - Ks.T).max() > 1e-3 * abs(Ks).max()           # truly non-symmetric
+    stats = meta["cases"][name]["stats"]
+    assert [s["rank"] for s in stats] == list(range(ranks))
+    assert sum(s["owned_elements"] for s in stats) == basis.mesh.t.shape[1]
+    assert sum(s["rows"] for s in stats) == basis.N
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks,name", REGION_RUNS)
+def test_region_and_variant_distributed_solve_equals_serial_solve(mpi_runs, ranks, name):
+    from nlfem.solve import solve
+
+    data, meta = mpi_runs[ranks]
+    basis, _, _, K, D, f = _serial_region(name)
+    info = meta["cases"][name]["info"]
+    # GMRES stops on its own residual estimate (1e-12); the true residual is within 10×
+    assert info["method"] == "gmres+gamg" and info["residual"] <= 1e-11
+    us, _ = solve(K, f, D=D, method="direct", symmetric=False)
+    u = data[f"{name}_u"]
+    assert np.linalg.norm(u - us) <= 1e-9 * np.linalg.norm(us)
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_region_each_rank_assembles_only_the_outer_elements_the_rows_need(mpi_runs, ranks):
+    """Every outer element the rows N need is assembled once, by its owner, and no other.
+
+    The region (|x| <= 0.3 of the bar x ∈ [-0.6, 1.8]) lies in the first rank's part
+    and across the first cut: the ranks beyond x ≈ 0.7 need no outer element at all.
+    """
+    from nlfem.coupling import plan
+    from nlfem.interface.corrected import corrected_nodes
+
+    _, meta = mpi_runs[ranks]
+    for name in ("region_corrected", "region_alali"):
+        basis, model, kw, _, _, _ = _serial_region(name)
+        pl = plan(basis, model, kw["region"])
+        ne = basis.mesh.t.shape[1]
+        stats = meta["cases"][name]["stats"]
+        outer = [s["outer_elements"] for s in stats]
+        assert pl.outer_elements.size < ne
+        assert sum(outer) == pl.outer_elements.size
+        assert max(outer) < pl.outer_elements.size
+        assert all(o <= s["owned_elements"] for o, s in zip(outer, stats))
+        assert outer[0] > 0 and (ranks == 2 or outer[-1] == 0)
+        assert sum(s["nonlocal_rows"] for s in stats) == 3 * pl.nonlocal_rows.size
+        # the local stiffness: only the elements touching each rank's rows
+        assert all(0 < s["local_elements"] < ne for s in stats)
+        rebuilt = sum(s["replaced_rows"] for s in stats)
+        if name == "region_corrected":
+            nodes = corrected_nodes(basis.mesh, kw["interface"].geometry, model.horizon)
+            assert rebuilt == 3 * np.intersect1d(nodes, pl.nonlocal_rows).size > 0
+        else:
+            assert rebuilt == 0
 
 
 # ------------------------------------------------------------------ without MPI
@@ -252,3 +348,43 @@ def test_mpiexec_nlfem_run_writes_what_a_serial_run_writes(tmp_path):
     assert sorted(us) == sorted(ud)
     for k in us:
         assert np.allclose(ud[k], us[k], rtol=0, atol=1e-8 * max(1.0, np.abs(us[k]).max()))
+
+
+@needs_mpi
+def test_mpiexec_nlfem_run_with_region_and_corrected_variant(tmp_path):
+    """``[model] region`` + ``variant = "corrected"`` on 2 ranks: what the serial run gives."""
+    from nlfem.app.cli import main
+
+    if MISSING or MPIEXEC is None:
+        pytest.fail(f"NLFEM_REQUIRE_MPI=1 but {', '.join(MISSING) or 'mpiexec'} is missing")
+    scene = HERE.parent / "examples" / "step7_coupling.toml"
+    sets = ["--set", "model.variant=corrected"]
+    ser, dis = tmp_path / "serial", tmp_path / "mpi"
+    assert main(["run", str(scene), *sets, "-o", str(ser), "-q"]) == 0
+    # PETSc's own options tighten the distributed solve (the scene has no tolerance)
+    env = dict(os.environ, NLFEM_NUM_THREADS="1", OMP_NUM_THREADS="1",
+               PETSC_OPTIONS="-ksp_rtol 1e-13")
+    proc = subprocess.run([MPIEXEC, "-n", "2", "--allow-run-as-root", "--oversubscribe",
+                           sys.executable, "-m", "nlfem", "run", str(scene), *sets, "-o", str(dis),
+                           "-q"], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "per rank (2 ranks):" in proc.stdout
+    js = json.loads((ser / "step7_coupling.json").read_text())
+    jd = json.loads((dis / "step7_coupling.json").read_text())
+    assert jd["scene"]["model"]["variant"] == "corrected"
+    assert jd["coupling"] == js["coupling"] and 0 < js["coupling"]["assembled_share"] < 1
+    assert jd["nnz"] == js["nnz"] and jd["ndofs"] == js["ndofs"]
+    assert jd["solver"]["nonlocal"]["method"] == "gmres+gamg"
+    assert jd["solver"]["nonlocal"]["residual"] <= 1e-12
+    # the solutions agree (serial: direct): the errors (differences of u) to 1e-10 ‖u‖
+    scale = js["errors"]["l2_nonlocal"]
+    for k in ("l2_nonlocal", "l2_nonlocal_minus_local", "l2_local"):
+        assert abs(jd["errors"][k] - js["errors"][k]) <= 1e-10 * scale
+    import meshio
+
+    ms, md = meshio.read(ser / "step7_coupling.vtu"), meshio.read(dis / "step7_coupling.vtu")
+    assert sorted(md.cell_data) == sorted(ms.cell_data) and "nonlocal_region" in md.cell_data
+    assert np.array_equal(md.cell_data["nonlocal_region"][0], ms.cell_data["nonlocal_region"][0])
+    uk = "u_nonlocal"
+    assert np.allclose(md.point_data[uk], ms.point_data[uk], rtol=0,
+                       atol=1e-10 * np.abs(ms.point_data[uk]).max())

@@ -16,12 +16,33 @@ the matrix) and
    on the rows two ranks share; ``MAT_FINAL_ASSEMBLY`` compacts the storage to
    the exact pattern).
 
-Interface variants: the extra form (:func:`nlfem.core.assembly.variant_form`, e.g.
-:func:`nlfem.interface.forms.interface_matrix`) is assembled on rank 0 on the
-whole mesh and added there (it lives on a band of elements around Γ).
+Local–nonlocal coupling (``region=R``, :mod:`nlfem.coupling.splice`): the spliced
+matrix ``K = P_N K_nl + (I − P_N) K_loc`` is assembled row block by row block:
+
+* ``P_N K_nl``: rank r assembles the outer points of the elements it owns **among
+  those the nonlocal rows N need** (:func:`nlfem.coupling.splice.outer_elements_for`
+  evaluated on its own elements only; every needed outer element is assembled once,
+  on its owner), on the halo submesh of those elements, and adds the rows of N;
+* ``(I − P_N) K_loc``: rank r assembles the scikit-fem local stiffness
+  (:func:`nlfem.solve.local_stiffness`) on a submesh of the elements touching the
+  rows it owns outside N, and adds exactly those rows.
+
+Interface variants (:func:`nlfem.core.assembly.variant_form`, every registered
+name): no rank assembles a form on the whole mesh.
+
+* a form that takes ``elements=`` (:func:`nlfem.interface.forms.interface_matrix`,
+  ``"alali-gunzburger"``) is a sum over outer points: rank r calls it with its own
+  elements and adds the result (the rows of N with a region);
+* a form that takes ``rows=`` (:func:`nlfem.interface.corrected.corrected_matrix`,
+  ``"corrected"``) replaces rows using the assembled rows of ``K``: after the
+  matrix above is assembled, rank r reads the replaced rows it owns (with a region,
+  those in N) back from PETSc, calls the form with those rows, ``K=`` them and
+  ``K_local=`` their local stiffness (assembled on the elements touching them), and
+  adds the result (``MatAXPY``, the pattern grows by the fit stencils).
 """
 from __future__ import annotations
 
+import inspect
 import resource
 import time
 from dataclasses import dataclass, field, replace
@@ -30,13 +51,19 @@ import numpy as np
 import scipy.sparse as sp
 import skfem
 
-from ..core.assembly import element_degree, interface_form, legacy_arguments, lps_matrix, \
+from ..core.assembly import element_degree, legacy_arguments, lps_matrix, scalar_dofs, \
     variant_form, warn_legacy
 from ..core.model import LPS
 from ..core.options import as_surface
+from ..core.quadrature import outer_rule
 from ..core.threads import default_threads
+from ..coupling.regions import element_mask, nonlocal_dofs, unwrap
+from ..coupling.splice import check_constraints, outer_elements_for
+from ..interface.corrected import corrected_nodes
+from ..interface.forms import band_dofs, resolve_halfwidth
+from ..solve import local_stiffness
 from .backend import require_petsc
-from .halo import Halo, check_halo_fits, dof_map, halo
+from .halo import Halo, check_halo_fits, dof_map, halo, submesh
 from .partition import Layout, layout, rcb_partition
 
 __all__ = ["DistributedMatrix", "assemble", "peak_memory_mib"]
@@ -57,23 +84,27 @@ class DistributedMatrix:
         ``petsc4py.PETSc.Mat`` (MPIAIJ, block size 3) in PETSc's numbering
         ``layout.perm``: scikit-fem dof ``i`` is PETSc row ``layout.perm[i]``.
     layout, halo
-        The dof ownership and this rank's submesh.
+        The dof ownership and this rank's submesh (the halo of the outer elements it
+        assembled; None when it assembled none, e.g. a rank far from a region).
     basis
         The global basis (scikit-fem numbering).
     stats
-        This rank's figures: ``owned_elements``, ``halo_elements``,
-        ``halo_fraction``, ``local_nnz`` (entries it contributed), ``offrank_nnz``
-        (those in rows other ranks own, sent by PETSc at assembly),
-        ``rows`` (rows it owns), times ``t_halo``, ``t_assemble``, ``t_insert``
-        (wall seconds), ``cpu_assemble`` (CPU seconds of the kernels), ``threads`` and
-        ``peak_mib``.
+        This rank's figures: ``owned_elements`` (its part of the partition),
+        ``outer_elements`` (those whose outer points it assembled: all it owns, or with a
+        region those the nonlocal rows need), ``halo_elements``, ``halo_fraction``,
+        ``local_elements`` (elements of its local stiffness submesh), ``local_nnz``
+        (entries it contributed), ``offrank_nnz`` (those in rows other ranks own, sent by
+        PETSc at assembly), ``rows`` (rows it owns), ``nonlocal_rows`` (those in N),
+        ``replaced_rows`` (rows rebuilt by a ``"rows"`` variant), times ``t_halo``,
+        ``t_assemble``, ``t_local``, ``t_interface``, ``t_insert`` (wall seconds),
+        ``cpu_assemble`` (CPU seconds of the kernels), ``threads`` and ``peak_mib``.
     symmetric
-        False for the interface variants.
+        False for the interface variants and for a region (the splice).
     """
 
     mat: object
     layout: Layout
-    halo: Halo
+    halo: Halo | None
     basis: object
     stats: dict = field(default_factory=dict)
     symmetric: bool = True
@@ -115,6 +146,73 @@ def _restrict(spec, elements):
     return spec
 
 
+def form_restriction(form, variant: str) -> str:
+    """How a registered variant form is split over ranks: ``"elements"`` or ``"rows"``.
+
+    ``"elements"``: the form takes ``elements=`` (outer elements) and is a sum over
+    them, so each rank passes its own; ``"rows"``: it takes ``rows=`` and ``K=`` and
+    rebuilds those rows from the assembled ones, so each rank passes the rows it owns.
+    ValueError for a form with neither keyword (it could only run on the whole mesh).
+    """
+    params = inspect.signature(form).parameters
+    if "rows" in params and "K" in params:
+        return "rows"
+    if "elements" in params:
+        return "elements"
+    raise ValueError(f"variant {variant!r} cannot be assembled distributed: its form takes "
+                     "neither elements= (a sum over outer elements) nor rows= with K= (rows "
+                     "rebuilt from the assembled matrix)")
+
+
+def replaced_nodes(variant: str, basis, model, geometry) -> np.ndarray:
+    """Scalar dofs whose rows a ``"rows"`` variant may rebuild (all of them if unknown)."""
+    if variant == "corrected":
+        return corrected_nodes(basis.mesh, geometry, model.horizon)
+    return np.arange(basis.N // 3)
+
+
+def agreed(mcomm, fn):
+    """``fn()`` on every rank; if it raises ValueError/RuntimeError on any, raise on all.
+
+    Every rank raises the error of the lowest failing rank (so none waits in a
+    collective call that the others never make).
+    """
+    try:
+        out, err = fn(), None
+    except (ValueError, RuntimeError) as exc:
+        out, err = None, exc
+    errs = mcomm.allgather(None if err is None else (type(err).__name__, str(err)))
+    for e in errs:
+        if e is not None:
+            if err is not None and (type(err).__name__, str(err)) == e:
+                raise err
+            raise (ValueError if e[0] == "ValueError" else RuntimeError)(e[1])
+    return out
+
+
+def _outer_points_of(mesh, elements, order: int) -> np.ndarray:
+    """Outer points ``(len(elements), nq, 3)`` of some elements (as :func:`outer_points`)."""
+    lamq, _ = outer_rule(order)
+    return np.ascontiguousarray(np.einsum("qb,cbe->eqc", lamq, mesh.p[:, mesh.t[:, elements]]))
+
+
+def _vector_rows(nodes) -> np.ndarray:
+    """Vector dofs ``3 g + k`` of scalar dofs ``g`` (sorted when ``nodes`` is)."""
+    nodes = np.asarray(nodes, dtype=np.int64)
+    return (3 * nodes[:, None] + np.arange(3)[None, :]).ravel()
+
+
+def _rows_piece(K, rows_sk, cols_sk, perm, itype, keep=None):
+    """Rows ``keep`` (positions, default all) of CSR ``K`` whose row ``i`` is dof
+    ``rows_sk[i]`` and column ``j`` dof ``cols_sk[j]``, as a piece in PETSc numbering."""
+    if keep is not None:
+        K = K[keep]
+        rows_sk = rows_sk[keep]
+    K = sp.csr_matrix(K)
+    K.eliminate_zeros()
+    return perm[rows_sk], K.indptr, perm[cols_sk].astype(itype)[K.indices], K.data
+
+
 def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interface=None,
              surface=None, region=None, options=None, **deprecated) -> DistributedMatrix:
     r"""The matrix of :func:`nlfem.assemble` as a distributed PETSc matrix (collective).
@@ -132,9 +230,15 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
     quadrature
         The quadrature (see :func:`nlfem.assemble`).
     interface
-        :class:`nlfem.Interface` (non-symmetric variants); the extra form is assembled
-        on rank 0.
-    surface, region
+        :class:`nlfem.Interface` with any registered variant
+        (:func:`nlfem.core.assembly.variants`); each rank assembles the variant's form
+        on its own elements or rows (module notes).
+    region
+        Where the nonlocal model is used (as for :func:`nlfem.assemble`): the spliced
+        matrix ``P_N K_nl + (I − P_N) K_loc`` of :func:`nlfem.coupling.splice.splice_matrix`,
+        each rank assembling the nonlocal work of its own elements that the rows N need
+        and the local rows it owns.
+    surface
         Not supported yet (ValueError).
     options
         :class:`nlfem.Options`; ``threads`` are per rank (default: the node's CPUs
@@ -145,9 +249,10 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
     Returns
     -------
     DistributedMatrix
-        ``mat`` equals ``K = Σ_r K_r``, ``K_r`` the serial form restricted to the
-        outer points of rank r's elements (the serial :func:`nlfem.assemble` up to
-        round-off in the order of the sums).
+        ``mat`` equals the serial :func:`nlfem.assemble` with the same arguments up to
+        round-off in the order of the sums (``K = Σ_r K_r``, ``K_r`` the serial form
+        restricted to the outer points of rank r's elements, spliced and with the
+        interface form as above).
     """
     MPI, PETSc = require_petsc()
 
@@ -156,59 +261,189 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
     quad, iface, opts = legacy_arguments(deprecated, quadrature, interface, options)
     if not isinstance(model, LPS):
         raise ValueError(f"model must be an nlfem.LPS, got {type(model).__name__}")
-    if region is not None:
-        raise ValueError("region= (local-nonlocal coupling) is not supported by "
-                         "nlfem.distributed yet; run it serially")
     if as_surface(surface) is not None:
         raise ValueError("surface= is not supported by nlfem.distributed yet; run it serially")
-    if iface is not None:
-        variant_form(iface.variant)                    # unknown names fail before any work
-    element_degree(basis)
+    form = variant_form(iface.variant) if iface is not None else None   # unknown names fail here
+    if form is not None and iface.geometry is None:
+        raise ValueError(f"variant {iface.variant!r} needs an interface (nlfem.Plane, ...)")
+    kind = form_restriction(form, iface.variant) if form is not None else None
+    deg = element_degree(basis)
     threads = opts.threads
     comm = comm or PETSc.COMM_WORLD
+    mcomm = comm.tompi4py()
     rank, size = comm.getRank(), comm.getSize()
     mesh = basis.mesh
     delta = model.horizon
+    N, ns = basis.N, basis.N // 3
     check_halo_fits(mesh, delta)
     if threads is None:     # share the node's CPUs among the ranks running on it
-        node = comm.tompi4py().Split_type(MPI.COMM_TYPE_SHARED)
+        node = mcomm.Split_type(MPI.COMM_TYPE_SHARED)
         threads = max(1, default_threads() // node.Get_size())
         node.Free()
+    ropts = replace(opts, threads=threads)
+    pint = PETSc.IntType
     t0 = time.perf_counter()
     part = rcb_partition(mesh, size) if partition is None else partition
     lay = layout(basis, part, size)
-    hl = halo(mesh, np.flatnonzero(lay.part == rank), delta)
-    sub_basis = skfem.Basis(hl.submesh, basis.elem)
-    rowmap = lay.perm[dof_map(sub_basis, basis, hl.elements)]
-    sub_model = LPS(delta, _restrict(model.lam, hl.elements), _restrict(model.mu, hl.elements))
+    perm = lay.perm
+    own_el = np.flatnonzero(lay.part == rank)
+    mine = lay.owner == rank                               # my scalar dofs
+    edofs = scalar_dofs(basis)
+    if region is None:
+        is_n, outer = None, own_el
+    else:
+        is_n, outer = _coupling(basis, model, region, quad, deg, own_el, mine, iface, form,
+                                mcomm)
+    # 1. the nonlocal contributions of my outer elements (the rows of N with a region)
+    hl, pieces, local_nnz = None, [], 0
+    if outer.size:
+        hl = halo(mesh, outer, delta)
+        sub_basis = skfem.Basis(hl.submesh, basis.elem)
+        gdof = dof_map(sub_basis, basis, hl.elements)
+        sub_model = LPS(delta, _restrict(model.lam, hl.elements), _restrict(model.mu, hl.elements))
     t1, c1 = time.perf_counter(), time.process_time()
-    Ks = lps_matrix(sub_basis, sub_model, quad, hl.owned_local,
-                    replace(opts, threads=threads)).tocsr()
-    pieces = [_piece(Ks, rowmap, PETSc.IntType)]
-    local_nnz = int(Ks.nnz)
-    del Ks
-    Kf = interface_form(basis, model, iface, quad) if iface is not None and rank == 0 else None
-    if Kf is not None:
-        Kf = Kf.tocsr()
-        pieces.append(_piece(Kf, lay.perm, PETSc.IntType))
-        local_nnz += int(Kf.nnz)
+    if outer.size:
+        Ks = lps_matrix(sub_basis, sub_model, quad, hl.owned_local, ropts).tocsr()
+        keep = None if is_n is None else np.flatnonzero(is_n[gdof // 3])
+        pieces.append(_piece(Ks, perm[gdof], pint) if keep is None else
+                      _rows_piece(Ks, gdof, gdof, perm, pint, keep))
+        del Ks
+    t2, c2 = time.perf_counter(), time.process_time()
+    # 2. the rows a "rows" variant rebuilds (mine; in N with a region), local rows outside N
+    replaced = np.zeros(ns, dtype=bool)
+    if kind == "rows":
+        replaced[agreed(mcomm, lambda: replaced_nodes(iface.variant, basis, model,
+                                                      iface.geometry))] = True
+        replaced &= mine if is_n is None else mine & is_n
+    local = np.zeros(ns, dtype=bool) if is_n is None else mine & ~is_n
+    K_loc_replaced, nloc_el = None, 0
+    if (local | replaced).any():
+        els = np.flatnonzero((local | replaced)[edofs].any(axis=1))
+        nloc_el = int(els.size)
+        sub, _ = submesh(mesh, els)
+        sb = skfem.Basis(sub, basis.elem)
+        gl = dof_map(sb, basis, els)
+        KL = local_stiffness(sb, _restrict(model.lam, els), _restrict(model.mu, els))
+        if local.any():
+            pieces.append(_rows_piece(KL, gl, gl, perm, pint, np.flatnonzero(local[gl // 3])))
+        if replaced.any():
+            r = np.flatnonzero(replaced[gl // 3])
+            KLr = KL[r].tocoo()
+            K_loc_replaced = sp.csr_matrix((KLr.data, (gl[r][KLr.row], gl[KLr.col])),
+                                           shape=(N, N))
+        del KL
+    t3 = time.perf_counter()
+    # 3. a form that is a sum over outer elements: my elements (the rows of N with a region)
+    if kind == "elements":
+        w = iface.band_halfwidth
+        Kf = agreed(mcomm, lambda: form(basis, model, iface.geometry, variant=iface.variant,
+                                        halfwidth=w, quadrature=quad, elements=own_el))
+        Kf = sp.csr_matrix(Kf)
+        ids = np.arange(N)
+        keep = None if is_n is None else np.flatnonzero(is_n[ids // 3])
+        pieces.append(_rows_piece(Kf, ids, ids, perm, pint, keep))
         del Kf
+    t4 = time.perf_counter()
+    local_nnz = sum(int(ptr[-1]) for _, ptr, _, _ in pieces)
     lo, hi = lay.row_range(rank)
     offrank = sum(int(np.diff(ptr)[(rows < lo) | (rows >= hi)].sum())
                   for rows, ptr, _, _ in pieces)
-    t2, c2 = time.perf_counter(), time.process_time()
-    A = _insert(PETSc, comm, pieces, lay, rank, basis.N)
+    A = _insert(PETSc, comm, pieces, lay, rank, N)
     del pieces
-    t3 = time.perf_counter()
-    stats = {"rank": rank, "ranks": size, "owned_elements": int(hl.owned_local.size),
-             "halo_elements": int(hl.elements.size - hl.owned_local.size),
-             "halo_fraction": float(hl.halo_fraction), "local_nnz": local_nnz,
-             "offrank_nnz": offrank, "rows": int(hi - lo), "threads": int(threads),
+    t5 = time.perf_counter()
+    # 4. a form that rebuilds rows from the assembled ones: my rows, read back from PETSc
+    nrep = 0
+    if kind == "rows":
+        nrep = _rebuild_rows(PETSc, comm, mcomm, A, basis, model, iface, form, quad, lay,
+                             rank, np.flatnonzero(replaced), K_loc_replaced)
+    t6 = time.perf_counter()
+    stats = {"rank": rank, "ranks": size, "owned_elements": int(own_el.size),
+             "outer_elements": int(outer.size),
+             "halo_elements": int(hl.elements.size - outer.size) if hl is not None else 0,
+             "halo_fraction": float(hl.halo_fraction) if hl is not None else 0.0,
+             "local_elements": nloc_el, "local_nnz": local_nnz,
+             "offrank_nnz": offrank, "rows": int(hi - lo),
+             "nonlocal_rows": 3 * int(mine.sum() if is_n is None else (mine & is_n).sum()),
+             "replaced_rows": 3 * nrep, "threads": int(threads),
              "t_halo": t1 - t0, "t_assemble": t2 - t1, "cpu_assemble": c2 - c1,
-             "t_insert": t3 - t2,
+             "t_local": t3 - t2, "t_interface": (t4 - t3) + (t6 - t5), "t_insert": t5 - t4,
              "peak_mib": peak_memory_mib()}
+    symmetric = (iface is None or iface.variant == "plain") and (is_n is None or is_n.all())
     return DistributedMatrix(mat=A, layout=lay, halo=hl, basis=basis, stats=stats,
-                             symmetric=iface is None or iface.variant == "plain")
+                             symmetric=symmetric)
+
+
+def _coupling(basis, model, region, quad, deg, own_el, mine, iface, form, mcomm):
+    """``(is_n, outer)``: the nonlocal rows N (scalar-dof mask) and my outer elements N needs.
+
+    The checks of :func:`nlfem.coupling.splice.splice_matrix` run on every rank: the
+    interface band inside the region (the same mesh-wide test everywhere) and the
+    constraint layer of the free nonlocal rows (each rank its own rows, the errors agreed).
+    """
+    mesh = basis.mesh
+    ns = basis.N // 3
+    edofs = scalar_dofs(basis)
+    is_n = np.zeros(ns, dtype=bool)
+    is_n[nonlocal_dofs(edofs, element_mask(mesh, region))] = True
+    if form is not None:
+        w = resolve_halfwidth(iface.band_halfwidth, model.horizon)
+        band = band_dofs(basis, iface.geometry, w)
+        outside = band[~is_n[band // 3]]
+        if outside.size:
+            raise ValueError(f"region must contain the interface band Γ_w (half-width {w:g}): "
+                             f"{outside.size // 3 or 1} of its dofs are local rows; enlarge the "
+                             "region (e.g. near(interface, r) with r > w + h)")
+    order = quad.resolved(deg)[0]
+    _, constrained = unwrap(region)
+    if constrained is not None:
+        mine_n = np.flatnonzero(mine & is_n)
+        touch = np.zeros(ns, dtype=bool)
+        touch[mine_n] = True
+        X = np.zeros((mesh.t.shape[1], outer_rule(order)[0].shape[0], 3))
+        near = np.flatnonzero(touch[edofs].any(axis=1))     # the only X the check reads
+        X[near] = _outer_points_of(mesh, near, order)
+        agreed(mcomm, lambda: check_constraints(basis, model, mine_n, constrained, X))
+        del X
+    support = is_n[edofs].any(axis=1)
+    X_own = _outer_points_of(mesh, own_el, order)
+    return is_n, own_el[outer_elements_for(mesh, support, model.horizon, X_own)]
+
+
+def _rebuild_rows(PETSc, comm, mcomm, A, basis, model, iface, form, quad, lay, rank, nodes,
+                  K_loc):
+    """Add the rows a ``"rows"`` variant rebuilds at my ``nodes`` to ``A`` (collective).
+
+    The assembled rows are read back (``MatCreateSubMatrices``), handed to the form in
+    scikit-fem numbering (``K=``, ``K_local=`` where it takes it, ``rows=``) and its
+    result added with ``MatAXPY`` (different pattern: the fits reach farther than ``K``).
+    Returns the number of nodes rebuilt here.
+    """
+    N = basis.N
+    pint = PETSc.IntType
+    rows = _vector_rows(nodes)
+    prow = lay.perm[rows]
+    order = np.argsort(prow)
+    rows, prow = rows[order], prow[order]
+    isr = PETSc.IS().createGeneral(prow.astype(pint), comm=PETSc.COMM_SELF)
+    isc = PETSc.IS().createStride(N, 0, 1, comm=PETSc.COMM_SELF)
+    (S,) = A.createSubMatrices(isr, isc)
+    ip, ix, v = S.getValuesCSR()
+    for obj in (S, isr, isc):
+        obj.destroy()
+    sk_of = np.argsort(lay.perm)                            # scikit-fem dof of each PETSc dof
+    K = sp.csr_matrix((v, (np.repeat(rows, np.diff(ip)), sk_of[ix])), shape=(N, N))
+    kw = dict(variant=iface.variant, halfwidth=iface.band_halfwidth, quadrature=quad, K=K,
+              rows=rows)
+    if "K_local" in inspect.signature(form).parameters:
+        kw["K_local"] = K_loc if K_loc is not None else sp.csr_matrix((N, N))
+    M = agreed(mcomm, lambda: form(basis, model, iface.geometry, **kw))
+    del K
+    ids = np.arange(N)
+    piece = _rows_piece(sp.csr_matrix(M), ids, ids, lay.perm, pint, rows)
+    Mp = _insert(PETSc, comm, [piece], lay, rank, N)
+    A.axpy(1.0, Mp, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+    Mp.destroy()
+    return int(nodes.size)
 
 
 def _piece(K, rowmap, itype):

@@ -21,7 +21,7 @@ from skfem import MeshTet
 
 from ..core.mesh import longest_edge
 
-__all__ = ["Halo", "halo_elements", "halo", "dof_map", "check_halo_fits"]
+__all__ = ["Halo", "halo_elements", "halo", "submesh", "dof_map", "check_halo_fits"]
 
 
 def _centroid_radius(mesh):
@@ -81,15 +81,25 @@ class Halo:
         return (self.elements.size - n_own) / n_own
 
 
+def submesh(mesh, elements) -> tuple:
+    """``(MeshTet, vertices)`` of the sorted ``elements``, vertices renumbered monotonically.
+
+    Element ``j`` of the submesh is ``elements[j]`` with the same local vertex order
+    (what :func:`dof_map` relies on); ``vertices`` are the global ids of its vertices.
+    """
+    t = mesh.t[:, np.asarray(elements, dtype=np.int64)]
+    verts, inv = np.unique(t, return_inverse=True)          # monotone renumbering
+    sub = MeshTet(np.ascontiguousarray(mesh.p[:, verts]), inv.reshape(t.shape).astype(np.int64))
+    return sub, verts
+
+
 def halo(mesh, owned, delta: float) -> Halo:
     """The submesh of ``owned`` elements plus their halo (see the module notes)."""
     owned = np.unique(np.asarray(owned, dtype=np.int64))
     if owned.size == 0:
         raise ValueError("this rank owns no elements")
     els = halo_elements(mesh, owned, delta)
-    t = mesh.t[:, els]
-    verts, inv = np.unique(t, return_inverse=True)          # monotone renumbering
-    sub = MeshTet(np.ascontiguousarray(mesh.p[:, verts]), inv.reshape(t.shape).astype(np.int64))
+    sub, verts = submesh(mesh, els)
     return Halo(elements=els, owned_local=np.searchsorted(els, owned).astype(np.int64),
                 vertices=verts, submesh=sub)
 

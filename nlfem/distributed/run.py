@@ -33,14 +33,22 @@ def under_mpi() -> bool:
 
 
 def rank_table(stats) -> str:
-    """The per-rank table ``nlfem run --distributed`` prints at the end."""
-    lines = [f"  {'rank':>4} {'elements':>9} {'halo':>7} {'halo/own':>8} {'rows':>8} "
-             f"{'nnz added':>10} {'assembly':>9} {'solve':>8} {'peak MiB':>9}"]
+    """The per-rank table ``nlfem run --distributed`` prints at the end.
+
+    ``outer``: the elements whose outer points the rank assembled (its own elements, or
+    with a region those the nonlocal rows need); ``assembly``: halo, nonlocal kernels,
+    local rows, interface form and PETSc insertion.
+    """
+    lines = [f"  {'rank':>4} {'elements':>9} {'outer':>9} {'halo':>7} {'halo/own':>8} "
+             f"{'rows':>8} {'nnz added':>10} {'assembly':>9} {'solve':>8} {'peak MiB':>9}"]
     for s in stats:
-        lines.append(f"  {s['rank']:>4d} {s['owned_elements']:>9d} {s['halo_elements']:>7d} "
+        t = sum(s.get(k, 0.0) for k in ("t_halo", "t_assemble", "t_local", "t_interface",
+                                         "t_insert"))
+        lines.append(f"  {s['rank']:>4d} {s['owned_elements']:>9d} "
+                     f"{s.get('outer_elements', s['owned_elements']):>9d} "
+                     f"{s['halo_elements']:>7d} "
                      f"{s['halo_fraction']:>8.2f} {s['rows']:>8d} {s['local_nnz']:>10d} "
-                     f"{s['t_halo'] + s['t_assemble'] + s['t_insert']:>8.2f}s "
-                     f"{s.get('t_solve', 0.0):>7.2f}s {s['peak_mib']:>9.1f}")
+                     f"{t:>8.2f}s {s.get('t_solve', 0.0):>7.2f}s {s['peak_mib']:>9.1f}")
     return "\n".join(lines)
 
 
@@ -49,15 +57,19 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
     """Solve ``scene`` on the ranks of ``comm`` (default ``PETSc.COMM_WORLD``); collective.
 
     Returns the :class:`nlfem.app.run.RunResult` on rank 0 (files written
-    there) and None on the other ranks.  ``model.region`` (coupling) is not
-    supported distributed (ValueError).
+    there) and None on the other ranks.  ``model.region`` (local–nonlocal coupling)
+    and ``model.variant`` (every registered interface variant) are assembled as
+    :func:`nlfem.distributed.assembly.assemble` describes; the JSON summary's
+    ``coupling`` entry is the serial run's (``assembled_share``: the outer elements
+    the ranks assembled, together, over the mesh's).
     """
     MPI, PETSc = require_petsc()
     from ..app import meshes
     from ..app.io import check_outputs
-    from ..app.scene import SceneError, scene_to_dict
+    from ..app.scene import scene_to_dict
     from ..app.accuracy import field_errors
-    from ..app.problem import build_mesh, set_up
+    from ..app.problem import build_mesh, coupling_region, set_up
+    from ..coupling.regions import element_mask
     from ..app.progress import Progress
     from ..app.run import RunResult, output_paths, write_outputs
     from ..solve import local_stiffness, solve
@@ -66,9 +78,6 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
     comm = comm or PETSc.COMM_WORLD
     mcomm = comm.tompi4py()
     rank = comm.getRank()
-    if getattr(scene.model, "region", None) is not None:
-        raise SceneError("model.region (local-nonlocal coupling) is not supported by "
-                         "distributed runs yet; run without --distributed")
     if write:
         check_outputs(output_paths(scene, out_dir), force)
     prog = Progress(progress and rank == 0)
@@ -86,6 +95,9 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
     pb = set_up(scene, mesh, prog)
     h, delta, mid, lam, mu, basis = pb.h, pb.delta, pb.mid, pb.lam, pb.mu, pb.basis
     D, x, f, model, options, f_nl = pb.D, pb.x, pb.f, pb.model, pb.options, pb.f_nl
+    region = coupling_region(scene, mesh, delta, D)
+    if region is not None:           # local–nonlocal coupling (splice): non-symmetric
+        options.update(region=region)
     with prog.step("assemble", f"assembling the nonlocal matrix on {comm.getSize()} ranks "
                    f"(delta = {delta:.4g}, {scene.quadrature.strategy})"):
         dA = assembly.assemble(basis, model, comm=comm, **options)
@@ -103,6 +115,14 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
         K_loc = local_stiffness(basis, lam, mu)
     with prog.step("solve_local", "solving the local system"):
         u_loc, info_loc = solve(K_loc, f, D=D, x=x, method=scene.solver.method, basis=basis)
+    coupling_info, region_mask = None, None
+    if region is not None:
+        region_mask = element_mask(mesh, region)
+        ne = mesh.t.shape[1]
+        coupling_info = {"region": scene_to_dict(scene)["model"]["region"],
+                         "nonlocal_share": float(region_mask.sum() / ne),
+                         "assembled_share": float(sum(s["outer_elements"] for s in stats) / ne),
+                         "nonlocal_rows": int(sum(s["nonlocal_rows"] for s in stats) // 3)}
     errors, free_elems = field_errors(basis, scene, u_nl, u_loc, D)
     constrained_v = np.zeros(basis.N, dtype=bool)
     constrained_v[D] = True
@@ -120,13 +140,15 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
         "errors": errors,
         "gamma_delta_elements": int(gamma.sum()) if gamma is not None else 0,
         "loads": pb.loads,
+        "coupling": coupling_info,
         "times": dict(prog.times),
         "distributed": {"ranks": comm.getSize(), "per_rank": stats},
         "files": [],
     }
     result = RunResult(scene=scene, mesh=mesh, basis=basis, delta=delta, h=h, u_nonlocal=u_nl,
                        u_local=u_loc, material_id=mid, gamma_delta=gamma,
-                       constrained=constrained_v, summary=summary)
+                       constrained=constrained_v, summary=summary,
+                       nonlocal_region=region_mask)
     if write:
         write_outputs(result, out_dir, prog)
     return result

@@ -242,7 +242,7 @@ def check_band(basis, interface, delta: float, D) -> None:
 
 def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", halfwidth=None,
                      quadrature: Quadrature | None = None, K=None, K_local=None,
-                     degree: int | None = None, parts: bool = False):
+                     degree: int | None = None, parts: bool = False, rows=None):
     r"""The correction ``M = −(K − K_loc)_{rows} P`` with ``K + M`` the corrected system.
 
     See the module docstring (weak form).
@@ -276,6 +276,10 @@ def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", h
         quadratic fit, else 1; 0: a vertex with ``2δ ≤ |d| < 2δ + h`` whose ball does
         not determine even the affine fit keeps its plain row, e.g. far corners on
         coarse meshes of curved Γ).
+    rows
+        Vector dofs whose rows are wanted (default: all): only the replaced vertices with
+        a dof in ``rows`` are fitted and returned, and ``K`` / ``K_local`` need hold only
+        their rows (:mod:`nlfem.distributed`: each rank passes the rows it owns).
 
     Returns
     -------
@@ -305,7 +309,11 @@ def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", h
     d = np.asarray(d_all, dtype=float)
     N = basis.N
     nodes = corrected_nodes(mesh, interface, delta, d)
-    if nodes.size == 0:                                   # pragma: no cover - Γ meets the mesh
+    if rows is not None:
+        wanted = np.zeros(N // 3, dtype=bool)
+        wanted[np.asarray(rows, dtype=np.int64).ravel() // 3] = True
+        nodes = nodes[wanted[nodes]]
+    if nodes.size == 0:
         return sp.csr_matrix((N, N))
     fits, R, nrm = _fits(mesh, interface, delta, nodes, d, degree)
     nb = basis_size(degree)

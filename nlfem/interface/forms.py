@@ -59,8 +59,8 @@ import scipy.sparse as sp
 
 from . import kernels as _interface_kernels
 from ..core import kernels as _kernels
-from ..core.assembly import (Quadrature, check_walks, element_degree, mesh_data, register_variant,
-                       outer_points, reach, scalar_dofs)
+from ..core.assembly import (Quadrature, check_walks, element_degree, mesh_data, outer_elements,
+                             register_variant, outer_points, reach, scalar_dofs)
 from ..core.model import (LPS, ball_volume, coefficient_at_points, coefficient_at_vertices,
                     coefficient_per_element)
 from ..core.quadrature import gauss_legendre_01, sphere_rule
@@ -211,7 +211,7 @@ def _at_points(spec, mesh, X, name):
 
 def interface_matrix(basis, model: LPS, interface, variant: str = "alali-gunzburger",
                      halfwidth=None, quadrature: Quadrature | None = None, chunk: int = 1500,
-                     parts: bool = False):
+                     parts: bool = False, elements=None):
     r"""The interface form ``a_Γ(u, v) = −∫_{Γ_w} L_Γδ u · v dx`` as a sparse matrix.
 
     Parameters
@@ -232,6 +232,12 @@ def interface_matrix(basis, model: LPS, interface, variant: str = "alali-gunzbur
         Outer elements per batch (bounds the memory of the factors).
     parts
         Also return the three pieces ``{"L1": K1, "Ld": K2, "L2": K3}``.
+    elements
+        Indices (or a boolean mask) of the outer elements ``y`` whose contributions are
+        assembled (default: all; only those within ``w + δ`` of Γ contribute).  Every
+        term is a sum over the outer points ``y``, so the matrices of a partition of the
+        elements sum to the full form (what :mod:`nlfem.distributed` uses: each rank
+        passes its own elements).
 
     Returns
     -------
@@ -273,6 +279,8 @@ def interface_matrix(basis, model: LPS, interface, variant: str = "alali-gunzbur
                   .sum(axis=0)).max(axis=0)
     reachd = w + delta
     els_all = np.flatnonzero((dt.max(axis=0) > -reachd - ext) & (dt.min(axis=0) < reachd + ext))
+    if elements is not None:
+        els_all = np.intersect1d(els_all, outer_elements(mesh, elements))
     edofs = scalar_dofs(basis)
     ns = N // 3
     dirs, dw = sphere_rule(*qdirs)

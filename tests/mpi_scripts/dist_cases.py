@@ -47,3 +47,45 @@ def build(name, nu=0.25):
     D = layer_dofs(basis, width)
     f = np.asarray(body_force(basis, load))
     return basis, nlfem.LPS(delta, lam, mu), kw, D, f
+
+
+# ---------------------------------------------------------------- coupling (region=) cases
+#: name -> (variant, region?): a bimaterial bar x ∈ [-0.6, 1.8] (h = 0.1), Γ the plane x = 0
+#: off-centre, so that recursive bisection leaves ranks with little or none of the region
+REGION_CASES = {
+    "region_corrected": ("corrected", True),
+    "region_alali": ("alali-gunzburger", True),
+    "corrected": ("corrected", False),
+}
+REGION_DELTA = 0.15
+#: the shell of the region: every row with |x| <= 0.3 is nonlocal (it holds the band Γ_δ)
+REGION_R = 0.25
+
+
+def region_mesh():
+    import skfem
+
+    return skfem.MeshTet.init_tensor(np.linspace(-0.6, 1.8, 25), *[np.linspace(0.0, 0.5, 6)] * 2)
+
+
+def build_region(name):
+    """``(basis, model, assemble keywords, prescribed dofs, load vector)`` of a coupling case.
+
+    Materials: (λ, μ) = (2, 1) for x < 0 and (10, 8) for x > 0 (contrast 8), δ = 1.5 h;
+    prescribed: the dofs with x ≤ -0.4 (a layer wider than δ) and those on x = 1.8.
+    """
+    from nlfem.coupling import near
+    from nlfem.interface.forms import side_materials
+
+    variant, with_region = REGION_CASES[name]
+    mesh = region_mesh()
+    basis = vector_basis(mesh, 1)
+    plane = nlfem.Plane(N_X, (0.0, 0.0, 0.0))
+    lam, mu = side_materials(mesh, plane, plus=(10.0, 8.0), minus=(2.0, 1.0))
+    kw = {"interface": nlfem.Interface(plane, variant)}
+    if with_region:
+        kw["region"] = near(plane, REGION_R)
+    x = basis.doflocs[0]
+    D = np.flatnonzero((x <= -0.4 + 1e-9) | (x >= 1.8 - 1e-9))
+    f = np.asarray(body_force(basis, load))
+    return basis, nlfem.LPS(REGION_DELTA, lam, mu), kw, D, f

@@ -1,15 +1,16 @@
-"""MPI side of tests/test_distributed.py: ``mpiexec -n 2 python run_cases.py OUT.npz``.
+"""MPI side of tests/test_distributed.py: ``mpiexec -n P python run_cases.py OUT.npz [--region]``.
 
-Assembles and solves every case of dist_cases.CASES with nlfem.distributed and
-writes, on rank 0, the gathered matrices (CSR arrays), solutions, solver info,
-per-rank statistics and the messages of the bad set-ups to OUT.npz.
+Assembles and solves every case of dist_cases.CASES and dist_cases.REGION_CASES with
+nlfem.distributed and writes, on rank 0, the gathered matrices (CSR arrays), solutions,
+solver info, per-rank statistics and the messages of the bad set-ups to OUT.npz;
+with ``--region`` only the coupling cases (REGION_CASES with a region).
 """
 import json
 import sys
 
 import numpy as np
 
-from dist_cases import CASES, NUS, build
+from dist_cases import CASES, NUS, REGION_CASES, build, build_region
 
 import nlfem
 import nlfem.distributed as nd
@@ -30,6 +31,20 @@ def keep(key, dA, u, info):
         meta["cases"][key] = {"info": info, "stats": stats}
 
 
+for name in REGION_CASES:
+    if "--region" in sys.argv and not REGION_CASES[name][1]:
+        continue
+    basis, model, kw, D, f = build_region(name)
+    dA = nd.assemble(basis, model, options=nlfem.Options(threads=1), **kw)
+    u, info = nd.solve(dA, f, D=D, tol=1e-12)
+    keep(name, dA, u, info)
+    dA.mat.destroy()
+if "--region" in sys.argv:
+    if comm.getRank() == 0:
+        np.savez(sys.argv[1], **out)
+        with open(sys.argv[1] + ".json", "w") as fh:
+            json.dump(meta, fh)
+    sys.exit(0)
 for name in CASES:
     basis, model, kw, D, f = build(name)
     dA = nd.assemble(basis, model, options=nlfem.Options(threads=1), **kw)
