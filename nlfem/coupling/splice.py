@@ -188,7 +188,7 @@ def check_constraints(basis, model, rows: np.ndarray, constrained, X=None) -> No
 
 def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
                   interface: Interface | None = None, surface: Surface | None = None,
-                  options: Options | None = None) -> sp.csr_matrix:
+                  options: Options | None = None, local=None) -> sp.csr_matrix:
     r"""The spliced local–nonlocal matrix ``P_N K_nl + (I − P_N) K_loc`` (handler of ``region=``).
 
     Called by :func:`nlfem.assemble` with ``region=R``.  ``K_nl`` is the LPS matrix of
@@ -197,8 +197,9 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
     in proportion to the region's rows), with the interface variant's form added
     through the variant registry (:func:`nlfem.core.assembly.interface_form`: every
     registered variant, ``"corrected"`` included); ``K_loc`` is
-    :func:`nlfem.solve.local_stiffness` with the model's λ, μ.  A surface model is not
-    supported inside a region yet.
+    :func:`nlfem.solve.local_stiffness` with the model's λ, μ, or ``local`` when the
+    caller has assembled it already (e.g. for the local FE solution it compares with:
+    nothing assembled twice).  A surface model is not supported inside a region yet.
 
     Returns
     -------
@@ -228,7 +229,12 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
                              f"{outside.size // 3 or 1} of its dofs are local rows; enlarge the "
                              "region (e.g. near(interface, r) with r > w + h)")
         K_nl = add_models(basis, model, K_nl, quad, interface)
-    return splice(K_nl, local_stiffness(basis, model.lam, model.mu), rows)
+    if local is None:
+        local = local_stiffness(basis, model.lam, model.mu)
+    elif local.shape != (basis.N, basis.N):
+        raise ValueError(f"local must be the {basis.N} x {basis.N} local stiffness of the basis, "
+                         f"got shape {local.shape}")
+    return splice(K_nl, local, rows)
 
 
 def splice(K_nl, K_loc, rows: np.ndarray) -> sp.csr_matrix:
