@@ -52,6 +52,11 @@ def test_region_rows_equal_full_nonlocal_rows(degree, material):
     assert rel(Kc[~rows], KL[~rows]) <= 1e-14
     assert np.abs(Kc @ rigid_modes(basis)).max() <= 1e-12 * abs(Kc).max()
     assert abs(Kc - Kc.T).max() > 1e-6 * abs(Kc).max()        # the splice is not symmetric
+    # a local stiffness the caller has already: the same matrix, and a wrong shape refused
+    Kp = C.splice_matrix(basis, model, region, local=KL)
+    assert abs(Kp - Kc).max() == 0.0
+    with pytest.raises(ValueError, match="local must be the"):
+        C.splice_matrix(basis, model, region, local=KL[:-3, :-3])
 
 
 def test_region_covering_every_row_is_the_nonlocal_matrix():
