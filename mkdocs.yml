@@ -47,4 +47,5 @@ nav:
       - 5. A sphere inclusion from Gmsh: tutorials/step5_sphere.md
       - 6. A corrected interface model: tutorials/step6_corrected.md
       - "7. Local–nonlocal coupling": tutorials/step7_coupling.md
+      - 8. Free surfaces and a traction load: tutorials/step8_surface.md
   - API reference: api.md

@@ -91,6 +91,22 @@ def check_step7_coupling(tmp_path):
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
+def check_step8_surface():
+    out = load("step8_surface").main(hs=(0.2,), models=("plain", "corrected"), verbose=False)
+    plain, corr = out["rows"]
+    assert plain["model"] == "plain" and corr["model"] == "corrected"
+    # the load: the traction (0, 0, -0.01) on the face x = 2 of area 1 (the beam's section)
+    assert corr["area"] == pytest.approx(1.0, rel=1e-12)
+    assert corr["force"] == pytest.approx([0.0, 0.0, -0.01], abs=1e-14)
+    # plain LPS is far softer than local P1 (the surface effect: about 1.5x at the tip);
+    # the corrected model (interface + surface) is within 5 % at the tip, 5.5x closer overall
+    assert plain["tip"] / plain["tip_local"] > 1.3
+    assert abs(corr["tip"] / corr["tip_local"] - 1) < 0.05
+    assert corr["rel_diff"] < plain["rel_diff"] / 4 and corr["rel_diff"] < 0.1
+    assert corr["rel_diff_band"] < plain["rel_diff_band"] / 3
+    assert corr["residual"] < 1e-8
+
+
 CHECKS = {
     "step1_local": check_step1_local,
     "step2_patch": check_step2_patch,
@@ -99,6 +115,7 @@ CHECKS = {
     "step5_sphere": check_step5_sphere,
     "step6_corrected": check_step6_corrected,
     "step7_coupling": check_step7_coupling,
+    "step8_surface": check_step8_surface,
 }
 
 
