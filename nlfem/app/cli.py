@@ -193,9 +193,11 @@ def _cmd_info(args) -> int:
     coupling = _coupling_info(scene, mesh, element, deltas[0]) if path.suffix == ".toml" \
         else None
     interface = _interface_info(mesh)
+    interfaces = interface.pop("interfaces") if interface is not None else []
     if args.json:
         print(json.dumps({"file": str(path), **info, "element": element, "cost": costs,
-                          "coupling": coupling, "interface": interface}, indent=2))
+                          "coupling": coupling, "interface": interface,
+                          "interfaces": interfaces}, indent=2))
         return 0
     print(f"mesh: {path}")
     print(f"  vertices {info['nverts']}, tetrahedra {info['nelems']}, "
@@ -219,12 +221,22 @@ def _cmd_info(args) -> int:
               f"{c['nnz_per_row']:>9.0f} {c['nnz_estimate']:>12.3g} "
               f"{c['memory_mib']:>7.1f} MiB {c['assembly_peak_mib']:>6.0f} MiB "
               f"{c['nnz_local']:>12.3g}")
+    if interfaces:
+        print(f"interfaces ({len(interfaces)}; shapes and radii fitted to the facet vertices "
+              "by least squares):")
+        for itf in interfaces[:MAX_INTERFACE_LINES]:
+            print("  " + _interface_line(itf))
+        if len(interfaces) > MAX_INTERFACE_LINES:
+            print(f"  ... {len(interfaces) - MAX_INTERFACE_LINES} more (--json lists all)")
     if interface is not None:
         rc = interface["curvature_radius"]
-        print(f"interface {interface['minus']} | {interface['plus']}: {interface['facets']} "
-              "facets, " + ("flat" if rc is None else
-                            f"curvature radius ≈ {rc:.4g}; variant 'corrected' needs "
-                            f"delta < {rc / 2:.4g} (2 delta below it)"))
+        plus = interface["plus"]
+        plus = plus if isinstance(plus, str) else f"{plus[0]} .. {plus[-1]} ({len(plus)} subdomains)"
+        print(f"interface {interface['minus']} | {plus}: {interface['facets']} "
+              f"facets, area {interface['area']:.4g}, " + (
+                  "flat" if rc is None else
+                  f"curvature radius ≈ {rc:.4g} ({interface['curvature_estimate']}); variant "
+                  f"'corrected' needs delta < {rc / 2:.4g} (2 delta below it)"))
     if coupling is not None:
         print(f"coupling region {coupling['region']} (delta = {coupling['delta']:.4g}):")
         print(f"  {coupling['nonlocal_share']:.1%} of the elements nonlocal "
@@ -234,19 +246,56 @@ def _cmd_info(args) -> int:
     return 0
 
 
+#: interfaces listed one per line by ``nlfem info`` (the rest only with --json)
+MAX_INTERFACE_LINES = 12
+
+
 def _interface_info(mesh):
-    """Γ between the two subdomains of ``mesh`` (None without exactly two): its facets and
-    curvature radius (None when flat), which bounds δ for ``variant="corrected"``."""
+    """Γ of ``mesh`` (None without two sides: :func:`nlfem.app.meshes.interface_sides`).
+
+    Its sides, facets, area and curvature radius (None when flat), which bounds δ for
+    ``variant="corrected"``, and under ``interfaces`` each pair of subdomains that meet
+    with :func:`nlfem.app.meshes.fit_interface` (shape, radius, facets, area).  The
+    curvature radius is the smallest fitted radius when every fit is good (rms below
+    2 % of the radius), otherwise
+    :meth:`nlfem.interface.geometry.FacetInterface.curvature_radius` (the median over
+    the edges of Γ of ``|x_i − x_j| / |n_i − n_j|``).
+    """
     import math
 
     from ..interface.geometry import FacetInterface
+    from .meshes import fit_interface, interface_sides, subdomain_interfaces
 
-    if len(getattr(mesh, "subdomains", None) or {}) != 2:
+    try:
+        minus, plus = interface_sides(mesh)
+    except ValueError:
         return None
-    gam = FacetInterface(mesh)
-    rc = gam.curvature_radius()
-    return {"minus": gam.minus[0], "plus": gam.plus[0], "facets": int(gam.facets.size),
-            "curvature_radius": None if math.isinf(rc) else float(rc)}
+    gam = FacetInterface(mesh, minus, plus)
+    fits = [{"between": [a, b], **fit_interface(mesh, f)}
+            for (a, b), f in subdomain_interfaces(mesh).items()]
+    if fits and all(f["rms"] < 0.02 for f in fits):
+        rc, how = min(f["radius"] for f in fits), "smallest fitted radius"
+    else:
+        rc, how = gam.curvature_radius(), "median over the edges of Γ"
+    for f in fits:
+        if math.isinf(f["radius"]):
+            f["radius"] = None
+    one = (lambda names: names[0] if len(names) == 1 else list(names))
+    return {"minus": one(minus), "plus": one(plus), "facets": int(gam.facets.size),
+            "area": float(sum(f["area"] for f in fits)),
+            "curvature_radius": None if math.isinf(rc) else float(rc),
+            "curvature_estimate": how, "interfaces": fits}
+
+
+def _interface_line(itf: dict) -> str:
+    """One interface of ``nlfem info``: the subdomains, facets, area and fitted shape."""
+    a, b = itf["between"]
+    head = f"{a} | {b}: {itf['facets']} facets, area {itf['area']:.4g}, "
+    if itf["shape"] == "plane":
+        return head + f"plane (normal {_vec(itf['axis'])})"
+    where = (f"center {_vec(itf['center'])}" if itf["shape"] == "sphere"
+             else f"axis {_vec(itf['axis'])} through {_vec(itf['center'])}")
+    return head + f"{itf['shape']} R = {itf['radius']:.4g} ({where}, rms {itf['rms']:.1e})"
 
 
 def _coupling_info(scene, mesh, element: str, delta: float):

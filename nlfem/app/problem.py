@@ -48,7 +48,8 @@ def build_mesh(scene: Scene):
     if spec.file is not None:
         return read_mesh(spec.file)
     gen = {"box": meshes.box, "box_interface": meshes.box_interface,
-           "sphere_inclusion": meshes.sphere_inclusion}[spec.generator]
+           "sphere_inclusion": meshes.sphere_inclusion,
+           "inclusions": meshes.inclusions}[spec.generator]
     kwargs = spec.kwargs
     if kwargs.get("pad") == "auto":
         kwargs["pad"] = auto_pad(scene)
@@ -364,24 +365,34 @@ def set_up(scene: Scene, mesh, prog: Progress) -> Problem:
 
 def interface_of(variant: str, mesh):
     """Γ of an interface variant: the :class:`~nlfem.interface.geometry.FacetInterface`
-    between the two subdomains of ``mesh``.
+    between the two subdomains of ``mesh``, or between a matrix and all its inclusions
+    (:func:`nlfem.app.meshes.interface_sides`).
 
     Raises
     ------
     SceneError
-        When the mesh does not have exactly two subdomains (``variant`` is named).
+        When the mesh has neither two subdomains nor a matrix with inclusions
+        (``variant`` is named).
     """
-    if len(mesh.subdomains or {}) != 2:
-        raise SceneError(f"model.variant: {variant!r} needs a mesh with exactly two "
-                         f"subdomains (the two materials); this mesh has "
-                         f"{len(mesh.subdomains or {})}")
-    return FacetInterface(mesh)
+    return FacetInterface(mesh, *_sides(mesh, f"model.variant: {variant!r} needs"))
+
+
+def _sides(mesh, needs: str) -> tuple:
+    """:func:`nlfem.app.meshes.interface_sides`, its error a SceneError starting ``needs``."""
+    n = len(mesh.subdomains or {})
+    try:
+        return meshes.interface_sides(mesh)
+    except ValueError:
+        raise SceneError(f"{needs} a mesh with exactly two subdomains (the two materials); "
+                         f"this mesh has {n}" + (", not a matrix with separate inclusions"
+                                                 if n > 2 else "")) from None
 
 
 def coupling_region(scene: Scene, mesh, delta: float, D: np.ndarray):
     """The :class:`nlfem.coupling.Region` of ``scene.model.region`` on ``mesh`` (None if unset).
 
-    ``near_interface`` uses Γ = the facets between the mesh's two subdomains; the
+    ``near_interface`` uses Γ = the facets between the mesh's two subdomains (or a matrix
+    and its inclusions: :func:`nlfem.app.meshes.interface_sides`); the
     region carries the prescribed dofs ``D`` so that assembly checks that every
     free nonlocal row has its volume constraint.
     """
@@ -390,12 +401,9 @@ def coupling_region(scene: Scene, mesh, delta: float, D: np.ndarray):
         return None
     kind, val = spec
     if kind == "near_interface":
-        if len(mesh.subdomains or {}) != 2:
-            raise SceneError("model.region.near_interface needs a mesh with exactly two "
-                             f"subdomains (Γ between them); this mesh has "
-                             f"{len(mesh.subdomains or {})}")
         r = float(val[:-5]) * delta if isinstance(val, str) else float(val)
-        where = coupling.Near(FacetInterface(mesh), r)
+        where = coupling.Near(FacetInterface(mesh, *_sides(mesh, "model.region.near_interface "
+                                                            "needs")), r)
     elif kind == "subdomains":
         subs = mesh.subdomains or {}
         bad = [n for n in val if n not in subs]

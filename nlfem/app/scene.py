@@ -5,7 +5,7 @@ A scene is a TOML file (or the equivalent Python dict) with these tables::
     title = "patch test"                       # optional
 
     [mesh]                                      # required
-    generator = "box"                           # box | box_interface | sphere_inclusion
+    generator = "box"                           # box | box_interface | sphere_inclusion | inclusions
     n = 8                                       # generator parameters (see GENERATORS)
     pad = "auto"                                # box: room for the layer outside the body
     # file = "part.msh"                         # ... or a mesh file, relative to the scene
@@ -151,7 +151,17 @@ GENERATORS: dict[str, dict[str, str]] = {
                       "position": "num", "names": "names"},
     "sphere_inclusion": {"h": "num", "size": "num3", "origin": "num3", "radius": "num",
                          "center": "num3", "names": "names"},
+    # nlfem.app.meshes.inclusions: a box with spheres or fibres (docs/scenes.md)
+    "inclusions": {"h": "num", "size": "num3", "origin": "num3", "shape": "shape",
+                   "count": "count", "radius": "num", "volume_fraction": "fraction",
+                   "centers": "points", "seed": "seed", "gap": "num", "wall_gap": "num",
+                   "axis": "axis", "length": "num", "h_interface": "num",
+                   "fine_width": "num", "names": "names", "threads": "count"},
 }
+#: generator parameters that must be > 0 (the other numbers: >= 0 for jitter, fine_width)
+POSITIVE = ("h", "radius", "gap", "wall_gap", "length", "h_interface")
+NONNEGATIVE = ("jitter", "fine_width")
+SHAPES = ("sphere", "cylinder")
 ELEMENTS = ("P1", "P2")
 VARIANTS = ("plain",)
 STRATEGIES = ("rays", "indicator")
@@ -460,7 +470,23 @@ def _parse_mesh(tbl: dict, base: Path | None) -> MeshSpec:
             elif key == "size" and v <= 0:
                 raise _fail(f, v, "must be > 0")
         elif kind == "num":
-            v = _number(tbl, key, w, positive=key in ("h", "radius"), nonneg=key == "jitter")
+            v = _number(tbl, key, w, positive=key in POSITIVE, nonneg=key in NONNEGATIVE)
+        elif kind == "fraction":
+            v = _number(tbl, key, w, positive=True)
+            if not v < 1:
+                raise _fail(f, tbl[key], "must lie in (0, 1) (inclusion volume / box volume)")
+        elif kind in ("count", "seed"):
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise _fail(f, v, "expected an integer", "wrong type")
+            if v < (1 if kind == "count" else 0):
+                raise _fail(f, v, "must be >= 1" if kind == "count" else "must be >= 0")
+        elif kind == "shape":
+            v = _string(tbl, key, w, SHAPES)
+        elif kind == "points":
+            if not isinstance(v, list) or not v:
+                raise _fail(f, v, "expected a non-empty list of points [[x, y, z], ...]",
+                            "wrong type")
+            v = tuple(_vector3(c, f"{f}[{i}]") for i, c in enumerate(v))
         elif kind == "pad":
             if not (v == "auto" or (isinstance(v, int) and not isinstance(v, bool) and v >= 0)):
                 raise _fail(f, v, "expected an integer >= 0 (cells around the box) or 'auto' "
