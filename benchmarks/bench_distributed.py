@@ -5,6 +5,7 @@ Usage::
     python benchmarks/bench_distributed.py                 # 12³ and 16³, print the tables
     python benchmarks/bench_distributed.py --sizes 12 16 24
     python benchmarks/bench_distributed.py --write         # also write docs/distributed.md
+    python benchmarks/bench_distributed.py --composite --write   # only the coupled composite
 
 Each configuration runs in a fresh ``mpiexec -n R`` launch (JIT cached by a warm-up
 run first); a serial ``nlfem.assemble`` + ``nlfem.solve.solve(method="cg")`` of the
@@ -14,6 +15,12 @@ bench_assembly.py), δ = 2h (h = 1/N), the dofs within δ of the boundary prescr
 (zero), body force (1, 1, 1); CG + GAMG with the rigid-body near-null space to
 ``‖r‖/‖f‖ ≤ 1e-8``.  A second table: GAMG-CG iterations on 2 ranks for
 ν ∈ {0, 0.25, 0.45} (E = 1).
+
+``--composite``: the per-rank table of a coupled composite on 2 ranks (the scene of
+tutorial 6, a stiff sphere in a cube meshed by the ``sphere_inclusion`` generator, with
+``variant = "corrected"`` and ``region = { near_interface = "2delta" }``), next to the
+serial run of the same scene; it is stored under ``"composite"`` in the JSON, the other
+tables are kept from it.
 """
 from __future__ import annotations
 
@@ -107,10 +114,127 @@ def single_serial(n, out):
                                      "peak_mib": peak_memory_mib()}))
 
 
+COMPOSITE_SCENE = ROOT / "examples" / "step6_corrected.toml"
+
+
+def composite_overrides(h, size):
+    """The scene of tutorial 6 in a larger box (the coupling shell clears the z-face layers)."""
+    return [f"mesh.h={h}", f"mesh.size={size}", 'model.region={near_interface="2delta"}',
+            'model.variant="corrected"']
+
+
+def composite_problem(h, size, comm=None):
+    """``(scene, basis, problem, region)`` of the composite; the mesh built once (rank 0)."""
+    from nlfem.app.problem import build_mesh, coupling_region, set_up
+    from nlfem.app.progress import Progress
+    from nlfem.app.scene import load_scene
+
+    scene = load_scene(COMPOSITE_SCENE, composite_overrides(h, size))
+    if comm is None:
+        mesh = build_mesh(scene)
+    else:
+        mcomm = comm.tompi4py()
+        mesh = mcomm.bcast(build_mesh(scene) if mcomm.rank == 0 else None, root=0)
+    pb = set_up(scene, mesh, Progress(False))
+    return scene, pb, coupling_region(scene, mesh, pb.delta, pb.D)
+
+
+def composite_mpi(h, size, out):
+    """The composite on the ranks of COMM_WORLD: best of 2 assemblies, one solve; rank 0 writes."""
+    import numpy as np
+
+    import nlfem.distributed as nd
+    from petsc4py import PETSc
+
+    comm = PETSc.COMM_WORLD
+    t0 = time.perf_counter()
+    scene, pb, region = composite_problem(h, size, comm)
+    t_setup = time.perf_counter() - t0
+    times, cpus, dA = [], [], None
+    for _ in range(timing.NONLOCAL_CALLS):
+        if dA is not None:
+            dA.mat.destroy()
+            dA = None
+        comm.barrier()
+        t0, c0 = time.perf_counter(), time.process_time()
+        dA = nd.assemble(pb.basis, pb.model, comm=comm, region=region, **pb.options)
+        cpus.append(time.process_time() - c0)
+        comm.barrier()
+        times.append(time.perf_counter() - t0)
+    peak_asm = nd.peak_memory_mib()
+    t0 = time.perf_counter()
+    u, info = nd.solve(dA, pb.f_nl, D=pb.D, x=pb.x, tol=TOL)
+    t_solve = time.perf_counter() - t0
+    nnz = int(dA.mat.getInfo(PETSc.Mat.InfoType.GLOBAL_SUM)["nz_used"])
+    best = int(np.argmin(times))
+    st = dict(dA.stats, t_solve=t_solve, peak_asm_mib=peak_asm, peak_mib=nd.peak_memory_mib(),
+              cpu_total=cpus[best])
+    allst = comm.tompi4py().gather(st, root=0)
+    if comm.getRank() == 0:
+        Path(out).write_text(json.dumps({
+            "ranks": comm.getSize(), "ndofs": int(pb.basis.N), "nnz": nnz,
+            "nelems": int(pb.basis.mesh.t.shape[1]), "t_setup": t_setup, "t_asm": min(times),
+            "t_asm_calls": times, "t_solve": t_solve, "iterations": info["iterations"],
+            "method": info["method"], "residual": info["residual"], "u": u.tolist(),
+            "per_rank": allst}))
+
+
+def composite_serial(h, size, out):
+    """The composite serially: best of 2 ``nlfem.assemble(region=...)``, one direct solve,
+    and what a split of the rows (instead of the elements) would make each rank assemble."""
+    import numpy as np
+
+    import nlfem
+    from nlfem.coupling import outer_elements_for, plan
+    from nlfem.core.assembly import outer_points, scalar_dofs
+    from nlfem.distributed.assembly import peak_memory_mib
+    from nlfem.distributed.partition import layout, rcb_partition
+    from nlfem.interface.corrected import corrected_nodes
+    from nlfem.solve import solve
+
+    scene, pb, region = composite_problem(h, size)
+    basis, model = pb.basis, pb.model
+    timing.jit_warmup(1)
+    tk = timing.best_of(lambda: nlfem.assemble(basis, model, region=region, **pb.options))
+    K = tk.value
+    peak_asm = peak_memory_mib()
+    t0 = time.perf_counter()
+    u, info = solve(K, pb.f_nl, D=pb.D, x=pb.x, method="direct", symmetric=False)
+    t_solve = time.perf_counter() - t0
+    pl = plan(basis, model, region)
+    mesh = basis.mesh
+    rebuilt = np.intersect1d(corrected_nodes(mesh, pb.options["interface"].geometry,
+                                             model.horizon), pl.nonlocal_rows).size
+    lay = layout(basis, rcb_partition(mesh, 2), 2)
+    edofs = scalar_dofs(basis)
+    X = outer_points(mesh, 2)[0]
+    row_split = []
+    for r in range(2):
+        rows = np.zeros(basis.N // 3, dtype=bool)
+        rows[pl.nonlocal_rows] = True
+        rows &= lay.owner == r
+        support = rows[edofs].any(axis=1)
+        row_split.append(int(outer_elements_for(mesh, support, model.horizon, X).size))
+    Path(out).write_text(json.dumps({
+        "ranks": 0, "ndofs": int(basis.N), "nnz": int(K.nnz), "nelems": int(mesh.t.shape[1]),
+        "t_asm": tk.wall, "cpu_assemble": tk.cpu, "t_solve": t_solve,
+        "outer_elements": int(pl.outer_elements.size), "share": pl.share,
+        "outer_share": pl.outer_share, "nonlocal_rows": 3 * int(pl.nonlocal_rows.size),
+        "row_split_outer": row_split, "replaced_rows": 3 * int(rebuilt),
+        "u": np.asarray(u).tolist(), "peak_asm_mib": peak_asm, "peak_mib": peak_memory_mib()}))
+
+
 def launch(args, ranks, tmp):
     out = Path(tmp) / f"r{ranks}_{'_'.join(map(str, args))}.json"
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    if ranks == 0:
+    if args[0] == "composite":
+        flag = "--composite-serial" if ranks == 0 else "--composite-mpi"
+        cmd = [sys.executable, __file__, flag, *map(str, args[1:]), str(out)]
+        if ranks:
+            env["NLFEM_NUM_THREADS"] = "1"
+            cmd = [shutil.which("mpiexec"), "-n", str(ranks), "--allow-run-as-root",
+                   "--oversubscribe"] + cmd
+    elif ranks == 0:
         cmd = [sys.executable, __file__, "--serial", str(args[0]), str(out)]
     else:
         env["NLFEM_NUM_THREADS"] = "1"   # one thread per rank: the ranks are the parallelism
@@ -183,6 +307,60 @@ def tables(rows, nus):
     return "\n".join(lines), "\n".join(nu_lines)
 
 
+def composite_table(c):
+    """Per-rank table of the coupled composite (``c``: the stored ``"composite"`` entry)."""
+    ser, mpi = c["serial"], c["mpi"]
+    lines = ["| run | rows owned | nonlocal rows | rows rebuilt (corrected) | nnz stored | "
+             "outer elements assembled | outer elements a row split would need | "
+             "local-stiffness elements | assembly [s] | of which halo & plan / kernels / "
+             "local rows / rebuilt rows / insertion [s] | assembly CPU [s] | kernel CPU [s] | "
+             "solve [s] | peak RSS after assembly / solve [MiB] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines.append(f"| serial | {ser['ndofs']:,} | {ser['nonlocal_rows']:,} | "
+                 f"{ser['replaced_rows']:,} | {ser['nnz']:,} | "
+                 f"{ser['outer_elements']:,} | – | {ser['nelems']:,} | {ser['t_asm']:.1f} | – | "
+                 f"{ser['cpu_assemble']:.1f} | – | {ser['t_solve']:.1f} (direct) | "
+                 f"{ser['peak_asm_mib']:.0f} / {ser['peak_mib']:.0f} |")
+    for s, need in zip(mpi["per_rank"], ser["row_split_outer"]):
+        parts = [s["t_halo"], s["t_assemble"], s["t_local"], s["t_interface"], s["t_insert"]]
+        lines.append(f"| rank {s['rank']} | {s['rows']:,} | {s['nonlocal_rows']:,} | "
+                     f"{s['replaced_rows']:,} | {s['nnz']:,} | {s['outer_elements']:,} | "
+                     f"{need:,} | {s['local_elements']:,} | {sum(parts):.1f} | "
+                     f"{' / '.join(f'{t:.1f}' for t in parts)} | {s['cpu_total']:.1f} | "
+                     f"{s['cpu_assemble']:.1f} | {s['t_solve']:.1f} | "
+                     f"{s['peak_asm_mib']:.0f} / {s['peak_mib']:.0f} |")
+    return "\n".join(lines)
+
+
+def composite_text(c):
+    """The set-up and summary sentences of the composite section (generated)."""
+    ser, mpi = c["serial"], c["mpi"]
+    pr = mpi["per_rank"]
+    return {
+        "setup": (f"Tutorial 6's scene (`examples/step6_corrected.toml`: a sphere of radius 0.25, "
+                  f"E = 10, in a cube of side {c['size']:g}, E = 1, ν = 0.3, meshed by the "
+                  f"`sphere_inclusion` generator with h = {c['h']:g}; δ = 1.5 h; the z faces "
+                  "prescribed over a layer of width δ) with `variant = \"corrected\"` and "
+                  "`region = { near_interface = \"2delta\" }`: "
+                  f"{ser['nelems']:,} tetrahedra, {ser['ndofs']:,} dofs, "
+                  f"{100 * ser['share']:.0f} % of the elements nonlocal, "
+                  f"{100 * ser['outer_share']:.0f} % assembled nonlocally. 2 ranks, one "
+                  "thread each; the serial run uses the default threads (2)."),
+        "summary": (f"The ranks together assembled {sum(s['outer_elements'] for s in pr):,} outer "
+                    f"elements, the serial run {ser['outer_elements']:,}: each needed outer "
+                    "element once, on the rank that owns it. Had each rank assembled all the "
+                    "outer elements its own rows need (a split of the rows), it would have "
+                    f"assembled {' and '.join(f'{n:,}' for n in ser['row_split_outer'])}. "
+                    f"Gathered nnz {mpi['nnz']:,} (serial {ser['nnz']:,}); "
+                    f"{mpi['method']} to ‖r‖/‖f‖ = {mpi['residual']:.1e} in "
+                    f"{mpi['iterations']} iterations (tolerance {TOL:g}); the distributed solution "
+                    f"differs from the serial direct solve by {c['u_difference']:.1e} (relative, "
+                    "2-norm). "
+                    f"Distributed assembly {mpi['t_asm']:.1f} s wall (best of "
+                    f"{len(mpi['t_asm_calls'])}), serial {ser['t_asm']:.1f} s."),
+    }
+
+
 def model_table(rho_over_h):
     """Predicted halo / owned volume for larger meshes and rank counts (δ = 2h)."""
     Ps = (2, 8, 64, 512, 4096)
@@ -233,8 +411,12 @@ affected by load.
    with `ADD_VALUES`; PETSc sends the rows other ranks own at assembly. Each row is
    preallocated with the sum of the ranks' counts for it (exact where one rank touches the
    row, an upper bound on the rows two ranks share; the final assembly compacts the storage);
-4. the interface variants' extra form is assembled on rank 0 on the whole mesh and added
-   there;
+4. the interface variants (every registered one: `plain`, `alali-gunzburger`, `corrected`, …)
+   are assembled rank by rank, none on the whole mesh: a form that is a sum over outer points
+   (`alali-gunzburger`, `interface_matrix(elements=)`) on each rank's own elements; a form that
+   rebuilds rows from the assembled ones (`corrected`, `corrected_matrix(rows=)`) on the rows
+   each rank owns, read back from the PETSc matrix once it is assembled, with their local
+   stiffness from the elements touching them, and added with `MatAXPY`;
 5. the constrained system `K_FF u_F = f_F − K_FD x_D` (the serial one) is extracted with
    `MatCreateSubMatrix` and solved with CG + GAMG (the six rigid-body modes of the free nodes
    as near-null space, `MatNullSpace` from the coordinates) or GMRES(100) + GAMG for the
@@ -243,11 +425,24 @@ affected by load.
    (the JSON has an extra `distributed` entry with every rank's figures), and prints the
    per-rank table (elements, halo, rows, entries, assembly and solve time, peak memory).
 
+With `region=` (local–nonlocal coupling, `[model] region` in a scene) the spliced matrix
+`K = P_N K_nl + (I − P_N) K_loc` (`nlfem.coupling.splice`) is assembled the same way: rank r
+assembles the outer points of the elements it owns **among those the nonlocal rows N need**
+(`outer_elements_for` on its own elements; only the rows of N are formed), on the halo
+submesh of just those elements, and adds the rows of N; the rows it owns outside N come from
+a scikit-fem local assembly on the elements touching them. The variants' forms add their
+rows of N. A rank far from the region assembles no nonlocal element at all.
+
 `tests/test_distributed.py` checks on 2 ranks that the gathered matrix equals the serial
 `nlfem.assemble` (same pattern, ≤ 1e-13 relative) for P1 and P2, homogeneous and per-element
 materials and the Alali–Gunzburger interface variant, that the solves satisfy the serial
 system to the solver tolerance, and that the bad set-ups (a rank without elements, a halo
-larger than the mesh, petsc4py missing) give one clear error.
+larger than the mesh, petsc4py missing) give one clear error; on 2 and 3 ranks, that
+`region=` with the corrected and the Alali–Gunzburger variants (and the corrected variant
+without a region) gives the serial matrix (same pattern, ≤ 1e-12 relative) and the serial
+direct solve (≤ 1e-9 relative), that the ranks together assemble each outer element the
+rows N need exactly once (none more), and that `mpiexec -n 2 nlfem run` on a scene with
+`[model] region` and `variant = "corrected"` writes what the serial run writes.
 
 ## Scaling: 1 and 2 ranks, δ = 2h
 
@@ -298,6 +493,38 @@ same halo model, evaluated for larger meshes and rank counts (mean halo / owned 
 
 {model_summary}
 
+## Local–nonlocal coupling on 2 ranks: a composite
+
+Produced by `python benchmarks/bench_distributed.py --composite --write{composite_arg}` (the rest
+of the page is kept from `benchmarks/bench_distributed.json`). {composite_machine}
+
+{composite_setup}
+
+{composite_table}
+
+{composite_summary}
+
+"rows": vector rows (three per vertex); "nonlocal rows": rows in N; "rows rebuilt": the
+corrected variant's rows in N (|d| < 2δ), which each rank reads back and rebuilds; "nnz stored": entries in the rank's rows of the final matrix; "outer
+elements assembled": elements whose outer points the rank's nonlocal kernels ran on (serial: the
+plan's outer elements); "a row split would need": what the rank would assemble if it built every
+outer element its own rows of N need (the elements within δ of their supports) instead of its
+share of them; "local-stiffness elements": elements of the scikit-fem assembly of its local and
+rebuilt rows (serial: the whole mesh). "assembly" is wall time of everything `assemble` does on
+the rank (halo, kernels, local rows, interface rows, PETSc insertion) in the faster of 2 calls
+(the serial row: `nlfem.assemble(..., region=)`, best of 2 after a JIT warm-up on a tiny mesh;
+each run in one fresh process, the ranks after a JIT warm-up launch), split into its phases
+(halo & plan: the partition, the region's rows and outer elements, the halo submesh; kernels:
+the nonlocal LPS rows; local rows: the scikit-fem rows outside N and the local rows of the
+rebuilt ones; rebuilt rows: reading them back, the corrected form, `MatAXPY`; insertion: the
+PETSc matrix). "assembly CPU" is the process CPU time of the whole call, "kernel CPU" that of
+the nonlocal kernels. The serial solve is SuperLU (the reference solution), the distributed one
+GMRES + GAMG. **The times are noisy**: the two ranks
+and the serial run share the machine's two cores with other people's work (load average
+above), so read them as indicative; the counts and the memory are not affected by load.
+Peak RSS is the whole process after the solve (Python, numpy, scikit-fem, numba, PETSc, the
+replicated mesh).
+
 ## GAMG-CG iterations against Poisson's ratio
 
 {nusetup}
@@ -310,6 +537,13 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mpi", nargs=3, help=argparse.SUPPRESS)
     ap.add_argument("--serial", nargs=2, help=argparse.SUPPRESS)
+    ap.add_argument("--composite-mpi", nargs=3, help=argparse.SUPPRESS)
+    ap.add_argument("--composite-serial", nargs=3, help=argparse.SUPPRESS)
+    ap.add_argument("--composite", action="store_true",
+                    help="run only the coupled composite on 2 ranks (and serially); the other "
+                         "tables come from benchmarks/bench_distributed.json")
+    ap.add_argument("--composite-h", type=float, default=0.075)
+    ap.add_argument("--composite-size", type=float, default=1.4)
     ap.add_argument("--sizes", type=int, nargs="+", default=[12, 16])
     ap.add_argument("--nu-size", type=int, default=12)
     ap.add_argument("--write", action="store_true",
@@ -322,10 +556,38 @@ def main(argv=None):
         return single_mpi(int(n), None if nu == "None" else float(nu), out)
     if args.serial:
         return single_serial(int(args.serial[0]), args.serial[1])
+    if args.composite_mpi:
+        h, size, out = args.composite_mpi
+        return composite_mpi(float(h), float(size), out)
+    if args.composite_serial:
+        h, size, out = args.composite_serial
+        return composite_serial(float(h), float(size), out)
     import tempfile
 
+    saved = json.loads(RAW.read_text()) if RAW.exists() else {}
+    composite = saved.get("composite")
+    if args.composite:
+        import numpy as np
+
+        with tempfile.TemporaryDirectory() as tmp:
+            launch([8, None], 2, tmp)                      # warm the JIT cache
+            spec = ["composite", args.composite_h, args.composite_size]
+            ser = launch(spec, 0, tmp)
+            print(json.dumps({k: v for k, v in ser.items() if k != "u"}), flush=True)
+            mpi = launch(spec, 2, tmp)
+        us, ud = np.asarray(ser.pop("u")), np.asarray(mpi.pop("u"))
+        load = " / ".join(f"{x:.1f}" for x in os.getloadavg())
+        composite = {"h": args.composite_h, "size": args.composite_size, "serial": ser,
+                     "mpi": mpi, "u_difference": float(np.linalg.norm(ud - us) /
+                                                       np.linalg.norm(us)),
+                     "machine": (f"Machine: {platform.machine()}, {os.cpu_count()} CPUs; load "
+                                 f"average at the end (1 / 5 / 15 min): {load}.")}
+        print(composite_table(composite))
+        args.from_json = True
+        if args.write:
+            saved["composite"] = composite
+            RAW.write_text(json.dumps(saved, indent=1))
     if args.from_json:
-        saved = json.loads(RAW.read_text())
         rows, nus, args.sizes, args.nu_size = (saved["rows"], saved["nus"], saved["sizes"],
                                                saved["nu_size"])
         machine = saved["machine"]
@@ -354,7 +616,7 @@ def main(argv=None):
     print(nutable)
     if args.write and not args.from_json:
         RAW.write_text(json.dumps({"machine": machine, "sizes": args.sizes, "nu_size": args.nu_size,
-                                   "rows": rows, "nus": nus}, indent=1))
+                                   "rows": rows, "nus": nus, "composite": composite}, indent=1))
     if args.write or args.from_json:
         rho = _rho_over_h()
         setup = ("Unit cube, `MeshTet.init_tensor` with N cells per side (6 N³ tetrahedra), P1, "
@@ -364,7 +626,19 @@ def main(argv=None):
         nusetup = (f"N = {args.nu_size}, E = 1, the rest as above (ν = 0.25 has λ = μ: no "
                    "dilatation form).")
         sizes_arg = "" if args.sizes == [12, 16] else " --sizes " + " ".join(map(str, args.sizes))
-        DOC.write_text(PAGE.format(machine=machine, setup=setup, table=table, nusetup=nusetup,
+        if composite is None:
+            ctext = {"setup": "Not measured yet: run `python benchmarks/bench_distributed.py "
+                              "--composite --write`.", "summary": ""}
+            ctable, cmachine, carg = "", "", ""
+        else:
+            ctext, ctable, cmachine = (composite_text(composite), composite_table(composite),
+                                       composite["machine"])
+            carg = "".join(f" --composite-{k} {composite[k]:g}" for k in ("h", "size")
+                           if composite[k] != {"h": 0.075, "size": 1.4}[k])
+        DOC.write_text(PAGE.format(composite_setup=ctext["setup"], composite_table=ctable,
+                                   composite_summary=ctext["summary"], composite_machine=cmachine,
+                                   composite_arg=carg,
+                                   machine=machine, setup=setup, table=table, nusetup=nusetup,
                                    nutable=nutable, sizes_arg=sizes_arg, rho=rho,
                                    w=2.0 + 2.0 * rho, model=model_table(rho),
                                    model_summary=model_summary(rho)))

@@ -150,10 +150,10 @@ def test_bad_setups_raise_on_every_rank(mpi_run):
 
 
 # ------------------------------------------------------------------ coupling and variants
-#: (ranks, case): region= with the corrected and the Alali–Gunzburger variant on 2 and 3
-#: ranks, and the corrected variant without a region (its rows rebuilt rank by rank)
-REGION_RUNS = [(2, "region_corrected"), (3, "region_corrected"), (2, "region_alali"),
-               (3, "region_alali"), (2, "corrected")]
+#: (ranks, case): region= with every registered variant (corrected, Alali–Gunzburger, plain)
+#: on 2 and 3 ranks, and the corrected variant without a region (its rows rebuilt rank by rank)
+REGION_RUNS = [(P, f"region_{v}") for v in ("corrected", "alali", "plain") for P in (2, 3)] + \
+    [(2, "corrected")]
 
 
 @functools.lru_cache(maxsize=None)
@@ -209,7 +209,7 @@ def test_region_each_rank_assembles_only_the_outer_elements_the_rows_need(mpi_ru
     from nlfem.interface.corrected import corrected_nodes
 
     _, meta = mpi_runs[ranks]
-    for name in ("region_corrected", "region_alali"):
+    for name in ("region_corrected", "region_alali", "region_plain"):
         basis, model, kw, _, _, _ = _serial_region(name)
         pl = plan(basis, model, kw["region"])
         ne = basis.mesh.t.shape[1]
@@ -279,6 +279,50 @@ def test_halo_submesh_maps_dofs_and_sums_to_serial():
         Kr = nlfem.assemble(sb, model, options=nlfem.Options(threads=1), elements=hl.owned_local).tocoo()
         S = S + sp.csr_matrix((Kr.data, (m[Kr.row], m[Kr.col])), shape=K.shape)
     assert abs(S - K).max() <= 1e-13 * abs(K).max()
+
+
+def test_region_cases_cover_every_registered_variant():
+    """The MPI coupling cases name every registered variant ("interface" is an alias)."""
+    from nlfem.core.assembly import variants
+
+    assert set(variants()) - {"interface"} == {v for v, _ in REGION_CASES.values()}
+
+
+def test_interface_forms_split_by_elements_and_by_rows():
+    """The restrictions the ranks use: ``interface_matrix(elements=)`` over a partition sums
+    to the whole form; ``corrected_matrix(rows=)`` with K holding only those rows gives
+    exactly those rows of the whole correction (and nothing else)."""
+    from nlfem.distributed.assembly import form_restriction
+    from nlfem.distributed.partition import layout, rcb_partition
+    from nlfem.interface.corrected import corrected_matrix
+    from nlfem.interface.forms import interface_matrix
+    from nlfem.solve import local_stiffness
+
+    basis, model, kw, _, _ = build("p1_interface")
+    plane = kw["interface"].geometry
+    part = rcb_partition(basis.mesh, 3)
+    full = interface_matrix(basis, model, plane)
+    parts = [interface_matrix(basis, model, plane, elements=np.flatnonzero(part == r))
+             for r in range(3)]
+    assert all(P.nnz for P in parts)
+    assert abs(sum(parts) - full).max() <= 1e-13 * abs(full).max()
+
+    basis, model, kw, _, _ = build_region("corrected")
+    plane = kw["interface"].geometry
+    K = nlfem.assemble(basis, model, options=nlfem.Options(threads=1))
+    KL = local_stiffness(basis, model.lam, model.mu)
+    M = corrected_matrix(basis, model, plane, K=K, K_local=KL)
+    lay = layout(basis, rcb_partition(basis.mesh, 3), 3)
+    mine = np.flatnonzero(lay.owner[np.arange(basis.N) // 3] == 0)   # rank 0's rows: x < 0.2
+    P = sp.diags(np.isin(np.arange(basis.N), mine).astype(float))
+    Mr = corrected_matrix(basis, model, plane, K=P @ K, K_local=P @ KL, rows=mine)
+    assert 0 < Mr.nnz < M.nnz
+    assert abs(Mr - P @ M).max() <= 1e-14 * abs(M).max()
+    assert form_restriction(interface_matrix, "alali-gunzburger") == "elements"
+    assert form_restriction(corrected_matrix, "corrected") == "rows"
+    with pytest.raises(ValueError, match="variant 'x' cannot be assembled distributed: its "
+                                         "form takes neither elements="):
+        form_restriction(lambda basis, model, geometry, **kw: None, "x")
 
 
 def test_halo_larger_than_mesh_and_missing_petsc_messages(monkeypatch):

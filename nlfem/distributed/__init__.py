@@ -9,7 +9,8 @@ install steps when petsc4py or mpi4py is missing.
 * :mod:`.halo` – each rank's submesh: its elements plus every element within
   the horizon reach;
 * :mod:`.assembly` – :func:`assemble`: the serial kernels on each rank's
-  submesh, added into a PETSc MPIAIJ matrix;
+  submesh, added into a PETSc MPIAIJ matrix; ``region=`` (local–nonlocal coupling)
+  and every interface variant, each rank assembling its own part;
 * :mod:`.solver` – :func:`solve`: CG/GMRES + GAMG (rigid-body near-null space);
 * :mod:`.run` – :func:`run`: a scene on N ranks, results written on rank 0 as
   ``nlfem run`` writes them.

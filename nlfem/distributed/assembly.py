@@ -94,7 +94,8 @@ class DistributedMatrix:
         region those the nonlocal rows need), ``halo_elements``, ``halo_fraction``,
         ``local_elements`` (elements of its local stiffness submesh), ``local_nnz``
         (entries it contributed), ``offrank_nnz`` (those in rows other ranks own, sent by
-        PETSc at assembly), ``rows`` (rows it owns), ``nonlocal_rows`` (those in N),
+        PETSc at assembly), ``rows`` (rows it owns), ``nnz`` (entries stored in them),
+        ``nonlocal_rows`` (those in N),
         ``replaced_rows`` (rows rebuilt by a ``"rows"`` variant), times ``t_halo``,
         ``t_assemble``, ``t_local``, ``t_interface``, ``t_insert`` (wall seconds),
         ``cpu_assemble`` (CPU seconds of the kernels), ``threads`` and ``peak_mib``.
@@ -303,7 +304,9 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
         sub_model = LPS(delta, _restrict(model.lam, hl.elements), _restrict(model.mu, hl.elements))
     t1, c1 = time.perf_counter(), time.process_time()
     if outer.size:
-        Ks = lps_matrix(sub_basis, sub_model, quad, hl.owned_local, ropts).tocsr()
+        # with a region only the rows of N are formed (lps_matrix rows=: submesh scalar dofs)
+        sub_rows = None if is_n is None else np.flatnonzero(is_n[gdof[0::3] // 3])
+        Ks = lps_matrix(sub_basis, sub_model, quad, hl.owned_local, ropts, rows=sub_rows).tocsr()
         keep = None if is_n is None else np.flatnonzero(is_n[gdof // 3])
         pieces.append(_piece(Ks, perm[gdof], pint) if keep is None else
                       _rows_piece(Ks, gdof, gdof, perm, pint, keep))
@@ -357,12 +360,13 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
         nrep = _rebuild_rows(PETSc, comm, mcomm, A, basis, model, iface, form, quad, lay,
                              rank, np.flatnonzero(replaced), K_loc_replaced)
     t6 = time.perf_counter()
+    nnz_rows = int(A.getInfo(PETSc.Mat.InfoType.LOCAL)["nz_used"])
     stats = {"rank": rank, "ranks": size, "owned_elements": int(own_el.size),
              "outer_elements": int(outer.size),
              "halo_elements": int(hl.elements.size - outer.size) if hl is not None else 0,
              "halo_fraction": float(hl.halo_fraction) if hl is not None else 0.0,
              "local_elements": nloc_el, "local_nnz": local_nnz,
-             "offrank_nnz": offrank, "rows": int(hi - lo),
+             "offrank_nnz": offrank, "rows": int(hi - lo), "nnz": nnz_rows,
              "nonlocal_rows": 3 * int(mine.sum() if is_n is None else (mine & is_n).sum()),
              "replaced_rows": 3 * nrep, "threads": int(threads),
              "t_halo": t1 - t0, "t_assemble": t2 - t1, "cpu_assemble": c2 - c1,

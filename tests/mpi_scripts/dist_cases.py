@@ -55,6 +55,7 @@ def build(name, nu=0.25):
 REGION_CASES = {
     "region_corrected": ("corrected", True),
     "region_alali": ("alali-gunzburger", True),
+    "region_plain": ("plain", True),
     "corrected": ("corrected", False),
 }
 REGION_DELTA = 0.15
