@@ -10,7 +10,7 @@ next to local P1 FE on the same mesh: relative L² difference in the whole beam 
 in the band |d| < 2δ around the sphere, the tip deflection (mean u_z on x = 2), and
 the resultant of the traction load.
 
-Run ``python examples/step8_surface.py --h 0.12 0.09 0.07`` (``--write`` puts the
+Run ``python examples/step8_surface.py --h 0.2 0.15 0.12`` (``--write`` puts the
 table into ``docs/tutorials/step8_surface.md``).
 """
 from __future__ import annotations
@@ -105,7 +105,7 @@ def write_doc(text: str) -> None:
     DOC.write_text(doc[:a] + head + text + "\n" + doc[b:])
 
 
-def main(hs=(0.12, 0.09), models=tuple(MODELS), write=False, verbose=True) -> dict:
+def main(hs=(0.2, 0.15), models=tuple(MODELS), write=False, verbose=True) -> dict:
     rows = [r for h in hs for r in compare(h, models)]
     text = table(rows)
     if verbose:
@@ -117,7 +117,7 @@ def main(hs=(0.12, 0.09), models=tuple(MODELS), write=False, verbose=True) -> di
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--h", type=float, nargs="+", default=[0.12, 0.09])
+    ap.add_argument("--h", type=float, nargs="+", default=[0.2, 0.15])
     ap.add_argument("--write", action="store_true", help="update docs/tutorials/step8_surface.md")
     a = ap.parse_args()
     main(a.h, write=a.write)
