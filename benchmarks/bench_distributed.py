@@ -114,22 +114,20 @@ def single_serial(n, out):
                                      "peak_mib": peak_memory_mib()}))
 
 
-COMPOSITE_SCENE = ROOT / "examples" / "step6_corrected.toml"
+#: the coupled composite: the particle composite of examples/ (Gmsh ``inclusions`` generator,
+#: corrected rows, nonlocal within 2δ of the spheres); seed 2: with the example's seed 1 one
+#: nonlocal row of the current mesh reaches the constraint layer (the region check refuses it)
+COMPOSITE_SCENE = "examples/composite_inclusions.toml"
+COMPOSITE_SETS = ("mesh.seed=2",)
 
 
-def composite_overrides(h, size):
-    """The scene of tutorial 6 in a larger box (the coupling shell clears the z-face layers)."""
-    return [f"mesh.h={h}", f"mesh.size={size}", 'model.region={near_interface="2delta"}',
-            'model.variant="corrected"']
-
-
-def composite_problem(h, size, comm=None):
-    """``(scene, basis, problem, region)`` of the composite; the mesh built once (rank 0)."""
+def composite_problem(scene_path, overrides, comm=None):
+    """``(scene, problem, region)`` of the composite; the mesh built once (rank 0 under MPI)."""
     from nlfem.app.problem import build_mesh, coupling_region, set_up
     from nlfem.app.progress import Progress
     from nlfem.app.scene import load_scene
 
-    scene = load_scene(COMPOSITE_SCENE, composite_overrides(h, size))
+    scene = load_scene(ROOT / scene_path, list(overrides))
     if comm is None:
         mesh = build_mesh(scene)
     else:
@@ -139,7 +137,7 @@ def composite_problem(h, size, comm=None):
     return scene, pb, coupling_region(scene, mesh, pb.delta, pb.D)
 
 
-def composite_mpi(h, size, out):
+def composite_mpi(spec, out):
     """The composite on the ranks of COMM_WORLD: best of 2 assemblies, one solve; rank 0 writes."""
     import numpy as np
 
@@ -148,7 +146,7 @@ def composite_mpi(h, size, out):
 
     comm = PETSc.COMM_WORLD
     t0 = time.perf_counter()
-    scene, pb, region = composite_problem(h, size, comm)
+    scene, pb, region = composite_problem(*spec, comm=comm)
     t_setup = time.perf_counter() - t0
     times, cpus, dA = [], [], None
     for _ in range(timing.NONLOCAL_CALLS):
@@ -179,7 +177,7 @@ def composite_mpi(h, size, out):
             "per_rank": allst}))
 
 
-def composite_serial(h, size, out):
+def composite_serial(spec, out):
     """The composite serially: best of 2 ``nlfem.assemble(region=...)``, one direct solve,
     and what a split of the rows (instead of the elements) would make each rank assemble."""
     import numpy as np
@@ -192,7 +190,7 @@ def composite_serial(h, size, out):
     from nlfem.interface.corrected import corrected_nodes
     from nlfem.solve import solve
 
-    scene, pb, region = composite_problem(h, size)
+    scene, pb, region = composite_problem(*spec)
     basis, model = pb.basis, pb.model
     timing.jit_warmup(1)
     tk = timing.best_of(lambda: nlfem.assemble(basis, model, region=region, **pb.options))
@@ -203,8 +201,9 @@ def composite_serial(h, size, out):
     t_solve = time.perf_counter() - t0
     pl = plan(basis, model, region)
     mesh = basis.mesh
-    rebuilt = np.intersect1d(corrected_nodes(mesh, pb.options["interface"].geometry,
-                                             model.horizon), pl.nonlocal_rows).size
+    iface = pb.options.get("interface")
+    rebuilt = 0 if iface is None or iface.variant != "corrected" else np.intersect1d(
+        corrected_nodes(mesh, iface.geometry, model.horizon), pl.nonlocal_rows).size
     lay = layout(basis, rcb_partition(mesh, 2), 2)
     edofs = scalar_dofs(basis)
     X = outer_points(mesh, 2)[0]
@@ -225,11 +224,13 @@ def composite_serial(h, size, out):
 
 
 def launch(args, ranks, tmp):
-    out = Path(tmp) / f"r{ranks}_{'_'.join(map(str, args))}.json"
+    composite = args[0] == "composite"
+    out = Path(tmp) / (f"composite_r{ranks}.json" if composite else
+                       f"r{ranks}_{'_'.join(map(str, args))}.json")
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    if args[0] == "composite":
+    if composite:
         flag = "--composite-serial" if ranks == 0 else "--composite-mpi"
-        cmd = [sys.executable, __file__, flag, *map(str, args[1:]), str(out)]
+        cmd = [sys.executable, __file__, flag, json.dumps(args[1:]), str(out)]
         if ranks:
             env["NLFEM_NUM_THREADS"] = "1"
             cmd = [shutil.which("mpiexec"), "-n", str(ranks), "--allow-run-as-root",
@@ -307,6 +308,26 @@ def tables(rows, nus):
     return "\n".join(lines), "\n".join(nu_lines)
 
 
+def scene_description(scene_path, overrides) -> str:
+    """The composite in words, from its scene: mesh generator and fields, materials, model."""
+    from nlfem.app.scene import load_scene, scene_to_dict
+
+    d = scene_to_dict(load_scene(ROOT / scene_path, list(overrides)))
+    mesh = ", ".join(f"{k} = {v}" for k, v in d["mesh"].items()
+                     if k not in ("generator", "names", "element") and v is not None)
+    mats = ", ".join(f"{k}: λ = {v['lam']:.3g}, μ = {v['mu']:.3g}" for k, v in d["materials"].items())
+    hz = d["horizon"]
+    horizon = (f"δ = {hz['delta']:g}" if hz.get("delta") is not None else
+               f"δ = {hz['delta_over_h']:g} h")
+    model = ", ".join(f"{k} = {v}" for k, v in d["model"].items() if v not in (None, "none"))
+    cons = d["constraints"]
+    loads = "; ".join(f"traction {t['value']} on {', '.join(t['on'])}" for t in
+                      d["load"].get("traction", []))
+    return (f"generator `{d['mesh']['generator']}` with {mesh}; {mats}; {horizon}; {model}; "
+            f"prescribed: a layer of {cons['layer']:g} δ on {', '.join(cons['where'])}"
+            + (f"; {loads}" if loads else ""))
+
+
 def composite_table(c):
     """Per-rank table of the coupled composite (``c``: the stored ``"composite"`` entry)."""
     ser, mpi = c["serial"], c["mpi"]
@@ -337,12 +358,10 @@ def composite_text(c):
     ser, mpi = c["serial"], c["mpi"]
     pr = mpi["per_rank"]
     return {
-        "setup": (f"Tutorial 6's scene (`examples/step6_corrected.toml`: a sphere of radius 0.25, "
-                  f"E = 10, in a cube of side {c['size']:g}, E = 1, ν = 0.3, meshed by the "
-                  f"`sphere_inclusion` generator with h = {c['h']:g}; δ = 1.5 h; the z faces "
-                  "prescribed over a layer of width δ) with `variant = \"corrected\"` and "
-                  "`region = { near_interface = \"2delta\" }`: "
-                  f"{ser['nelems']:,} tetrahedra, {ser['ndofs']:,} dofs, "
+        "setup": (f"`{c['scene']}`"
+                  + (f" with `{' '.join('--set ' + o for o in c['overrides'])}`"
+                     if c["overrides"] else "")
+                  + f" ({c['description']}): {ser['nelems']:,} tetrahedra, {ser['ndofs']:,} dofs, "
                   f"{100 * ser['share']:.0f} % of the elements nonlocal, "
                   f"{100 * ser['outer_share']:.0f} % assembled nonlocally. 2 ranks, one "
                   "thread each; the serial run uses the default threads (2)."),
@@ -357,7 +376,10 @@ def composite_text(c):
                     f"differs from the serial direct solve by {c['u_difference']:.1e} (relative, "
                     "2-norm). "
                     f"Distributed assembly {mpi['t_asm']:.1f} s wall (best of "
-                    f"{len(mpi['t_asm_calls'])}), serial {ser['t_asm']:.1f} s."),
+                    f"{len(mpi['t_asm_calls'])}), serial {ser['t_asm']:.1f} s; CPU "
+                    f"{' and '.join('%.1f' % s_['cpu_total'] for s_ in pr)} s per rank against "
+                    f"{ser['cpu_assemble']:.1f} s serial (all threads): where the wall time "
+                    "exceeds the CPU time the process waited for a core."),
     }
 
 
@@ -411,8 +433,9 @@ affected by load.
    with `ADD_VALUES`; PETSc sends the rows other ranks own at assembly. Each row is
    preallocated with the sum of the ranks' counts for it (exact where one rank touches the
    row, an upper bound on the rows two ranks share; the final assembly compacts the storage);
-4. the interface variants (every registered one: `plain`, `alali-gunzburger`, `corrected`, …)
-   are assembled rank by rank, none on the whole mesh: a form that is a sum over outer points
+4. the forms of the interface variants (every registered variant, `nlfem.core.assembly.variants()`:
+   `plain` has none, `alali-gunzburger`, `corrected`) are assembled rank by rank, none on the
+   whole mesh: a form that is a sum over outer points
    (`alali-gunzburger`, `interface_matrix(elements=)`) on each rank's own elements; a form that
    rebuilds rows from the assembled ones (`corrected`, `corrected_matrix(rows=)`) on the rows
    each rank owns, read back from the PETSc matrix once it is assembled, with their local
@@ -438,8 +461,8 @@ rows of N. A rank far from the region assembles no nonlocal element at all.
 materials and the Alali–Gunzburger interface variant, that the solves satisfy the serial
 system to the solver tolerance, and that the bad set-ups (a rank without elements, a halo
 larger than the mesh, petsc4py missing) give one clear error; on 2 and 3 ranks, that
-`region=` with the corrected and the Alali–Gunzburger variants (and the corrected variant
-without a region) gives the serial matrix (same pattern, ≤ 1e-12 relative) and the serial
+`region=` with every registered variant (corrected, Alali–Gunzburger, plain; and the corrected
+variant without a region) gives the serial matrix (same pattern, ≤ 1e-12 relative) and the serial
 direct solve (≤ 1e-9 relative), that the ranks together assemble each outer element the
 rows N need exactly once (none more), and that `mpiexec -n 2 nlfem run` on a scene with
 `[model] region` and `variant = "corrected"` writes what the serial run writes.
@@ -522,8 +545,11 @@ the nonlocal kernels. The serial solve is SuperLU (the reference solution), the 
 GMRES + GAMG. **The times are noisy**: the two ranks
 and the serial run share the machine's two cores with other people's work (load average
 above), so read them as indicative; the counts and the memory are not affected by load.
-Peak RSS is the whole process after the solve (Python, numpy, scikit-fem, numba, PETSc, the
-replicated mesh).
+Peak RSS is that of the whole process after the assembly and after the solve (Python, numpy,
+scikit-fem, numba, PETSc, the replicated mesh; the serial solve's includes the LU factors).
+What does not shrink with more ranks: "halo & plan" and part of "rebuilt rows" evaluate the
+region and the signed distance to Γ at every vertex of the (replicated) mesh on every rank, as
+the serial run does once.
 
 ## GAMG-CG iterations against Poisson's ratio
 
@@ -537,13 +563,15 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mpi", nargs=3, help=argparse.SUPPRESS)
     ap.add_argument("--serial", nargs=2, help=argparse.SUPPRESS)
-    ap.add_argument("--composite-mpi", nargs=3, help=argparse.SUPPRESS)
-    ap.add_argument("--composite-serial", nargs=3, help=argparse.SUPPRESS)
+    ap.add_argument("--composite-mpi", nargs=2, help=argparse.SUPPRESS)
+    ap.add_argument("--composite-serial", nargs=2, help=argparse.SUPPRESS)
     ap.add_argument("--composite", action="store_true",
                     help="run only the coupled composite on 2 ranks (and serially); the other "
                          "tables come from benchmarks/bench_distributed.json")
-    ap.add_argument("--composite-h", type=float, default=0.075)
-    ap.add_argument("--composite-size", type=float, default=1.4)
+    ap.add_argument("--composite-scene", default=COMPOSITE_SCENE,
+                    help=f"scene of the composite (default {COMPOSITE_SCENE})")
+    ap.add_argument("--composite-set", action="append", default=None, metavar="KEY=VALUE",
+                    help="scene overrides (default: " + " ".join(COMPOSITE_SETS) + ")")
     ap.add_argument("--sizes", type=int, nargs="+", default=[12, 16])
     ap.add_argument("--nu-size", type=int, default=12)
     ap.add_argument("--write", action="store_true",
@@ -557,11 +585,9 @@ def main(argv=None):
     if args.serial:
         return single_serial(int(args.serial[0]), args.serial[1])
     if args.composite_mpi:
-        h, size, out = args.composite_mpi
-        return composite_mpi(float(h), float(size), out)
+        return composite_mpi(json.loads(args.composite_mpi[0]), args.composite_mpi[1])
     if args.composite_serial:
-        h, size, out = args.composite_serial
-        return composite_serial(float(h), float(size), out)
+        return composite_serial(json.loads(args.composite_serial[0]), args.composite_serial[1])
     import tempfile
 
     saved = json.loads(RAW.read_text()) if RAW.exists() else {}
@@ -571,13 +597,15 @@ def main(argv=None):
 
         with tempfile.TemporaryDirectory() as tmp:
             launch([8, None], 2, tmp)                      # warm the JIT cache
-            spec = ["composite", args.composite_h, args.composite_size]
+            sets = list(COMPOSITE_SETS if args.composite_set is None else args.composite_set)
+            spec = ["composite", args.composite_scene, sets]
             ser = launch(spec, 0, tmp)
             print(json.dumps({k: v for k, v in ser.items() if k != "u"}), flush=True)
             mpi = launch(spec, 2, tmp)
         us, ud = np.asarray(ser.pop("u")), np.asarray(mpi.pop("u"))
         load = " / ".join(f"{x:.1f}" for x in os.getloadavg())
-        composite = {"h": args.composite_h, "size": args.composite_size, "serial": ser,
+        composite = {"scene": args.composite_scene, "overrides": sets,
+                     "description": scene_description(args.composite_scene, sets), "serial": ser,
                      "mpi": mpi, "u_difference": float(np.linalg.norm(ud - us) /
                                                        np.linalg.norm(us)),
                      "machine": (f"Machine: {platform.machine()}, {os.cpu_count()} CPUs; load "
@@ -633,8 +661,10 @@ def main(argv=None):
         else:
             ctext, ctable, cmachine = (composite_text(composite), composite_table(composite),
                                        composite["machine"])
-            carg = "".join(f" --composite-{k} {composite[k]:g}" for k in ("h", "size")
-                           if composite[k] != {"h": 0.075, "size": 1.4}[k])
+            carg = "" if (composite["scene"] == COMPOSITE_SCENE and
+                          composite["overrides"] == list(COMPOSITE_SETS)) else (
+                f" --composite-scene {composite['scene']}"
+                + "".join(f" --composite-set {o}" for o in composite["overrides"]))
         DOC.write_text(PAGE.format(composite_setup=ctext["setup"], composite_table=ctable,
                                    composite_summary=ctext["summary"], composite_machine=cmachine,
                                    composite_arg=carg,
