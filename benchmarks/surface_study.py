@@ -13,6 +13,17 @@ with ``--write``):
 * **cantilever**: 2 × 0.5 × 0.5, clamped by the layer x ≤ 0 (u = 0), transverse end
   traction (0, 0, −τ) on x = 2, δ = 2h.  Relative L² difference on the body to local
   P1 on the same mesh and to a fine local P2 reference (h = 1/16), rates in h.
+* **plate**: a plate 2 × 1 × 0.25 with a cylindrical hole (radius 0.2) through its
+  thickness (Gmsh, :func:`plate_mesh`), clamped by the layer x ∈ [−2δ, 0] (u = 0),
+  traction (1, 0, 0) on x = 2, all other faces and the hole free, δ = 2h, h = 1/8 …
+  1/20: plain LPS, ``"corrected"`` and ``"symmetric"`` against local P1 on the same mesh
+  and local P2 on the finest (issue 17, acceptance test 2).
+* **composite**: tutorial 5's inclusion (unit cube, sphere of radius 0.25, E = 10 in
+  1, ν = 0.3; :func:`composite_mesh`) clamped by the slab z ∈ [−2δ, 0], traction
+  (0, 0, −0.02) on z = 1, lateral faces free, δ = 1.5 h: plain LPS, the corrected
+  interface alone and with ``surface="corrected"``, and the same without the
+  inclusion, against local P1 and local P2, in the cube and in the band |d| < 2δ
+  (issue 17, acceptance test 4).
 * **cube**: the first six elastic eigenvalues (7th–12th) of the free unit cube at
   δ = 2h, generalized problem ``K v = ω² M v`` with the P1 mass matrix; relative to
   local P1 on the same mesh and to local P2 on the same mesh (≈ the continuum).
@@ -22,6 +33,9 @@ with ``--write``):
     python benchmarks/surface_study.py --write            # all parts (indicative times)
     python benchmarks/surface_study.py --part bar cube    # some parts; the others' JSON reused
     python benchmarks/surface_study.py --quick            # the smallest cases only
+
+Run the parts one at a time (``--part plate --write``).  Measured on 2 shared cores:
+plate 455 s (load ≈ 2) to 709 s, composite 754 s (both with a load average ≈ 7).
 """
 from __future__ import annotations
 
@@ -36,6 +50,8 @@ import scipy.sparse.linalg as spla
 import skfem
 
 import nlfem
+import nlfem.app.meshes
+import nlfem.loads
 import nlfem.surface  # noqa: F401  (registers the surface models)
 from nlfem.core.options import Surface
 from nlfem.solve import interpolate, local_stiffness, solve
@@ -76,6 +92,103 @@ def box_mesh(lengths, h, x0=0.0, jitter=0.0, shear=0.0, seed=0):
     if shear:
         p[0] = p[0] + shear * p[1] * (p[0] - x0) / (Lx - x0)
     return skfem.MeshTet(p, m.t)
+
+
+def _gmsh_tets(name, build, h):
+    """Mesh the OCC model that ``build(occ)`` creates with Gmsh (size ``h``, as
+    :func:`nlfem.app.meshes.sphere_inclusion`); ``build`` returns ``{subdomain: [volume
+    tags]}`` after fragmenting, and these become the subdomains of the ``MeshTet``."""
+    import gmsh
+
+    started = gmsh.isInitialized()
+    if not started:
+        gmsh.initialize(interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.add(name)
+        groups = build(gmsh.model.occ)
+        gmsh.option.setNumber("Mesh.MeshSizeMin", 0.5 * h)
+        gmsh.option.setNumber("Mesh.MeshSizeMax", h)
+        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 12)
+        gmsh.option.setNumber("Mesh.Algorithm3D", 1)
+        gmsh.model.mesh.generate(3)
+        tags, coords, _ = gmsh.model.mesh.getNodes()
+        p = coords.reshape(-1, 3).T
+        index = np.full(int(tags.max()) + 1, -1, dtype=np.int64)
+        index[tags.astype(np.int64)] = np.arange(tags.size)
+        blocks, sub, offset = [], {}, 0
+        for group, vtags in groups.items():
+            elems = []
+            for vt in vtags:
+                etypes, _, enodes = gmsh.model.mesh.getElements(3, vt)
+                for et, en in zip(etypes, enodes):
+                    assert et == 4, f"gmsh element type {et}"
+                    elems.append(index[en.astype(np.int64)].reshape(-1, 4).T)
+            t = np.hstack(elems)
+            blocks.append(t)
+            sub[group] = np.arange(offset, offset + t.shape[1])
+            offset += t.shape[1]
+        gmsh.model.remove()
+    finally:
+        if not started:
+            gmsh.finalize()
+    t = np.hstack(blocks)
+    used = np.unique(t)
+    remap = np.full(p.shape[1], -1, dtype=np.int64)
+    remap[used] = np.arange(used.size)
+    mesh = skfem.MeshTet(np.ascontiguousarray(p[:, used]), np.ascontiguousarray(remap[t]))
+    return mesh.with_subdomains(sub)
+
+
+#: the plate with a hole: L × W × T, hole of radius PLATE_R through the thickness at (L/2, W/2)
+PLATE = (2.0, 1.0, 0.25)
+PLATE_R = 0.2
+
+
+def plate_mesh(h, layer):
+    """The plate [0, L] × [0, W] × [0, T] with a cylindrical hole through its thickness,
+    and the slab [−layer, 0) × [0, W] × [0, T] (subdomains ``"body"`` and ``"layer"``; the
+    mesh conforms to x = 0; no layer when ``layer = 0``)."""
+    L, W, T = PLATE
+
+    def build(occ):
+        body = occ.addBox(0, 0, 0, L, W, T)
+        hole = occ.addCylinder(L / 2, W / 2, 0, 0, 0, T, PLATE_R)
+        cut, _ = occ.cut([(3, body)], [(3, hole)])
+        if layer > 0:
+            slab = occ.addBox(-layer, 0, 0, layer, W, T)
+            out, _ = occ.fragment(cut, [(3, slab)])
+        else:
+            out = cut
+        occ.synchronize()
+        vols = [t for d, t in out if d == 3]
+        left = [t for t in vols if occ.getCenterOfMass(3, t)[0] < 0]
+        return {"body": [t for t in vols if t not in left], **({"layer": left} if left else {})}
+
+    return _gmsh_tets("plate", build, h)
+
+
+#: the composite specimen: tutorial 5's unit cube with a sphere of radius 0.25, ten times stiffer
+SPHERE_R = 0.25
+
+
+def composite_mesh(h, layer, radius=SPHERE_R):
+    """The unit cube with a sphere of ``radius`` at its centre and the slab
+    [0, 1]² × [−layer, 0) below it: subdomains ``"matrix"`` (the cube outside the sphere
+    and the slab) and ``"inclusion"``; the mesh conforms to z = 0 and to the sphere."""
+    vball = 4.0 / 3.0 * np.pi * radius ** 3
+
+    def build(occ):
+        cube = occ.addBox(0, 0, 0, 1, 1, 1)
+        ball = occ.addSphere(0.5, 0.5, 0.5, radius)
+        tools = [(3, ball)] + ([(3, occ.addBox(0, 0, -layer, 1, 1, layer))] if layer > 0 else [])
+        out, _ = occ.fragment([(3, cube)], tools)
+        occ.synchronize()
+        vols = [t for d, t in out if d == 3]
+        inc = min(vols, key=lambda t: abs(occ.getMass(3, t) - vball))
+        return {"matrix": [t for t in vols if t != inc], "inclusion": [inc]}
+
+    return _gmsh_tets("composite", build, h)
 
 
 def vector_basis(mesh, degree=1):
@@ -234,6 +347,220 @@ def _at_points(ref_basis, u_ref, basis, elements):
     return out
 
 
+def probes(basis, x, k=12):
+    """The matrix that evaluates a field of ``basis`` at the points ``x`` (3, n).
+
+    As ``basis.probes(x)``, but each point goes to the one of its ``k`` nearest elements
+    (by centroid) whose smallest barycentric coordinate is largest, so a point just
+    outside the mesh (a chord of a curved face of a coarser mesh) gets the nearest
+    element's polynomial extended, instead of scikit-fem's search over every element."""
+    from scipy.spatial import cKDTree
+
+    mesh = basis.mesh
+    cand = cKDTree(mesh.p[:, mesh.t].mean(axis=1).T).query(x.T, k)[1]        # (n, k)
+    best, cells = np.full(x.shape[1], -np.inf), np.zeros(x.shape[1], dtype=np.int64)
+    for j in range(k):
+        X = basis.mapping.invF(x[:, :, None], tind=cand[:, j])[:, :, 0]      # (3, n)
+        lo = np.minimum(X.min(axis=0), 1.0 - X.sum(axis=0))
+        better = lo > best
+        best[better], cells[better] = lo[better], cand[better, j]
+    pts = basis.mapping.invF(x[:, :, None], tind=cells)
+    phis = np.array([basis.elem.gbasis(basis.mapping, pts, i, tind=cells)[0]
+                     for i in range(basis.Nbfun)]).flatten()
+    rows = np.tile(np.arange(3 * x.shape[1]), basis.Nbfun)
+    cols = basis.element_dofs[:, np.tile(cells, 3)].flatten()
+    return sp.coo_matrix((phis, (rows, cols)), shape=(3 * x.shape[1], basis.N)).tocsr()
+
+
+def at_points(ref_basis, u_ref, basis, elements):
+    """The reference field at the quadrature points of ``elements`` of ``basis``: (3, ne, nq)
+    (zero on the other elements)."""
+    X = basis.mapping.F(basis.X)                      # (3, ne, nq)
+    pts = X[:, elements].reshape(3, -1)
+    out = np.zeros(X.shape)
+    out[:, elements] = (probes(ref_basis, pts) @ u_ref).reshape(3, len(elements), X.shape[2])
+    return out
+
+
+def solve_model(A, F, D, basis, model, x0=None, symmetric=False):
+    """Direct solve up to DIRECT_DOFS free dofs, else CG (symmetric) or GMRES preconditioned
+    by AMG on the local elasticity (``nlfem.solve.solve(..., preconditioner="local")``)."""
+    x0 = np.zeros(basis.N) if x0 is None else x0
+    if basis.N - len(D) <= DIRECT_DOFS:
+        return solve(A, F, D, x0, method="direct", symmetric=symmetric)[0]
+    u, info = solve(A, F, D, x0, method="cg" if symmetric else "gmres", tol=1e-10,
+                    maxiter=3000, basis=basis, model=model, symmetric=symmetric)
+    return u
+
+
+#: the plate's meshes (h = 1/n; the reference is local P2 at the last) and the composite's sizes
+PLATE_NS = (8, 12, 16, 20)
+COMPOSITE_HS = (0.1, 0.08, 0.065)
+#: the largest free system solved directly (SuperLU); larger ones by AMG-preconditioned CG or GMRES
+DIRECT_DOFS = 9000
+
+
+# --------------------------------------------------------------------------- plate with a hole
+SIGMA_PLATE = 1.0
+PLATE_MODELS = ("plain", "corrected", "symmetric")
+
+
+def plate_case(n, layer_factor=2.0):
+    """The plate at h = 1/n, δ = 2h: (basis, model, F, D, body elements)."""
+    h = 1.0 / n
+    delta = 2 * h
+    mesh = plate_mesh(h, layer_factor * delta)
+    basis = vector_basis(mesh)
+    model = nlfem.LPS(delta, LAM, MU)
+    F = nlfem.loads.traction_load(basis, lambda m: np.abs(m[0] - PLATE[0]) < 1e-9,
+                                  [SIGMA_PLATE, 0.0, 0.0])
+    D = np.flatnonzero(basis.doflocs[0] < 1e-9 * h)
+    return basis, model, F, D, mesh.subdomains["body"]
+
+
+def plate_reference(n_ref):
+    """Local P2 on the plate without the slab (h = 1/n_ref), clamped at x = 0: (basis, u)."""
+    mesh = plate_mesh(1.0 / n_ref, 0.0)
+    basis = vector_basis(mesh, 2)
+    K = local_stiffness(basis, LAM, MU)
+    F = nlfem.loads.traction_load(basis, lambda m: np.abs(m[0] - PLATE[0]) < 1e-9,
+                                  [SIGMA_PLATE, 0.0, 0.0])
+    D = np.flatnonzero(basis.doflocs[0] < 1e-9)
+    model = nlfem.LPS(2.0 / n_ref, LAM, MU)
+    return basis, solve_model(K, F, D, basis, model, symmetric=True)
+
+
+def plate_part(ns, n_ref=None):
+    """Plain LPS and the surface models against local P1 (same mesh) and local P2 (finest h)."""
+    t0 = time.perf_counter()
+    ref_basis, u_ref = plate_reference(n_ref or ns[-1])
+    print(f"plate reference: {ref_basis.N} P2 dofs, {time.perf_counter() - t0:.0f} s", flush=True)
+    rows = []
+    for n in ns:
+        t0 = time.perf_counter()
+        basis, model, F, D, body = plate_case(n)
+        Kl = local_stiffness(basis, LAM, MU)
+        u_loc = solve_model(Kl, F, D, basis, model, symmetric=True)
+        ref_q = at_points(ref_basis, u_ref, basis, body)
+        ends = np.flatnonzero((np.arange(basis.N) % 3 == 0)
+                              & (np.abs(basis.doflocs[0] - PLATE[0]) < 1e-9))
+        common = dict(n=n, h=1.0 / n, mesh_h=nlfem.app.meshes.mesh_size(basis.mesh),
+                      tets=int(basis.mesh.t.shape[1]), dofs=int(basis.N))
+        rows.append(dict(common, model="local P1", vs_local=0.0,
+                         vs_ref=rel_l2(basis, u_loc, ref_q, body), end=float(u_loc[ends].mean())))
+        K = nlfem.assemble(basis, model)
+        for name in PLATE_MODELS:
+            t1 = time.perf_counter()
+            A = matrix(basis, model, MODELS[name], K)
+            u = solve_model(A, F, D, basis, model, symmetric=name != "corrected")
+            rows.append(dict(common, model=name, vs_local=rel_l2(basis, u, u_loc, body),
+                             vs_ref=rel_l2(basis, u, ref_q, body), end=float(u[ends].mean()),
+                             seconds=time.perf_counter() - t1))
+            print(rows[-1], flush=True)
+        print(f"plate n={n}: {time.perf_counter() - t0:.0f} s", flush=True)
+    ref_end = np.flatnonzero((np.arange(ref_basis.N) % 3 == 0)
+                             & (np.abs(ref_basis.doflocs[0] - PLATE[0]) < 1e-9))
+    return dict(rows=rows, n_ref=int(n_ref or ns[-1]), ref_dofs=int(ref_basis.N),
+                ref_end=float(u_ref[ref_end].mean()))
+
+
+# --------------------------------------------------------------------------- composite specimen
+E_MATRIX, E_INCLUSION = 1.0, 10.0
+TRACTION_COMPOSITE = (0.0, 0.0, -0.02)
+#: the composite's models: name → (inclusion present, interface variant, surface model)
+COMPOSITE_MODELS = {"plain": (True, "plain", None),
+                    "corrected interface": (True, "corrected", None),
+                    "corrected interface + surface": (True, "corrected", Surface("corrected")),
+                    "plain, no inclusion": (False, "plain", None),
+                    "surface, no inclusion": (False, "plain", Surface("corrected"))}
+
+
+def composite_materials(mesh, inclusion=True):
+    """Per-element (λ, μ): E = 1 (matrix, slab), 10 (inclusion; 1 when ``inclusion`` is
+    False), ν = 0.3."""
+    lam, mu = np.full(mesh.t.shape[1], LAM), np.full(mesh.t.shape[1], MU)
+    if inclusion:
+        li, mi = nlfem.lame_from_young(E_INCLUSION, NU)
+        lam[mesh.subdomains["inclusion"]], mu[mesh.subdomains["inclusion"]] = li, mi
+    return lam, mu
+
+
+def composite_load(basis):
+    return nlfem.loads.traction_load(basis, lambda m: np.abs(m[2] - 1.0) < 1e-9,
+                                     list(TRACTION_COMPOSITE))
+
+
+def composite_reference(h_ref):
+    """Local P2 on the unit cube with the sphere (no slab), clamped at z = 0, with and
+    without the inclusion: (basis, {True: u, False: u})."""
+    mesh = composite_mesh(h_ref, 0.0)
+    basis = vector_basis(mesh, 2)
+    F = composite_load(basis)
+    D = np.flatnonzero(basis.doflocs[2] < 1e-9)
+    out = {}
+    for inc in (True, False):
+        lam, mu = composite_materials(mesh, inc)
+        K = local_stiffness(basis, lam, mu)
+        out[inc] = solve_model(K, F, D, basis, nlfem.LPS(1.5 * h_ref, lam, mu), symmetric=True)
+    return basis, out
+
+
+def composite_part(hs, h_ref=None, ratio=1.5):
+    """Tutorial 5's inclusion, traction on z = 1, slab z < 0 held at zero, lateral faces
+    free: the models of :data:`COMPOSITE_MODELS` against local P1 (same mesh, same
+    materials) and local P2 (``h_ref``), in the cube and in the band |d| < 2δ."""
+    from nlfem.core.assembly import Quadrature, add_models
+    from nlfem.interface.geometry import FacetInterface
+
+    t0 = time.perf_counter()
+    ref_basis, u_ref = composite_reference(h_ref or hs[-1])
+    print(f"composite reference: {ref_basis.N} P2 dofs, {time.perf_counter() - t0:.0f} s",
+          flush=True)
+    rows = []
+    for h in hs:
+        t0 = time.perf_counter()
+        delta = ratio * h
+        mesh = composite_mesh(h, 2 * delta)
+        basis = vector_basis(mesh)
+        gamma = FacetInterface(mesh)
+        cen = mesh.p[:, mesh.t].mean(axis=1)
+        cube = np.flatnonzero(cen[2] > 0)
+        band = np.intersect1d(cube, np.flatnonzero(np.abs(gamma.signed_distance(cen)) < 2 * delta))
+        F = composite_load(basis)
+        D = np.flatnonzero(basis.doflocs[2] < 1e-9 * h)
+        common = dict(h=h, delta=delta, mesh_h=nlfem.app.meshes.mesh_size(mesh),
+                      tets=int(mesh.t.shape[1]), dofs=int(basis.N))
+        plain = {}
+        local = {}
+        for inc in (True, False):
+            lam, mu = composite_materials(mesh, inc)
+            model = nlfem.LPS(delta, lam, mu)
+            local[inc] = solve_model(local_stiffness(basis, lam, mu), F, D, basis, model,
+                                     symmetric=True)
+            plain[inc] = (model, nlfem.assemble(basis, model))
+            ref_q = at_points(ref_basis, u_ref[inc], basis, cube)
+            rows.append(dict(common, model="local P1" + ("" if inc else ", no inclusion"),
+                             vs_local=0.0, vs_local_band=0.0,
+                             vs_ref=rel_l2(basis, local[inc], ref_q, cube),
+                             vs_ref_band=rel_l2(basis, local[inc], ref_q, band)))
+        for name, (inc, variant, surf) in COMPOSITE_MODELS.items():
+            t1 = time.perf_counter()
+            model, K = plain[inc]
+            iface = None if variant == "plain" else nlfem.Interface(gamma, variant)
+            A = add_models(basis, model, K, Quadrature(), iface, surf)
+            u = solve_model(A, F, D, basis, model, symmetric=iface is None and surf is None)
+            ref_q = at_points(ref_basis, u_ref[inc], basis, cube)
+            rows.append(dict(common, model=name,
+                             vs_local=rel_l2(basis, u, local[inc], cube),
+                             vs_local_band=rel_l2(basis, u, local[inc], band),
+                             vs_ref=rel_l2(basis, u, ref_q, cube),
+                             vs_ref_band=rel_l2(basis, u, ref_q, band),
+                             seconds=time.perf_counter() - t1))
+            print(rows[-1], flush=True)
+        print(f"composite h={h}: {time.perf_counter() - t0:.0f} s", flush=True)
+    return dict(rows=rows, h_ref=float(h_ref or hs[-1]), ref_dofs=int(ref_basis.N))
+
+
 def cantilever_part(ns, n_ref=16):
     ref_basis, u_ref = cantilever_reference(n_ref)
     rows = []
@@ -345,10 +672,12 @@ def cost_part(ns):
 
 
 # --------------------------------------------------------------------------- tables
-def _rate(prev, cur, key):
+def _rate(prev, cur, key, by="n"):
+    """Observed order in h between two rows (``by``: "n" for h = 1/n, "h" for h itself)."""
     if prev is None or prev[key] <= 0 or cur[key] <= 0:
         return ""
-    return f"{np.log(prev[key] / cur[key]) / np.log(cur['n'] / prev['n']):.2f}"
+    ratio = cur["n"] / prev["n"] if by == "n" else prev["h"] / cur["h"]
+    return f"{np.log(prev[key] / cur[key]) / np.log(ratio):.2f}"
 
 
 def tables(res) -> str:
@@ -385,6 +714,74 @@ def tables(res) -> str:
                 out.append(f"| 1/{r['n']} | {r['dofs']} | {name} | {r['vs_local']:.3e} | "
                            f"{_rate(prev, r, 'vs_local') if name != 'local P1' else ''} | "
                            f"{r['vs_ref']:.3e} | {_rate(prev, r, 'vs_ref')} |")
+                prev = r
+        out.append("")
+    if res.get("plate"):
+        pl = res["plate"]
+        ref_end = pl["ref_end"]
+        out += ["### Plate with a hole under tension (δ = 2h)", "",
+                f"Plate [0, {PLATE[0]:g}] × [0, {PLATE[1]:g}] × [0, {PLATE[2]:g}] with a "
+                f"cylindrical hole of radius {PLATE_R:g} through its thickness at "
+                f"({PLATE[0] / 2:g}, {PLATE[1] / 2:g}) (Gmsh, element size h), clamped by the "
+                "layer x ∈ [−2δ, 0] (u = 0, meshed as a slab), traction "
+                f"({SIGMA_PLATE:g}, 0, 0) on x = {PLATE[0]:g}, every other face and the hole "
+                "free, E = 1, ν = 0.3. Relative L² difference on the plate to local P1 on the "
+                "same mesh (`vs local P1`) and to local P2 on the plate without the slab at "
+                f"h = 1/{pl['n_ref']} ({pl['ref_dofs']} dofs; `vs reference`), evaluated at "
+                "the quadrature points; `rate`: observed order in h; `end`: mean x-displacement "
+                "of the loaded face over the reference's. `mesh h` = (6 · mean element "
+                "volume)^(1/3). Free systems above "
+                f"{DIRECT_DOFS} dofs are solved by CG (symmetric) or GMRES with AMG on the "
+                "local elasticity (relative residual 1e-10).", "",
+                "| h | mesh h | tets | dofs | model | vs local P1 | rate | vs reference | rate "
+                "| end |", "|---|---|---|---|---|---|---|---|---|---|"]
+        by = {}
+        for r in pl["rows"]:
+            by.setdefault(r["model"], []).append(r)
+        for name, rs in by.items():
+            prev = None
+            for r in rs:
+                out.append(f"| 1/{r['n']} | {r['mesh_h']:.4f} | {r['tets']} | {r['dofs']} | "
+                           f"{name} | {r['vs_local']:.3e} | "
+                           f"{_rate(prev, r, 'vs_local') if name != 'local P1' else ''} | "
+                           f"{r['vs_ref']:.3e} | {_rate(prev, r, 'vs_ref')} | "
+                           f"{r['end'] / ref_end:.4f} |")
+                prev = r
+        out.append("")
+    if res.get("composite"):
+        co = res["composite"]
+        out += ["### The composite specimen (tutorial 5's inclusion, traction load, δ = 1.5 h)",
+                "",
+                f"Unit cube with a sphere of radius {SPHERE_R:g} at its centre, E = "
+                f"{E_INCLUSION:g} inside and {E_MATRIX:g} outside, ν = 0.3 (Gmsh, element size "
+                "h), clamped by the slab z ∈ [−2δ, 0] (u = 0), traction "
+                f"({', '.join(f'{t:g}' for t in TRACTION_COMPOSITE)}) on z = 1, the lateral "
+                "faces free. Relative L² difference in the cube (`body`) and in the band "
+                "|d| < 2δ around Γ (elements by centroid) to local P1 on the same mesh "
+                "(`vs P1`) and to local P2 on the cube without the slab at "
+                f"h = {co['h_ref']:g} ({co['ref_dofs']} dofs; `vs ref`), each with the same "
+                "materials; `rate`: observed order in h. `corrected interface` = "
+                "`interface=nlfem.Interface(Γ, \"corrected\")`, `+ surface` adds "
+                "`surface=\"corrected\"`. The `no inclusion` rows are the same scene with the "
+                "inclusion's material equal to the matrix's (the free-surface effect alone), "
+                "each against its own local solutions. CG or GMRES with AMG on the local "
+                f"elasticity above {DIRECT_DOFS} free dofs.", "",
+                "| h | tets | dofs | model | body vs P1 | rate | band vs P1 | rate | "
+                "body vs ref | rate | band vs ref | rate |",
+                "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        by = {}
+        for r in co["rows"]:
+            by.setdefault(r["model"], []).append(r)
+        for name, rs in by.items():
+            prev = None
+            for r in rs:
+                loc = name.startswith("local")
+                cells = []
+                for key in ("vs_local", "vs_local_band", "vs_ref", "vs_ref_band"):
+                    rate = "" if (loc and key.startswith("vs_local")) else _rate(prev, r, key, "h")
+                    cells.append(f"{r[key]:.3e} | {rate}")
+                out.append(f"| {r['h']:g} | {r['tets']} | {r['dofs']} | {name} | "
+                           + " | ".join(cells) + " |")
                 prev = r
         out.append("")
     if res.get("cube"):
@@ -430,7 +827,7 @@ def write_doc(text: str) -> None:
     DOC.write_text(doc[:a] + head + text + "\n" + doc[b:])
 
 
-PARTS = ("bar", "cantilever", "cube", "cost")
+PARTS = ("bar", "cantilever", "plate", "composite", "cube", "cost")
 
 
 def main(argv=None):
@@ -453,6 +850,10 @@ def main(argv=None):
             res[part] = bar_part(cases)
         elif part == "cantilever":
             res[part] = cantilever_part([4, 6] if q else [4, 6, 8, 12], n_ref=8 if q else 16)
+        elif part == "plate":
+            res[part] = plate_part([6, 8] if q else list(PLATE_NS))
+        elif part == "composite":
+            res[part] = composite_part([0.2, 0.15] if q else list(COMPOSITE_HS))
         elif part == "cube":
             res[part] = cube_part([4] if q else [6, 10])
         elif part == "cost":
