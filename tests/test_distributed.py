@@ -147,6 +147,22 @@ def test_bad_setups_raise_on_every_rank(mpi_run):
     assert errs[0]["empty_rank"].startswith("rank 1 of 2 owns no elements (384 elements")
     assert errs[0]["halo"].startswith("the halo (delta + h = 0.9 + ")
     assert "is larger than the mesh (largest bounding-box side 1)" in errs[0]["halo"]
+    # coupling: found on rank 0 only (its rows reach the prescribed face), raised on both,
+    # with the serial message; the band check likewise
+    from nlfem.coupling import Region, box, near
+
+    basis, model, kw, _, _ = build_region("region_alali")
+    face = np.flatnonzero(basis.doflocs[0] <= -0.6 + 1e-9)
+    cases = {"region_constraints": dict(region=Region(box([-0.6, 0, 0], [-0.3, 1, 1]),
+                                                      constrained=face)),
+             "region_band": dict(region=near(kw["interface"].geometry, 0.05),
+                                 interface=kw["interface"])}
+    for key, args in cases.items():
+        with pytest.raises(ValueError) as serial:
+            nlfem.assemble(basis, model, options=nlfem.Options(threads=1), **args)
+        assert errs[0][key] == str(serial.value)
+    assert errs[0]["region_constraints"].startswith("region: 72 free nonlocal rows have "
+                                                    "horizons (delta=0.15) that reach past")
 
 
 # ------------------------------------------------------------------ coupling and variants
