@@ -26,7 +26,7 @@ gmsh = pytest.importorskip("gmsh")
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "composite_inclusions.toml"
 #: the example at a coarser mesh (seconds): the scene tests run it so
-SMALL = ["mesh.h=0.25", "mesh.h_interface=0.06", "mesh.fine_width=0.13", "horizon.delta=0.055"]
+SMALL = ["mesh.h=0.3", "mesh.h_interface=0.07", "mesh.fine_width=0.12", "horizon.delta=0.05"]
 
 
 def _sphere_distance(x, centers, r):
@@ -124,7 +124,7 @@ def test_short_fibres_volume():
     mesh = M.inclusions(h=0.3, h_interface=0.06, shape="cylinder", count=2, radius=r,
                         length=L, seed=2)
     _check_conforming(mesh, 2)
-    c = M.place_inclusions(2, r, shape="cylinder", length=L, gap=0.06, seed=2)
+    c = M.place_inclusions(2, r, shape="cylinder", length=L, gap=r / 4, seed=2)  # default gap
     for k in range(2):
         elems = mesh.subdomains[f"inclusion{k + 1}"]
         f = _subdomain_boundary(mesh, elems)
@@ -171,14 +171,19 @@ def test_deterministic_for_a_seed(spheres):
         g = [np.linalg.norm(c[i] - c[j]) - 2 * 0.17 for i in range(3) for j in range(i)]
         assert min(g) >= 0.06
         assert np.all(c - 0.17 >= 0.06) and np.all(c + 0.17 <= 1 - 0.06)
+    # the layout depends on the geometry and the seed only: a finer mesh keeps it
+    centres = [[M.fit_interface(m, f)["center"] for f in M.subdomain_interfaces(m).values()]
+               for m in (M.inclusions(h=0.3, h_interface=hi, count=2, radius=0.15, seed=3)
+                         for hi in (0.1, 0.07))]
+    assert np.allclose(centres[0], centres[1], atol=1e-9)
 
 
 def test_volume_fraction():
     """From volume_fraction and count: r = (3 φ V_box / (4 π n))^(1/3) exactly, and the
     inclusions' volume within the bound of the module docstring."""
-    vf, n = 0.12, 6
+    vf, n = 0.1, 4
     r = (vf / n * 3 / (4 * np.pi)) ** (1 / 3)
-    mesh = M.inclusions(h=0.3, h_interface=0.08, volume_fraction=vf, count=n, seed=0, gap=0.02)
+    mesh = M.inclusions(h=0.3, h_interface=0.1, volume_fraction=vf, count=n, seed=0, gap=0.02)
     pairs = _check_conforming(mesh, n)
     vol = M.element_volumes(mesh)
     inc = np.concatenate([mesh.subdomains[f"inclusion{i + 1}"] for i in range(n)])
@@ -187,8 +192,8 @@ def test_volume_fraction():
     for f in pairs.values():
         assert abs(M.fit_interface(mesh, f)["radius"] - r) < 1e-9
     # from volume_fraction and radius: the count is round(φ V_box / V_ball)
-    m2 = M.inclusions(h=0.3, h_interface=0.08, volume_fraction=0.05, radius=0.1, seed=0)
-    assert len(m2.subdomains) - 1 == round(0.05 / (4 / 3 * np.pi * 0.1 ** 3)) == 12
+    m2 = M.inclusions(h=0.3, h_interface=0.15, volume_fraction=0.02, radius=0.1, seed=0)
+    assert len(m2.subdomains) - 1 == round(0.02 / (4 / 3 * np.pi * 0.1 ** 3)) == 5
 
 
 def test_facet_interface_of_all_inclusions(spheres):

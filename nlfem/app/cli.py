@@ -231,7 +231,8 @@ def _cmd_info(args) -> int:
     if interface is not None:
         rc = interface["curvature_radius"]
         plus = interface["plus"]
-        plus = plus if isinstance(plus, str) else f"{plus[0]} .. {plus[-1]} ({len(plus)} subdomains)"
+        if not isinstance(plus, str):
+            plus = f"{plus[0]} .. {plus[-1]} ({len(plus)} subdomains)"
         print(f"interface {interface['minus']} | {plus}: {interface['facets']} "
               f"facets, area {interface['area']:.4g}, " + (
                   "flat" if rc is None else
@@ -294,7 +295,8 @@ def _interface_line(itf: dict) -> str:
     if itf["shape"] == "plane":
         return head + f"plane (normal {_vec(itf['axis'])})"
     where = (f"center {_vec(itf['center'])}" if itf["shape"] == "sphere"
-             else f"axis {_vec(itf['axis'])} through {_vec(itf['center'])}")
+             else f"axis ({', '.join(f'{a:.3f}' for a in itf['axis'])}) through "
+             f"{_vec(itf['center'])}")
     return head + f"{itf['shape']} R = {itf['radius']:.4g} ({where}, rms {itf['rms']:.1e})"
 
 

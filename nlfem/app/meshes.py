@@ -562,6 +562,7 @@ def _layout(size, origin, shape, count, radius, volume_fraction, centers, seed, 
         if radius is None:
             raise ValueError("centers need a radius")
         radius = _positive(radius, "radius")
+        gap, wall_gap = _gaps(gap, wall_gap, radius)
         c = np.asarray(centers, dtype=float)
         if c.ndim != 2 or c.shape[1] != 3 or c.shape[0] < 1 or not np.all(np.isfinite(c)):
             raise ValueError(f"centers must be a non-empty list of 3 finite numbers each, got "
@@ -588,7 +589,9 @@ def _layout(size, origin, shape, count, radius, volume_fraction, centers, seed, 
     if len(given) != 2:
         raise ValueError("give the inclusions by two of count, radius and volume_fraction "
                          f"(or by centers and radius); got {', '.join(given) or 'none'}")
-    if volume_fraction is not None:
+    if volume_fraction is None:
+        radius = _positive(radius, "radius")
+    else:
         vf = _positive(volume_fraction, "volume_fraction")
         if vf >= 1:
             raise ValueError(f"volume_fraction must lie in (0, 1), got {volume_fraction!r}")
@@ -605,6 +608,7 @@ def _layout(size, origin, shape, count, radius, volume_fraction, centers, seed, 
                 raise ValueError(f"volume_fraction {vf:g} is less than half of one {shape} of "
                                  f"radius {radius:g} in the box; use a larger fraction or a "
                                  "smaller radius")
+        gap, wall_gap = _gaps(gap, wall_gap, radius)
         # densest packing of the inclusions grown by gap/2 in the box shrunk by
         # wall_gap - gap/2 on each side
         dims = range(3) if shape == "sphere" else [j for j in range(3) if j != k]
@@ -617,8 +621,15 @@ def _layout(size, origin, shape, count, radius, volume_fraction, centers, seed, 
             raise ValueError(f"volume_fraction {vf:g} unreachable: {count} {shape}s of radius "
                              f"{radius:.4g} with the gap {gap:g} exceed the densest packing "
                              f"({_PACKING[shape]:.3f} of the box)")
+    gap, wall_gap = _gaps(gap, wall_gap, radius)
     return float(radius), place_inclusions(int(count), radius, size, origin, shape, gap, seed,
                                            "xyz"[k], length, wall_gap)
+
+
+def _gaps(gap, wall_gap, radius: float) -> tuple:
+    """``gap`` (default ``radius / 4``) and ``wall_gap`` (default ``gap``), both > 0."""
+    gap = 0.25 * radius if gap is None else _positive(gap, "gap")
+    return gap, gap if wall_gap is None else _positive(wall_gap, "wall_gap")
 
 
 def _distance_to_inclusions(x, centers, shape, radius, k, length) -> np.ndarray:
@@ -639,6 +650,20 @@ def _distance_to_inclusions(x, centers, shape, radius, k, length) -> np.ndarray:
                                 np.sqrt(np.maximum(a, 0) ** 2 + np.maximum(b, 0) ** 2))
         np.minimum(out, dist, out=out)
     return out
+
+
+def _sampling(shape: str, radius: float, L: float, h_interface: float, fine_width: float):
+    """Gmsh's ``Sampling`` of the Distance field on Γ and the distance ``slack`` it may add.
+
+    Gmsh measures the distance to ``samples × samples`` points on each surface (per
+    parametric direction, spread over the longest extent: ``2πr``, the fibre length, or
+    ``πr``), at most ``s = max(h_interface, fine_width / 2)`` apart; the distance to the
+    nearest sample exceeds the distance to Γ by at most ``s/√2``, which is added to the
+    fine width, so that the fine shell is never thinner than ``fine_width``.
+    """
+    extent = max(2 * np.pi * radius, L if shape == "cylinder" else np.pi * radius)
+    samples = int(np.clip(np.ceil(extent / max(h_interface, 0.5 * fine_width)) + 1, 8, 1000))
+    return samples, extent / (samples - 1) / np.sqrt(2.0)
 
 
 def _threshold(d, h, h_interface, fine_width, transition):
@@ -684,7 +709,9 @@ def inclusions(h=0.2, size=1.0, origin=0.0, shape="sphere", count=None, radius=N
                h & d(x) ≥ w + t \end{cases}
 
     with ``d`` the distance to the nearest interface, ``h_Γ = h_interface``,
-    ``w = fine_width`` and the transition ``t = 2 (h − h_Γ)`` (the size grows by at most
+    ``w = fine_width + s/√2`` (``s`` the spacing of Gmsh's sample points on Γ, at most
+    ``max(h_interface, fine_width / 2)``: the fine shell is never thinner than
+    ``fine_width``) and the transition ``t = 2 (h − h_Γ)`` (the size grows by at most
     half an element per element).  The 3D mesher is HXT (``Mesh.Algorithm3D = 10``).
 
     The inclusions are given in one of three ways: two of ``count``, ``radius`` and
@@ -709,7 +736,8 @@ def inclusions(h=0.2, size=1.0, origin=0.0, shape="sphere", count=None, radius=N
     seed
         Seed of the random placement (the same seed gives the same mesh).
     gap
-        Smallest distance between two inclusion surfaces (default ``h_interface``).
+        Smallest distance between two inclusion surfaces (default ``radius / 4``: the
+        layout depends on the geometry and the seed only, so a finer mesh keeps it).
     wall_gap
         Smallest distance between an inclusion and a box face (default ``gap``); fibres
         through the box end on two box faces.  A wall gap of a few δ keeps a nonlocal
@@ -771,8 +799,6 @@ def inclusions(h=0.2, size=1.0, origin=0.0, shape="sphere", count=None, radius=N
         raise ValueError(f"h_interface ({h_interface:g}) must not exceed h ({h:g})")
     fine_width = 4.0 * h_interface if fine_width is None else _positive(fine_width, "fine_width",
                                                                         allow_zero=True)
-    gap = h_interface if gap is None else _positive(gap, "gap")
-    wall_gap = gap if wall_gap is None else _positive(wall_gap, "wall_gap")
     length = None if length is None else _positive(length, "length")
     if (not isinstance(names, (list, tuple)) or len(names) != 2
             or not all(isinstance(s, str) and s for s in names) or names[0] == names[1]):
@@ -782,14 +808,15 @@ def inclusions(h=0.2, size=1.0, origin=0.0, shape="sphere", count=None, radius=N
     radius, centers = _layout(size, origin, shape, count, radius, volume_fraction, centers, seed,
                               gap, k, length, wall_gap)
     transition = 2.0 * (h - h_interface)
+    L = size[k] if length is None else length
+    samples, slack = _sampling(shape, radius, L, h_interface, fine_width)
     est = _estimate_tetrahedra(size, origin, centers, shape, radius, k, length,
-                               (h, h_interface, fine_width, transition))
+                               (h, h_interface, fine_width + slack, transition))
     if est > MAX_TETRAHEDRA:
         raise ValueError(f"the mesh would have about {est:,.0f} tetrahedra (h = {h:g}, "
                          f"h_interface = {h_interface:g}, fine_width = {fine_width:g}), more than "
                          f"the {MAX_TETRAHEDRA:,} the generators build; use a larger h or "
                          "h_interface, or a thinner fine_width")
-    L = size[k] if length is None else length
     inc_names = [f"{names[1]}{i + 1}" for i in range(centers.shape[0])]
     if names[0] in inc_names:
         raise ValueError(f"names: the matrix name {names[0]!r} is also an inclusion name")
@@ -831,15 +858,13 @@ def inclusions(h=0.2, size=1.0, origin=0.0, shape="sphere", count=None, radius=N
         field = gmsh.model.mesh.field
         dist = field.add("Distance")
         field.setNumbers(dist, "SurfacesList", gamma)
-        # sample points on Γ at most h_interface / 2 apart along each parametric direction
-        extent = max(2 * np.pi * radius, L if shape == "cylinder" else np.pi * radius)
-        field.setNumber(dist, "Sampling", int(np.clip(np.ceil(2 * extent / h_interface), 20, 2000)))
+        field.setNumber(dist, "Sampling", samples)
         thr = field.add("Threshold")
         field.setNumber(thr, "InField", dist)
         field.setNumber(thr, "SizeMin", h_interface)
         field.setNumber(thr, "SizeMax", h)
-        field.setNumber(thr, "DistMin", fine_width)
-        field.setNumber(thr, "DistMax", fine_width + max(transition, 1e-12 * h))
+        field.setNumber(thr, "DistMin", fine_width + slack)
+        field.setNumber(thr, "DistMax", fine_width + slack + max(transition, 1e-12 * h))
         field.setAsBackgroundMesh(thr)
         for opt in ("Mesh.MeshSizeFromPoints", "Mesh.MeshSizeFromCurvature",
                     "Mesh.MeshSizeExtendFromBoundary"):
