@@ -25,8 +25,6 @@ from nlfem.interface.geometry import FacetInterface
 gmsh = pytest.importorskip("gmsh")
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "composite_inclusions.toml"
-#: the example at a coarser mesh (seconds): the scene tests run it so
-SMALL = ["mesh.h=0.3", "mesh.h_interface=0.07", "mesh.fine_width=0.12", "horizon.delta=0.05"]
 
 
 def _sphere_distance(x, centers, r):
@@ -269,12 +267,12 @@ def test_scene_schema():
 
 
 def test_scene_round_trip(tmp_path):
-    """The example at a coarser mesh: a material per subdomain, the corrected variant in
-    a region near every sphere, the traction's resultant t · area(xmax) exactly."""
+    """The example scene (seconds): a material per subdomain, the corrected variant in a
+    region near every sphere, the traction's resultant t · area(xmax) exactly."""
     from nlfem.app.problem import build_mesh, material_fields
     from nlfem.app.run import run
 
-    scene = load_scene(EXAMPLE, SMALL)
+    scene = load_scene(EXAMPLE)
     mesh = build_mesh(scene)
     mid, lam, mu = material_fields(scene, mesh)
     for name in ("inclusion1", "inclusion2"):
@@ -313,7 +311,7 @@ def test_info_lists_interfaces_and_cost(capsys):
     e = _edges(mesh, gam.facets).max()
     s = 0.13 - np.sqrt(0.13 ** 2 - e ** 2 / 3)
     d = _sphere_distance(mesh.p, c, 0.13)[mesh.t].min(axis=0)
-    r = 2 * 0.06
+    r = 2 * scene.horizon.delta
     share = info["coupling"]["nonlocal_share"]
     assert np.mean(d < r - s) <= share <= np.mean(d < r + s)
     assert share < info["coupling"]["assembled_share"] <= 1

@@ -879,9 +879,10 @@ def inclusions(h=0.2, size=1.0, origin=0.0, shape="sphere", count=None, radius=N
         if msh_file is not None:
             gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
             gmsh.write(str(msh_file))
-        gmsh.model.remove()
     finally:
-        if not started:
+        if started:                 # the caller's Gmsh session: leave it as it was
+            gmsh.model.remove()
+        else:
             gmsh.finalize()
     mesh = _compact(p, t).with_subdomains(sub)
     return mesh.with_boundaries(_box_faces(mesh, origin, size))
