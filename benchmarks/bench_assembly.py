@@ -55,6 +55,8 @@ CASES = {
     "rays o2 2x8": ("rays", 2, (2, 8)),
     "rays o2 6x12": ("rays", 2, (6, 12)),
     "indicator o2": ("indicator", 2, (4, 8)),
+    # the element-mean dilatation (Quadrature(dilatation="element")) with groups of 48
+    "rays o2 4x8, θ element mean, groups 48": ("rays", 2, (4, 8), "element", 48),
 }
 
 
@@ -107,10 +109,11 @@ def patch_error(basis, K, delta, model=None, method="auto"):
     return l2_error(basis, uh, u, els), info
 
 
-def _quad(strategy="rays", order=None, dirs=None):
+def _quad(strategy="rays", order=None, dirs=None, dilatation="points"):
     import nlfem
     return nlfem.Quadrature(strategy=strategy, outer_order=order,
-                            directions=None if dirs is None else tuple(dirs))
+                            directions=None if dirs is None else tuple(dirs),
+                            dilatation=dilatation)
 
 
 def _basis(N, degree=1, jitter=0.0):
@@ -124,7 +127,7 @@ def _rss_mib():
 
 
 def one_speed(N, ratio, strategy, order, dirs, threads, lam_eq_mu, with_patch, process=0,
-              shear_split=False):
+              shear_split=False, dilatation="points", group_size=None):
     """One row of the speed table in this (fresh) process.
 
     Warm local time, best-of-2 nonlocal time, the write counts; with ``shear_split`` also
@@ -132,12 +135,12 @@ def one_speed(N, ratio, strategy, order, dirs, threads, lam_eq_mu, with_patch, p
     errors (deterministic) only in process 0.
     """
     import nlfem
-    timing.jit_warmup(1, _quad(strategy, order, dirs), threads)
+    timing.jit_warmup(1, _quad(strategy, order, dirs, dilatation), threads)
     basis = _basis(N)
     t_local = timing.warm_local(basis, LAM, MU).wall
     model = nlfem.LPS(ratio / N, MU if lam_eq_mu else LAM, MU)
-    quad = _quad(strategy, order, dirs)
-    opts = nlfem.Options(threads=threads)
+    quad = _quad(strategy, order, dirs, dilatation)
+    opts = nlfem.Options(threads=threads, group_size=group_size)
     rss0 = _rss_mib()
     tm = timing.best_of(lambda: nlfem.assemble(basis, model, quad, options=opts))
     K = tm.value
@@ -153,7 +156,7 @@ def one_speed(N, ratio, strategy, order, dirs, threads, lam_eq_mu, with_patch, p
         Kj = nlfem.assemble(bj, model, quad, options=opts)
         out["err_jitter"], _ = patch_error(bj, Kj, model.horizon)
         del Kj
-    c = timing.write_counts(basis, model, quad, threads)
+    c = timing.write_counts(basis, model, quad, threads, group_size)
     out.update(writes=c["total"], writes_dil=c["dilatation"], writes_per_nnz=c["total"] / out["nnz"])
     if shear_split and not lam_eq_mu:
         shear = nlfem.LPS(model.horizon, MU, MU)
@@ -279,13 +282,16 @@ def section_speed(quick, sizes=None):
     plan += [dict(N=N, ratio=2.0, name="indicator o2") for N in Ns[:2]]
     big = Ns[-1]
     plan += [dict(N=big, ratio=2.0, name=n) for n in ("rays o1 4x8", "rays o2 2x8", "rays o2 6x12")]
+    plan += [dict(N=big, ratio=r, name="rays o2 4x8, θ element mean, groups 48") for r in (2.0, 3.0)]
     plan += [dict(N=big, ratio=2.0, name="rays o2 4x8 (default)", threads=1),
              dict(N=big, ratio=2.0, name="rays o2 4x8 (default)", lam_eq_mu=True)]
     rows = []
     for p in plan:
-        strategy, order, dirs = CASES[p["name"]]
+        strategy, order, dirs, *extra = CASES[p["name"]]
+        dil, gsize = extra if extra else ("points", None)
         d = fresh(dict(kind="speed", N=p["N"], ratio=p["ratio"], strategy=strategy,
                        order=order, dirs=list(dirs), threads=p.get("threads", 2),
+                       dilatation=dil, group_size=gsize,
                        lam_eq_mu=p.get("lam_eq_mu", False),
                        with_patch=not p.get("lam_eq_mu", False),
                        shear_split=p.get("shear_split", False)),

@@ -175,7 +175,7 @@ def runs_of(row: dict, key: str) -> list:
     return row.get(key + "_runs", [row.get(key)])
 
 
-def write_counts(basis, model, quadrature=None, threads=None) -> dict:
+def write_counts(basis, model, quadrature=None, threads=None, group_size=None) -> dict:
     """:func:`nlfem.core.assembly.write_counts` of ``assemble(basis, model, quadrature)``.
 
     Runs the horizon search (pass 1) again, untimed (or, for ``strategy="indicator"``,
@@ -201,4 +201,4 @@ def write_counts(basis, model, quadrature=None, threads=None) -> dict:
         su = SimpleNamespace(groups=kernels.Groups(gptr, gel, lptr, lsets), edofs=edofs)
         return assembly.write_counts(su, dil)
     su = assembly.setup(basis, model.horizon, quad, None, 1, threads)   # elements' own sets
-    return assembly.write_counts(su, dil)       # pass-2 groups as assemble forms them
+    return assembly.write_counts(su, dil, group_size)   # pass-2 groups as assemble forms them

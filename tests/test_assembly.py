@@ -330,3 +330,32 @@ def test_mesh_data_cache_follows_the_mesh():
     K = nlfem.assemble(skfem.Basis(mesh, basis.elem), model)
     K0 = nlfem.assemble(skfem.Basis(fresh, basis.elem), model)
     assert abs(K - K0).max() <= 1e-14 * abs(K0).max()
+
+
+@pytest.mark.parametrize("lam", [1.5, 0.5])
+def test_element_mean_dilatation(lam):
+    """``Quadrature(dilatation="element")``: the θ of each element's outer points replaced by
+    their mean (one-point dilatation energy).  Still symmetric, rigid-free, nodally exact for
+    cubic fields on a structured mesh (K I u = F), and on a jittered mesh its patch error
+    stays within 1 % of the default rule's; for λ < μ (negative dilatation term) it stays
+    positive definite on the free dofs."""
+    q = nlfem.Quadrature(dilatation="element")
+    r = _patch(4, 2.0, lam=lam, quadrature=q)
+    assert r["free"] > 0 and r["nodal"] < 1e-11
+    e0 = _patch(4, 2.0, jitter=0.2, lam=lam)["err"]
+    e1 = _patch(4, 2.0, jitter=0.2, lam=lam, quadrature=q)["err"]
+    assert abs(e1 - e0) <= 0.01 * e0
+    mesh = box_mesh(3, jitter=0.2)
+    basis = vector_basis(mesh)
+    model = nlfem.LPS(0.45, lam, 1.0)
+    K = nlfem.assemble(basis, model, q)
+    K0 = nlfem.assemble(basis, model)
+    assert abs(K - K.T).max() <= 1e-14 * abs(K).max()
+    assert np.abs(K @ rigid_modes(basis)).max() <= 1e-12 * abs(K).max()
+    assert 1e-6 < abs(K - K0).max() / abs(K0).max() < 0.05       # a different rule, close
+    free = np.setdiff1d(np.arange(basis.N), basis.get_dofs().all())
+    assert free.size > 0
+    ev = sla.eigvalsh(K[free][:, free].toarray())
+    assert ev[0] > 0
+    with pytest.raises(ValueError, match="unknown dilatation rule"):
+        nlfem.Quadrature(dilatation="nodes")

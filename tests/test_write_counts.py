@@ -43,7 +43,7 @@ def _pass2(basis, model, quad, group_size, out_factory):
     with_dil = bool(np.any(cq != 0.0))
     su = assembly.setup(basis, model.horizon, quad, None, 1, 1, points=pts)
     B = ball_volume(model.horizon)
-    forms = kernels.Forms(su.W, cq, muv, 15.0 / (2.0 * B), 3.0 / B, with_dil)
+    forms = kernels.Forms(su.W, cq, muv, 15.0 / (2.0 * B), 3.0 / B, with_dil, False)
     rays = su.rays()
     groups, (eptr, esets) = assembly.pass2_groups(su, group_size if with_dil else 1)
     own = rays.edofs[groups.gel]

@@ -17,7 +17,7 @@ is a one-line :class:`~nlfem.app.scene.SceneError` naming the field.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -309,9 +309,13 @@ def assembly_arguments(scene: Scene, gamma=None) -> dict:
     """The keywords of :func:`nlfem.assemble` for ``scene``: ``quadrature``, ``options`` and
     ``interface`` (``Interface(gamma, scene.model.variant)``) / ``surface`` where the scene
     models them.  ``[quadrature] options`` may hold the quadrature's fields
-    (``outer_order``, ``directions``, ``radial_points``) and the run's (``threads``,
-    ``chunk``, ``group_size``)."""
-    quad, _, opts = legacy_arguments(dict(scene.quadrature.options), scene.quadrature.strategy)
+    (``outer_order``, ``directions``, ``radial_points``, ``dilatation``) and the run's
+    (``threads``, ``chunk``, ``group_size``)."""
+    kw = dict(scene.quadrature.options)
+    dilatation = kw.pop("dilatation", None)       # not one of release 0.1's flat keywords
+    quad, _, opts = legacy_arguments(kw, scene.quadrature.strategy)
+    if dilatation is not None:
+        quad = replace(quad, dilatation=dilatation)
     out = {"quadrature": quad, "options": opts}
     if scene.model.variant != "plain":
         out["interface"] = Interface(gamma, scene.model.variant)

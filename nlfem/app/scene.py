@@ -736,8 +736,8 @@ def _strategies() -> tuple:
 
 
 #: keys of ``[quadrature] options``: the fields of nlfem.Quadrature and of nlfem.Options
-QUADRATURE_OPTIONS = ("outer_order", "directions", "radial_points", "threads", "chunk",
-                      "group_size")
+QUADRATURE_OPTIONS = ("outer_order", "directions", "radial_points", "dilatation", "threads",
+                      "chunk", "group_size")
 
 
 def _parse_quadrature(tbl: dict) -> QuadratureSpec:

@@ -55,6 +55,8 @@ __all__ = ["assemble", "Setup", "setup", "register_variant", "register_region", 
            "MeshData", "mesh_data"]
 
 STRATEGIES = ("rays", "indicator")
+#: where the dilatation energy is evaluated (``Quadrature(dilatation=...)``)
+DILATATION_RULES = ("points", "element")
 
 #: ``setup`` warns when elements smaller than δ / GRADING_WARN sit in a mesh with elements > δ
 GRADING_WARN = 30.0
@@ -174,12 +176,20 @@ class Quadrature:
     radial_points
         Gauss points per ray segment (default: degree + 1, exact for the
         polynomial pieces of P1/P2 fields).
+    dilatation
+        Where the dilatation energy ``Σ_x W(x) (λ−μ)(x) θ(x)²`` is evaluated:
+        ``"points"`` (default) at every outer point; ``"element"``: with the element
+        mean ``θ_T = Σ_q W_q θ(x_q) / Σ_q W_q`` (one point per element, reduced
+        integration): the dense dilatation products shrink by the number of outer
+        points per element (4 for P1), the matrix keeps its pattern.  Its accuracy
+        is measured in ``docs/performance.md``; not the default.
     """
 
     strategy: str = "rays"
     outer_order: int | None = None
     directions: tuple | None = None
     radial_points: int | None = None
+    dilatation: str = "points"
 
     def resolved(self, degree: int) -> tuple:
         """``(outer_order, directions, radial_points)`` for P``degree``, defaults filled in."""
@@ -202,6 +212,9 @@ class Quadrature:
         if self.radial_points is not None and (int(self.radial_points) != self.radial_points
                                                or self.radial_points < 1):
             raise ValueError(f"radial_points must be an integer >= 1, got {self.radial_points!r}")
+        if self.dilatation not in DILATATION_RULES:
+            raise ValueError(f"unknown dilatation rule {self.dilatation!r}; allowed: "
+                             f"{', '.join(DILATATION_RULES)}")
 
 
 @dataclass(frozen=True)
@@ -957,7 +970,8 @@ def _assemble_rays(basis, model, quad, elements, nthreads, progress, chunk, grou
     with_dil = bool(np.any(cq != 0.0))
     su = setup(basis, model.horizon, quad, elements, 1, nthreads, progress, chunk, points=pts)
     B = ball_volume(model.horizon)
-    forms = _kernels.Forms(su.W, cq, muv, 15.0 / (2.0 * B), 3.0 / B, with_dil)
+    forms = _kernels.Forms(su.W, cq, muv, 15.0 / (2.0 * B), 3.0 / B, with_dil,
+                           quad.dilatation == "element")
     groups, own_sets = pass2_groups(su, group_size if with_dil else 1)
     return _finish(basis, su.rays(), forms, groups, with_dil, nthreads, progress, chunk, None,
                    own_sets, rows)
@@ -1037,6 +1051,7 @@ def _assemble_indicator(basis, model, quad, elements, nthreads, progress, chunk,
     empty = np.zeros((0, 3))
     rays = _kernels.Rays(md.A, md.nbr, edofs, deg, lamq, X, empty, np.zeros(0), np.zeros(0),
                          np.zeros(0), float(delta), 1)
-    forms = _kernels.Forms(Wq, cq, muv, 15.0 / (2.0 * B), 3.0 / B, with_dil)
+    forms = _kernels.Forms(Wq, cq, muv, 15.0 / (2.0 * B), 3.0 / B, with_dil,
+                           quad.dilatation == "element")
     return _finish(basis, rays, forms, _kernels.Groups(gptr, gel, lptr, lsets), with_dil, nthreads,
                    progress, chunk, (cptr, cand), None, rows)

@@ -23,8 +23,9 @@ from numba import njit
 #: what the ray kernels read about the mesh and the quadrature (built by nlfem.core.assembly)
 Rays = namedtuple("Rays", ["A", "nbr", "edofs", "deg", "lamq", "X", "dirs", "dw", "gx", "gw",
                            "delta", "maxseg"])
-#: the coefficients of the two forms at the outer points / element vertices
-Forms = namedtuple("Forms", ["Wq", "cq", "muv", "cshear", "cdil", "with_dil"])
+#: the coefficients of the two forms at the outer points / element vertices; ``dil_mean``:
+#: the dilatation energy with the element mean of θ (``Quadrature(dilatation="element")``)
+Forms = namedtuple("Forms", ["Wq", "cq", "muv", "cshear", "cdil", "with_dil", "dil_mean"])
 #: element groups and their reach sets (pass 1)
 Groups = namedtuple("Groups", ["gptr", "gel", "lptr", "lsets"])
 #: where a worker adds its blocks: the block pattern ``bptr, bind`` (3×3 blocks on scalar dofs)
@@ -476,6 +477,38 @@ def _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow, emask, bit):
 
 
 @njit(cache=True)
+def _element_means(els, nq, n, Wq, cq, wc, DT, tmp):
+    r"""Replace the θ rows of the outer points by one row per element: the element mean.
+
+    Rows ``k nq + q`` of ``DT`` (element ``els[k]``, point q) become row k,
+    ``θ_T = Σ_q W_q θ(x_q) / Σ_q W_q``, with the energy weight
+    ``wc[k] = Σ_q W_q (λ − μ)(x_q)`` (so ``Σ_T wc_T θ_T²`` replaces ``Σ_q W_q (λ−μ) θ_q²``:
+    one-point (reduced) integration of the dilatation energy; for λ < μ, where the term
+    is negative, ``θ_T² ≤ mean θ_q²`` keeps the form at least as coercive).
+    Returns the number of rows, ``len(els)``.
+    """
+    n3 = 3 * n
+    for k in range(els.shape[0]):
+        T = els[k]
+        W = 0.0
+        E = 0.0
+        for q in range(nq):
+            W += Wq[T, q]
+            E += Wq[T, q] * cq[T, q]
+        for t in range(n3):
+            tmp[t] = 0.0
+        for q in range(nq):
+            f = Wq[T, q] / W
+            r = k * nq + q
+            for t in range(n3):
+                tmp[t] += f * DT[r, t]
+        for t in range(n3):
+            DT[k, t] = tmp[t]
+        wc[k] = E
+    return els.shape[0]
+
+
+@njit(cache=True)
 def _scatter_dilatation(n, l0, m, wc, DT, lsets, tg, R, pp, dmask):
     """v1: full rows, mask-selected blocks."""
     miss = 0
@@ -557,6 +590,7 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
     dirs, dw, gx, gw, delta, maxseg = rays.dirs, rays.dw, rays.gx, rays.gw, rays.delta, rays.maxseg
     Wq, cq, muv, cshear, cdil, with_dil = (forms.Wq, forms.cq, forms.muv, forms.cshear,
                                            forms.cdil, forms.with_dil)
+    dil_mean = forms.dil_mean
     gptr, gel, lptr, lsets = groups.gptr, groups.gel, groups.lptr, groups.lsets
     nloc = edofs.shape[1]
     nq = lamq.shape[0]
@@ -727,6 +761,8 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
             miss += _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow, emask,
                                   np.int64(1) << np.int64(t - gptr[G]))
         if with_dil:
+            if dil_mean:
+                mcols = _element_means(gel[gptr[G]:gptr[G + 1]], nq, n, Wq, cq, wc, DT, R[0])
             miss += _scatter_dilatation(n, l0, mcols, wc, DT, lsets, tg, R, pp, dmask)
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
@@ -964,6 +1000,7 @@ def assemble_pairs(g0, g1, rays, forms, groups, cptr, cand, tg, YY, loc_of):
     edofs, deg, lamq, X, delta = rays.edofs, rays.deg, rays.lamq, rays.X, rays.delta
     Wq, cq, muv, cshear, cdil, with_dil = (forms.Wq, forms.cq, forms.muv, forms.cshear,
                                            forms.cdil, forms.with_dil)
+    dil_mean = forms.dil_mean
     gptr, gel, lptr, lsets = groups.gptr, groups.gel, groups.lptr, groups.lsets
     nloc = edofs.shape[1]
     nq = lamq.shape[0]
@@ -1061,7 +1098,10 @@ def assemble_pairs(g0, g1, rays, forms, groups, cptr, cand, tg, YY, loc_of):
                 if wc[q] != 0.0:
                     act = True
             if act:
-                miss += _scatter_dilatation(n, l0, nq, wc, DT, lsets, tg, R, pp, ones)
+                m = nq
+                if dil_mean:
+                    m = _element_means(gel[gptr[G]:gptr[G] + 1], nq, n, Wq, cq, wc, DT, R[0])
+                miss += _scatter_dilatation(n, l0, m, wc, DT, lsets, tg, R, pp, ones)
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
     return 0, 0, miss

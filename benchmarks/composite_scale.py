@@ -1,0 +1,231 @@
+"""The composite at scale: stiff spheres in a box, nonlocal only in shells around them.
+
+Issue 19 item 3.  A unit cube with ``count`` stiff spheres (E = 10, ν = NU inside;
+E = 1, ν = NU in the matrix), meshed by ``nlfem.app.meshes.inclusions`` (Gmsh, conforming,
+graded: size ``h_f`` within ``fine`` of every sphere, ``2 h_f`` elsewhere).  The LPS model
+with the corrected interface variant (``nlfem.Interface(Γ, "corrected")``, Γ all sphere
+surfaces) is used in the shells ``dist(x, Γ) < 2δ`` (``nlfem.coupling.near``), local P1 FE
+elsewhere (the splice coupling); δ = 2 h_f.  The face x = 0 is clamped (u = 0 on its
+dofs, local rows), the face x = 1 carries the traction t = (0.1, 0, 0)
+(``nlfem.solve.traction_load``), the other faces are free.  Solved with AMG-preconditioned
+GMRES (the spliced matrix is not symmetric).
+
+Phases timed (wall clock) with the peak resident memory after each (``ru_maxrss``):
+mesh, local assembly (scikit-fem, reused by the splice), nonlocal assembly (the shells'
+rows and the interface forms), solve, output (VTU through meshio).  On the smaller sizes
+the fully nonlocal model (corrected variant everywhere) is solved as well, and the
+table gives the coupled–fully nonlocal difference in the shells and the difference of
+each to local FE (relative L² norms, mass matrix of the elements concerned).
+
+Usage::
+
+    python benchmarks/composite_scale.py one 0.05 [--full]     # one size in this process (JSON)
+    python benchmarks/composite_scale.py table [--sizes 0.08 0.06 0.05] [--big 0.02] [--write]
+
+``table`` runs every size in a fresh process (``--full`` on the sizes listed in
+``--sizes``, the coupled model only for ``--big``), writes ``composite_scale.json`` next to
+this script and, with ``--write``, the generated block of docs/coupling.md.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+DOC = HERE.parent / "docs" / "coupling.md"
+JSON = HERE / "composite_scale.json"
+BEGIN, END = "<!-- composite_scale:begin -->", "<!-- composite_scale:end -->"
+
+COUNT, RADIUS, SEED = 27, 0.09, 3
+E_IN, E_OUT, NU = 10.0, 1.0, 0.3
+TRACTION = (0.1, 0.0, 0.0)
+
+
+def _peak_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _lame(E, nu):
+    return E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
+
+
+def one(hf: float, full: bool = False, threads: int | None = None) -> dict:
+    """Build, assemble and solve the scene at fine size ``hf``; returns the phase table."""
+    import skfem
+    import nlfem
+    from nlfem.app import meshes
+    from nlfem.coupling import near, plan, splice_matrix
+    from nlfem.interface import FacetInterface
+    from nlfem.solve import local_stiffness, solve, traction_load
+
+    out = {"h_fine": hf, "phases": {}}
+    delta = 2.0 * hf
+    t0 = time.perf_counter()
+    mesh = meshes.inclusions(h=2 * hf, h_interface=hf, fine_width=3 * delta + 2 * hf,
+                             shape="sphere", count=COUNT, radius=RADIUS, seed=SEED,
+                             threads=threads or 2)
+    out["phases"]["mesh"] = (time.perf_counter() - t0, _peak_mib())
+    names = list(mesh.subdomains)
+    incl = [n for n in names if n != "matrix"]
+    basis = skfem.Basis(mesh, skfem.ElementVector(skfem.ElementTetP1()))
+    ne = mesh.t.shape[1]
+    inside = np.zeros(ne, dtype=bool)
+    for n in incl:
+        inside[mesh.subdomains[n]] = True
+    li, mi = _lame(E_IN, NU)
+    lo, mo = _lame(E_OUT, NU)
+    lam = np.where(inside, li, lo)
+    mu = np.where(inside, mi, mo)
+    model = nlfem.LPS(horizon=delta, lam=lam, mu=mu)
+    out.update(dofs=int(basis.N), elements=int(ne), vertices=int(mesh.p.shape[1]),
+               inclusions=len(incl), delta=delta)
+
+    t0 = time.perf_counter()
+    K_loc = local_stiffness(basis, lam, mu)
+    out["phases"]["local assembly"] = (time.perf_counter() - t0, _peak_mib())
+
+    gamma = FacetInterface(mesh, "matrix", incl)
+    iface = nlfem.Interface(gamma, "corrected")
+    region = near(gamma, 2 * delta)
+    t0 = time.perf_counter()
+    pl = plan(basis, model, region)
+    K = splice_matrix(basis, model, region, interface=iface,
+                      options=nlfem.Options(threads=threads), local=K_loc)
+    out["phases"]["nonlocal assembly"] = (time.perf_counter() - t0, _peak_mib())
+    out.update(nonlocal_rows=int(3 * pl.nonlocal_rows.size), share=pl.share,
+               outer_share=pl.outer_share, nnz=int(K.nnz))
+
+    f = traction_load(basis, "xmax", TRACTION)
+    D = basis.get_dofs(mesh.boundaries["xmin"]).all()
+    t0 = time.perf_counter()
+    u, info = solve(K, f, D, method="gmres", basis=basis, tol=1e-8, maxiter=3000)
+    out["phases"]["solve"] = (time.perf_counter() - t0, _peak_mib())
+    out["solver"] = {k: info.get(k) for k in ("method", "preconditioner", "iterations",
+                                              "residual", "amg_levels")}
+
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        m = meshes.to_meshio(mesh, point_data={"u": u.reshape(-1, 3)},
+                             cell_data={"inclusion": [inside.astype(np.int32)]})
+        m.write(os.path.join(tmp, "composite.vtu"))
+    out["phases"]["output"] = (time.perf_counter() - t0, _peak_mib())
+
+    u_loc, _ = solve(K_loc, f, D, method="cg", basis=basis, tol=1e-10)
+    shell = pl.region_elements
+    out["diff_coupled_local"] = _rel(basis, u - u_loc, u_loc, None)
+    out["diff_coupled_local_shells"] = _rel(basis, u - u_loc, u_loc, shell)
+    if full:
+        t0 = time.perf_counter()
+        Kf = nlfem.assemble(basis, model, interface=iface, options=nlfem.Options(threads=threads))
+        out["full_assembly"] = time.perf_counter() - t0
+        uf, _ = solve(Kf, f, D, method="gmres", basis=basis, tol=1e-10, maxiter=3000)
+        out["diff_coupled_full_shells"] = _rel(basis, u - uf, uf, shell)
+        out["diff_coupled_full"] = _rel(basis, u - uf, uf, None)
+        out["diff_full_local"] = _rel(basis, uf - u_loc, u_loc, None)
+        out["diff_full_local_shells"] = _rel(basis, uf - u_loc, u_loc, shell)
+    out["peak_mib"] = _peak_mib()
+    return out
+
+
+def _rel(basis, e, ref, elements) -> float:
+    """``‖e‖ / ‖ref‖`` in L² over ``elements`` (a mask; None: the whole body)."""
+    import skfem
+    from skfem.helpers import dot
+
+    @skfem.BilinearForm
+    def mass(u, v, _):
+        return dot(u, v)
+
+    b = basis if elements is None else skfem.Basis(basis.mesh, basis.elem,
+                                                  elements=np.flatnonzero(elements))
+    M = mass.assemble(b)
+    return float(np.sqrt(e @ (M @ e)) / np.sqrt(ref @ (M @ ref)))
+
+
+def _fmt_t(t):
+    return f"{t:.1f}" if t < 100 else f"{t:.0f}"
+
+
+def table(rows: list) -> str:
+    head = ("| fine h | dofs | elements | nonlocal rows | mesh [s] | local asm [s] | "
+            "nonlocal asm [s] | solve [s] (GMRES its) | output [s] | total [s] | peak memory "
+            "[GiB] | coupled − fully nonlocal, shells | coupled − local | fully nonlocal − local "
+            "|\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
+    lines = []
+    for r in rows:
+        ph = r["phases"]
+        tot = sum(v[0] for v in ph.values())
+        cf = f"{r['diff_coupled_full_shells']:.2e}" if "diff_coupled_full_shells" in r else "–"
+        fl = f"{r['diff_full_local']:.3f}" if "diff_full_local" in r else "–"
+        lines.append(
+            f"| {r['h_fine']:g} | {r['dofs']:,} | {r['elements']:,} | {r['nonlocal_rows']:,} "
+            f"({r['nonlocal_rows'] / r['dofs']:.0%}) | {_fmt_t(ph['mesh'][0])} | "
+            f"{_fmt_t(ph['local assembly'][0])} | {_fmt_t(ph['nonlocal assembly'][0])} | "
+            f"{_fmt_t(ph['solve'][0])} ({r['solver']['iterations']}) | {_fmt_t(ph['output'][0])} | "
+            f"{_fmt_t(tot)} | {r['peak_mib'] / 1024:.1f} | {cf} | "
+            f"{r['diff_coupled_local']:.3f} | {fl} |")
+    return head + "\n".join(lines) + "\n"
+
+
+def block(data: dict) -> str:
+    rows = data["rows"]
+    return (f"{BEGIN}\n*Generated by `python benchmarks/composite_scale.py table --write` on "
+            f"{data['machine']}, {data['date']} (load average {data['load']:.1f} at the start; "
+            "each size in a fresh process).*\n\n"
+            f"Unit cube, {COUNT} spheres of radius {RADIUS} (E = {E_IN:g} inside, {E_OUT:g} "
+            f"outside, ν = {NU}), Gmsh `inclusions` generator graded from the fine size h near "
+            "the spheres to 2h elsewhere, δ = 2h; nonlocal (LPS, corrected interface variant) in "
+            "the shells dist(x, Γ) < 2δ, local P1 elsewhere; clamped at x = 0, traction "
+            f"{TRACTION} at x = 1; AMG-preconditioned GMRES to 1e-8. Differences: relative L² "
+            "(whole body unless marked shells). Peak memory: the process's peak resident set.\n\n"
+            + table(rows) + f"{END}\n")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    a = sub.add_parser("one")
+    a.add_argument("h", type=float)
+    a.add_argument("--full", action="store_true")
+    a.add_argument("--threads", type=int, default=None)
+    b = sub.add_parser("table")
+    b.add_argument("--sizes", type=float, nargs="*", default=[0.08, 0.06, 0.05])
+    b.add_argument("--big", type=float, nargs="*", default=[])
+    b.add_argument("--write", action="store_true")
+    args = ap.parse_args(argv)
+    if args.cmd == "one":
+        print(json.dumps(one(args.h, args.full, args.threads)))
+        return
+    rows = []
+    load = os.getloadavg()[0]
+    for h, full in [(h, True) for h in args.sizes] + [(h, False) for h in args.big]:
+        cmd = [sys.executable, __file__, "one", str(h)] + (["--full"] if full else [])
+        res = subprocess.run(cmd, capture_output=True, text=True, check=True)
+        rows.append(json.loads(res.stdout.strip().splitlines()[-1]))
+        print(table(rows[-1:]), flush=True)
+    data = {"machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python "
+                       f"{platform.python_version()}",
+            "date": time.strftime("%Y-%m-%d %H:%M"), "load": load, "rows": rows}
+    JSON.write_text(json.dumps(data, indent=1))
+    if args.write:
+        text = DOC.read_text()
+        if BEGIN in text:
+            pre, rest = text.split(BEGIN, 1)
+            text = pre + block(data) + rest.split(END, 1)[1].lstrip("\n")
+        else:
+            text = text.rstrip("\n") + "\n\n## The composite at scale\n\n" + block(data)
+        DOC.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
