@@ -297,3 +297,102 @@ def test_tutorial_step7(tmp_path):
     assert 0 < out["rel_to_full"] < 1
     assert 0 < out["rel_full_local"] < 0.2
     assert (tmp_path / "bar.png").stat().st_size > 10000
+
+
+# ------------------------------------------------------------------ constraint layer sides
+def _ragged_box(n, jitter=0.3, seed=3):
+    """Unit cube, ``n`` cells a side, every vertex coordinate jittered by up to
+    ``jitter * h`` unless it lies on 0 or 1: faces stay planar and edges straight, but the
+    face triangulations are irregular, so a layer ends raggedly on the side faces."""
+    import skfem
+
+    g = np.linspace(0.0, 1.0, n + 1)
+    m = skfem.MeshTet.init_tensor(g, g, g)
+    p = m.p.copy()
+    move = (np.abs(p) > 1e-12) & (np.abs(p - 1) > 1e-12)
+    p[move] += jitter / n * np.random.default_rng(seed).uniform(-1, 1, size=move.sum())
+    return skfem.MeshTet(p, m.t)
+
+
+def _free_rows_reaching(basis, model, rows, D, dist):
+    """Brute force: free rows ``g`` with an outer point of ``supp φ_g`` (the splice's
+    rule) closer than δ to a plane, ``dist(X)`` the distance of the points ``X (..., 3)``."""
+    from nlfem.core.assembly import Quadrature, element_degree, outer_points, scalar_dofs
+
+    fixed = np.zeros(basis.N, bool)
+    fixed[D] = True
+    free = rows[~fixed[3 * rows[:, None] + np.arange(3)].all(axis=1)]
+    X = outer_points(basis.mesh, Quadrature().resolved(element_degree(basis))[0])[0]
+    close = (dist(X) < model.horizon).any(axis=1)                   # per element
+    edofs = scalar_dofs(basis)
+    reach = np.zeros(basis.N // 3, bool)
+    reach[np.unique(edofs[close])] = True
+    return free[reach[free]]
+
+
+def test_layer_sides_are_free_surfaces():
+    """A volume-constraint layer on xmin (width >= δ) and a region that runs along every
+    side face into the layer: the free rows just beyond the layer's ragged end lie in
+    front of side-face facets the layer constrains, and their balls leave the body through
+    those free faces -- allowed (this raised before).  The solution is exact: a rigid
+    motion prescribed on the layer, no load, free surfaces elsewhere, is the solution
+    (every row annihilates it, the truncated ones included, on any mesh; affine fields are
+    reproduced by the LPS rows of structured meshes only, test_affine_patch_test)."""
+    from nlfem.loads import layer_dofs_on
+
+    mesh = _ragged_box(8)
+    basis = vector_basis(mesh)
+    model = nlfem.LPS(0.15, 1.5, 1.0)
+    D = layer_dofs_on(basis, "xmin", 0.2)
+    slab = lambda x: x[0] < 0.45  # noqa: E731
+    rows = C.plan(basis, model, slab).nonlocal_rows
+    side = _free_rows_reaching(basis, model, rows, D,
+                               lambda X: np.minimum(X[..., 1:], 1 - X[..., 1:]).min(axis=-1))
+    assert side.size > 20                          # the side-face horizons are exercised
+    assert _free_rows_reaching(basis, model, rows, D, lambda X: X[..., 0]).size == 0
+    Kc = nlfem.assemble(basis, model, region=C.Region(slab, constrained=D))
+    W = np.array([[0.0, -0.3, 0.2], [0.3, 0.0, -0.1], [-0.2, 0.1, 0.0]])
+    r = interpolate(basis, lambda x: np.einsum("ij,j...->i...", W, x)
+                    + np.array([0.1, -0.2, 0.3]).reshape((3,) + (1,) * (x.ndim - 1)))
+    u, _ = solve(Kc, np.zeros(basis.N), D, r, symmetric=False)
+    assert np.abs(u - r).max() <= 1e-10 * np.abs(r).max()
+
+
+def test_layer_thinner_than_delta_still_raises_with_the_exact_count():
+    """The same layer at width 0.07 < δ = 0.15: the free rows whose horizons reach through
+    xmin (the face the layer was laid on) are refused -- exactly those (brute force: an
+    outer point of the row's support closer than δ to x = 0), none for the side faces."""
+    from nlfem.loads import layer_dofs_on
+
+    mesh = _ragged_box(8)
+    basis = vector_basis(mesh)
+    model = nlfem.LPS(0.15, 1.5, 1.0)
+    D = layer_dofs_on(basis, "xmin", 0.07)
+    slab = lambda x: x[0] < 0.45  # noqa: E731
+    rows = C.plan(basis, model, slab).nonlocal_rows
+    n = _free_rows_reaching(basis, model, rows, D, lambda X: X[..., 0]).size
+    assert n > 10
+    with pytest.raises(ValueError, match=rf"^region: {n} free nonlocal rows have horizons "
+                                         r"\(delta=0.15\) that reach past the prescribed"):
+        nlfem.assemble(basis, model, region=C.Region(slab, constrained=D))
+
+
+def test_inclusions_fibres_through_the_side_faces_layer_on_xmin():
+    """The reported case: fibres along z through zmin/zmax (Gmsh), the region near a fibre
+    next to a layer of width 2δ on xmin: assembles, and a rigid motion on the layer is
+    the solution."""
+    pytest.importorskip("gmsh")
+    from nlfem.app.meshes import inclusions
+    from nlfem.loads import layer_dofs_on
+    import skfem
+
+    mesh = inclusions(h=0.2, shape="cylinder", centers=[[0.42, 0.5, 0.5]], radius=0.12,
+                      axis="z", h_interface=0.1, fine_width=0.2, wall_gap=0.05)
+    basis = skfem.Basis(mesh, skfem.ElementVector(skfem.ElementTetP1()))
+    model = nlfem.LPS(0.1, 1.5, 1.0)
+    D = layer_dofs_on(basis, "xmin", 0.2)
+    near = lambda x: np.hypot(x[0] - 0.42, x[1] - 0.5) < 0.32  # noqa: E731
+    Kc = nlfem.assemble(basis, model, region=C.Region(near, constrained=D))
+    r = rigid_modes(basis) @ np.array([0.1, -0.2, 0.3, 0.2, -0.1, 0.3])
+    u, _ = solve(Kc, np.zeros(basis.N), D, r, symmetric=False)
+    assert np.abs(u - r).max() <= 1e-10 * np.abs(r).max()

@@ -116,17 +116,65 @@ def row_mask(basis, rows: np.ndarray) -> np.ndarray:
     return m
 
 
+def _constraint_sides(mesh, facets: np.ndarray, full: np.ndarray) -> np.ndarray:
+    """Mask of the boundary ``facets`` with ``full`` set that are sides of a constraint.
+
+    A fully constrained boundary facet ``F`` is a side when a boundary facet ``G`` that
+    is not fully constrained (``~full``) lies on the same smooth piece of the surface
+    (outward unit normals ``n_F · n_G ≥ cos 30°``) with ``|c_F − c_G| ≤ 2ρ_e + 2ρ_f``
+    (centroids ``c``; ``ρ_e``, ``ρ_f`` the largest centroid-to-vertex distances of the
+    elements and of ``facets``): the constraint ends along the surface within one
+    element of ``F`` (see :func:`check_constraints`).
+    """
+    from scipy.spatial import cKDTree
+
+    side = np.zeros(facets.size, dtype=bool)
+    if full.all() or not full.any():
+        return side
+    tri = mesh.p[:, mesh.facets[:, facets]]                         # (3, 3 verts, nf)
+    a = tri[:, 0].T
+    n = np.cross(tri[:, 1].T - a, tri[:, 2].T - a)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    el = mesh.f2t[0, facets]                                        # the element behind
+    inward = mesh.p[:, mesh.t[:, el]].mean(axis=1).T - a            # towards its centroid
+    n[(n * inward).sum(axis=1) > 0] *= -1                           # outward
+    cent = tri.mean(axis=1).T
+    rho_f = float(np.sqrt(((tri - tri.mean(axis=1, keepdims=True)) ** 2).sum(axis=0)).max())
+    reach = 2 * float(element_radius(mesh).max()) + 2 * rho_f
+    F, G = np.flatnonzero(full), np.flatnonzero(~full)
+    near = cKDTree(cent[F]).query_ball_tree(cKDTree(cent[G]), reach)
+    cos30 = np.sqrt(3) / 2
+    for i, cand in zip(F, near):
+        if cand and (n[G[cand]] @ n[i] >= cos30).any():
+            side[i] = True
+    return side
+
+
 def check_constraints(basis, model, rows: np.ndarray, constrained, X=None) -> None:
     """Raise when a free nonlocal row needs ``u`` beyond a prescribed boundary.
 
-    The prescribed boundary is the set of boundary facets all of whose vertex dofs
-    are in ``constrained``.  A nonlocal row that is free (a component not prescribed)
-    evaluates ``u`` on the balls ``B_δ(x)`` of the outer points ``x`` of its support;
-    if such a ball reaches through a prescribed facet (``x`` lies in front of the
-    facet, closer than δ to its plane), the data there are only a surface condition
-    and ``u`` beyond it is undefined: a nonlocal row needs a *volume* constraint of
-    width δ.  Balls that leave the mesh beside a prescribed facet (through a free
-    surface) are the free-surface truncation of the nonlocal model and allowed.
+    A nonlocal row that is free (a component not prescribed) evaluates ``u`` on the
+    balls ``B_δ(x)`` of the outer points ``x`` of its support; if such a ball reaches
+    through a prescribed facet (``x`` lies in front of the facet, closer than δ to its
+    plane), the data there are only a surface condition and ``u`` beyond it is
+    undefined: a nonlocal row needs a *volume* constraint of width δ.  Balls that
+    leave the mesh through a free surface are the free-surface truncation of the
+    nonlocal model and allowed.
+
+    The prescribed boundary is the set of boundary facets ``F`` all of whose vertex
+    dofs are in ``constrained``, less the *sides* of the constraint: ``F`` is a side
+    when a boundary facet ``G`` with a free vertex dof lies on the same smooth piece of
+    the surface (outward normals ``n_F · n_G ≥ cos 30°``) within one element size of
+    it (centroid distance ``|c_F − c_G| ≤ 2ρ_e + 2ρ_f``, ``ρ_e``, ``ρ_f`` the largest
+    centroid-to-vertex distances of the elements and of the boundary facets).  That is
+    where a constraint ends along the surface: a volume-constraint layer on ``xmin``
+    (:func:`nlfem.loads.layer_dofs_on`) constrains every facet of the side faces
+    ``ymin``, ``zmin``, ... up to one element past its width ``w``, and the free rows
+    just beyond the layer lie in front of those facets; their balls leave the body
+    through the side face, a free surface.  The face the layer was laid on stays
+    prescribed (the free surface it meets has other normals), so a layer thinner
+    than δ there is refused; elsewhere in the side faces a free ball cannot reach
+    (its outer points lie at least ``w`` from ``xmin``).
     ``X``: outer points ``(nelems, nq, 3)`` (default: the degree-2 rule).
     """
     from scipy.spatial import cKDTree
@@ -138,12 +186,17 @@ def check_constraints(basis, model, rows: np.ndarray, constrained, X=None) -> No
                          f"{D.min()}..{D.max()}")
     fixed = np.zeros(basis.N, dtype=bool)
     fixed[D] = True
+    free_rows = rows[~fixed[3 * rows[:, None] + np.arange(3)].all(axis=1)]
+    if free_rows.size == 0:
+        return
     bf = mesh.boundary_facets()
     fv = mesh.facets[:, bf]                                         # (3, nbf)
     nd = basis.nodal_dofs                                           # (3, nverts)
-    dir_f = bf[fixed[nd[:, fv]].all(axis=(0, 1))]
-    free_rows = rows[~fixed[3 * rows[:, None] + np.arange(3)].all(axis=1)]
-    if dir_f.size == 0 or free_rows.size == 0:
+    full = fixed[nd[:, fv]].all(axis=(0, 1))                        # every vertex dof fixed
+    if not full.any():
+        return
+    dir_f = bf[full & ~_constraint_sides(mesh, bf, full)]
+    if dir_f.size == 0:
         return
     edofs = scalar_dofs(basis)
     is_free_row = np.zeros(basis.N // 3, dtype=bool)
