@@ -8,6 +8,7 @@ a plot (PNG, :func:`plot_study`).
 from __future__ import annotations
 
 import csv
+import inspect
 import math
 import sys
 from dataclasses import dataclass, field, replace
@@ -16,11 +17,12 @@ from typing import Sequence
 
 import numpy as np
 
+from . import meshes
 from .accuracy import BAND_WIDTH, band_elements, band_error
 from .io import atomic_path, check_outputs
 from .problem import build_mesh, interface_of, make_basis
 from .run import RunResult, run
-from .scene import Scene, SceneError, available_variants
+from .scene import GENERATORS, Scene, SceneError, available_variants
 
 __all__ = ["study", "StudyResult", "study_markdown", "write_study", "plot_study", "rates",
            "scene_for_delta", "study_columns", "check_variants", "COLUMNS"]
@@ -31,7 +33,15 @@ def scene_for_delta(scene: Scene, delta: float, refine: bool) -> Scene:
 
     With ``refine`` (``horizon.delta_over_h = r`` on a built-in mesh) the mesh
     is refined so that ``h = δ / r`` (δ and h shrink together); otherwise the
-    mesh is kept and only δ changes.
+    mesh is kept and only δ changes.  A generator with a cell count ``n``
+    (``box``, ``box_interface``) gets ``n = round(min(size) / h)``; one with an
+    element size ``h`` (``sphere_inclusion``, ``inclusions``) gets ``h``, and the
+    graded ``inclusions`` mesh keeps its grading: ``h_interface`` is scaled by the
+    same factor ``h / h_scene`` (``fine_width``, when given, stays absolute: the
+    fine shell keeps its width; unset, it follows ``4 h_interface``).  The run
+    measures δ as ``r`` times the mesh size of the mesh it gets
+    (:func:`nlfem.app.meshes.mesh_size`), so on a graded mesh a row's δ is below
+    the δ asked for.
     """
     if not (isinstance(delta, (int, float)) and math.isfinite(delta) and delta > 0):
         raise SceneError(f"--delta: every horizon must be > 0, got {delta!r}")
@@ -39,14 +49,24 @@ def scene_for_delta(scene: Scene, delta: float, refine: bool) -> Scene:
         r = scene.horizon.delta_over_h
         h = delta / r
         spec = scene.mesh
-        if spec.generator == "sphere_inclusion":
-            spec = spec.with_params(h=h)
+        kw = spec.kwargs
+        if "h" in GENERATORS.get(spec.generator, {}):
+            new = {"h": h}
+            if kw.get("h_interface") is not None:
+                h0 = float(kw.get("h", _default_h(spec.generator)))
+                new["h_interface"] = float(kw["h_interface"]) * h / h0
+            spec = spec.with_params(**new)
         else:
-            size = np.asarray(spec.kwargs.get("size", 1.0 if spec.generator == "box"
-                                              else (2.0, 1.0, 1.0)), dtype=float)
+            size = np.asarray(kw.get("size", 1.0 if spec.generator == "box"
+                                     else (2.0, 1.0, 1.0)), dtype=float)
             spec = spec.with_params(n=max(1, int(round(float(np.min(size)) / h))))
         return replace(scene, mesh=spec)
     return replace(scene, horizon=replace(scene.horizon, delta=float(delta), delta_over_h=None))
+
+
+def _default_h(generator: str) -> float:
+    """The generator's default element size ``h`` (its signature's default)."""
+    return float(inspect.signature(getattr(meshes, generator)).parameters["h"].default)
 
 
 def rates(x: Sequence[float], e: Sequence[float], floor: float = 0.0) -> list[float | None]:
@@ -182,7 +202,8 @@ def study(scene: Scene, deltas: Sequence[float], out_dir=None, progress: bool = 
         solution otherwise.  When the scene has an interface (``variants`` given
         or ``model.variant`` not "plain"), ``err_band`` is :func:`band_error` on
         the elements with ``|d(centroid)| < 2δ`` (d the signed distance to Γ,
-        the facets between the mesh's two subdomains).
+        the facets between the mesh's two subdomains, or all inclusion surfaces of a
+        matrix with inclusions, :func:`nlfem.app.meshes.interface_sides`).
 
     Raises
     ------
@@ -220,8 +241,11 @@ def study(scene: Scene, deltas: Sequence[float], out_dir=None, progress: bool = 
             gamma = None
             if interface_variant is not None:   # the one-line error before any solve
                 gamma = interface_of(interface_variant, mesh)
-            elif band and len(mesh.subdomains or {}) == 2:
-                gamma = interface_of("plain", mesh)
+            elif band and len(mesh.subdomains or {}) >= 2:
+                try:                             # two subdomains, or a matrix with inclusions
+                    gamma = interface_of("plain", mesh)
+                except SceneError:               # no one Γ (e.g. three layers): no band error
+                    gamma = None
             eb = elems = None
             for v in names:
                 bar.set_postfix_str(f"delta={d:g}" + (f", {v}" if variants is not None else ""))
@@ -293,7 +317,8 @@ def study_markdown(result: StudyResult) -> str:
         header += (" err_band = ||u_nonlocal - u_ref||_L2(B) / ||u_ref||_L2(B), relative to the "
                    f"same norm of u_ref = {ref}, on the band B of the elements whose centroid "
                    f"has |d| < {BAND_WIDTH:g} delta (d the signed distance to the interface "
-                   "between the two subdomains); rate_band is its observed order.")
+                   "between the two subdomains, or to every inclusion surface of a matrix "
+                   "with inclusions); rate_band is its observed order.")
     lines = [f"# Convergence study: {title}", "", header, "",
              "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in result.rows:
