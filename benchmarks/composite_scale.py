@@ -2,13 +2,15 @@
 
 Issue 19 item 3.  A unit cube with ``count`` stiff spheres (E = 10, ν = NU inside;
 E = 1, ν = NU in the matrix), meshed by ``nlfem.app.meshes.inclusions`` (Gmsh, conforming,
-graded: size ``h_f`` within ``fine`` of every sphere, ``2 h_f`` elsewhere).  The LPS model
+graded: size ``h_f`` within ``3δ + 2h_f`` of every sphere, ``FAR h_f`` elsewhere; the spheres
+keep ``WALL_GAP`` from the faces).  The LPS model
 with the corrected interface variant (``nlfem.Interface(Γ, "corrected")``, Γ all sphere
-surfaces) is used in the shells ``dist(x, Γ) < 2δ`` (``nlfem.coupling.near``), local P1 FE
+surfaces) is used in the shells ``dist(x, Γ) < δ + h_f`` (``nlfem.coupling.near``; width 2δ + 2h_f), local P1 FE
 elsewhere (the splice coupling); δ = 2 h_f.  The face x = 0 is clamped (u = 0 on its
 dofs, local rows), the face x = 1 carries the traction t = (0.1, 0, 0)
 (``nlfem.solve.traction_load``), the other faces are free.  Solved with AMG-preconditioned
-GMRES (the spliced matrix is not symmetric).
+GMRES (the spliced matrix is not symmetric), the preconditioner one V-cycle of smoothed
+aggregation on the local elasticity matrix (``preconditioner="local"``).
 
 Phases timed (wall clock) with the peak resident memory after each (``ru_maxrss``):
 mesh, local assembly (scikit-fem, reused by the splice), nonlocal assembly (the shells'
@@ -46,9 +48,14 @@ DOC = HERE.parent / "docs" / "coupling.md"
 JSON = HERE / "composite_scale.json"
 BEGIN, END = "<!-- composite_scale:begin -->", "<!-- composite_scale:end -->"
 
-COUNT, RADIUS, SEED = 27, 0.09, 3
+COUNT, RADIUS, SEED, WALL_GAP, FAR = 20, 0.08, 3, 0.1, 3.0
 E_IN, E_OUT, NU = 10.0, 1.0, 0.3
 TRACTION = (0.1, 0.0, 0.0)
+
+
+def _say(out, name):
+    t, m = out["phases"][name]
+    print(f"  {name}: {t:.1f} s, peak {m:.0f} MiB", file=sys.stderr, flush=True)
 
 
 def _peak_mib() -> float:
@@ -71,13 +78,17 @@ def one(hf: float, full: bool = False, threads: int | None = None) -> dict:
     out = {"h_fine": hf, "phases": {}}
     delta = 2.0 * hf
     t0 = time.perf_counter()
-    mesh = meshes.inclusions(h=2 * hf, h_interface=hf, fine_width=3 * delta + 2 * hf,
+    mesh = meshes.inclusions(h=FAR * hf, h_interface=hf, fine_width=3 * delta + 2 * hf,
                              shape="sphere", count=COUNT, radius=RADIUS, seed=SEED,
-                             threads=threads or 2)
+                             wall_gap=WALL_GAP, threads=1)
     out["phases"]["mesh"] = (time.perf_counter() - t0, _peak_mib())
+    _say(out, "mesh")
     names = list(mesh.subdomains)
     incl = [n for n in names if n != "matrix"]
-    basis = skfem.Basis(mesh, skfem.ElementVector(skfem.ElementTetP1()))
+    # P1 with element-wise constant λ, μ: one quadrature point per element integrates the
+    # local stiffness exactly, and scikit-fem's basis stores its values per point (at 10⁶
+    # dofs the default 4 points take 9 GiB)
+    basis = skfem.Basis(mesh, skfem.ElementVector(skfem.ElementTetP1()), intorder=1)
     ne = mesh.t.shape[1]
     inside = np.zeros(ne, dtype=bool)
     for n in incl:
@@ -93,32 +104,37 @@ def one(hf: float, full: bool = False, threads: int | None = None) -> dict:
     t0 = time.perf_counter()
     K_loc = local_stiffness(basis, lam, mu)
     out["phases"]["local assembly"] = (time.perf_counter() - t0, _peak_mib())
+    _say(out, "local assembly")
 
     gamma = FacetInterface(mesh, "matrix", incl)
     iface = nlfem.Interface(gamma, "corrected")
-    region = near(gamma, 2 * delta)
+    region = near(gamma, delta + hf)          # shells of width 2δ + 2h around every sphere
     t0 = time.perf_counter()
     pl = plan(basis, model, region)
     K = splice_matrix(basis, model, region, interface=iface,
                       options=nlfem.Options(threads=threads), local=K_loc)
     out["phases"]["nonlocal assembly"] = (time.perf_counter() - t0, _peak_mib())
+    _say(out, "nonlocal assembly")
     out.update(nonlocal_rows=int(3 * pl.nonlocal_rows.size), share=pl.share,
                outer_share=pl.outer_share, nnz=int(K.nnz))
 
     f = traction_load(basis, "xmax", TRACTION)
     D = basis.get_dofs(mesh.boundaries["xmin"]).all()
     t0 = time.perf_counter()
-    u, info = solve(K, f, D, method="gmres", basis=basis, tol=1e-8, maxiter=3000)
+    u, info = solve(K, f, D, method="gmres", basis=basis, tol=1e-8, maxiter=3000, model=model,
+                    preconditioner="local")
     out["phases"]["solve"] = (time.perf_counter() - t0, _peak_mib())
+    _say(out, "solve")
     out["solver"] = {k: info.get(k) for k in ("method", "preconditioner", "iterations",
                                               "residual", "amg_levels")}
 
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         m = meshes.to_meshio(mesh, point_data={"u": u.reshape(-1, 3)},
-                             cell_data={"inclusion": [inside.astype(np.int32)]})
+                             cell_data={"inclusion": inside.astype(np.int32)})
         m.write(os.path.join(tmp, "composite.vtu"))
     out["phases"]["output"] = (time.perf_counter() - t0, _peak_mib())
+    _say(out, "output")
 
     u_loc, _ = solve(K_loc, f, D, method="cg", basis=basis, tol=1e-10)
     shell = pl.region_elements
@@ -128,7 +144,8 @@ def one(hf: float, full: bool = False, threads: int | None = None) -> dict:
         t0 = time.perf_counter()
         Kf = nlfem.assemble(basis, model, interface=iface, options=nlfem.Options(threads=threads))
         out["full_assembly"] = time.perf_counter() - t0
-        uf, _ = solve(Kf, f, D, method="gmres", basis=basis, tol=1e-10, maxiter=3000)
+        uf, _ = solve(Kf, f, D, method="gmres", basis=basis, tol=1e-10, maxiter=3000, model=model,
+                      preconditioner="local")
         out["diff_coupled_full_shells"] = _rel(basis, u - uf, uf, shell)
         out["diff_coupled_full"] = _rel(basis, u - uf, uf, None)
         out["diff_full_local"] = _rel(basis, uf - u_loc, u_loc, None)
@@ -138,18 +155,17 @@ def one(hf: float, full: bool = False, threads: int | None = None) -> dict:
 
 
 def _rel(basis, e, ref, elements) -> float:
-    """``‖e‖ / ‖ref‖`` in L² over ``elements`` (a mask; None: the whole body)."""
+    """``‖e‖ / ‖ref‖`` in L² over ``elements`` (a mask; None: the whole body): the scalar
+    P1 mass matrix applied to each component (P1 vertex dofs, interleaved ``3 v + c``)."""
     import skfem
-    from skfem.helpers import dot
+    from skfem.models.poisson import mass
 
-    @skfem.BilinearForm
-    def mass(u, v, _):
-        return dot(u, v)
-
-    b = basis if elements is None else skfem.Basis(basis.mesh, basis.elem,
-                                                  elements=np.flatnonzero(elements))
-    M = mass.assemble(b)
-    return float(np.sqrt(e @ (M @ e)) / np.sqrt(ref @ (M @ ref)))
+    kw = {} if elements is None else {"elements": np.flatnonzero(elements)}
+    M = mass.assemble(skfem.Basis(basis.mesh, skfem.ElementTetP1(), intorder=2, **kw))
+    E, R = e.reshape(-1, 3), ref.reshape(-1, 3)
+    num = sum(E[:, c] @ (M @ E[:, c]) for c in range(3))
+    den = sum(R[:, c] @ (M @ R[:, c]) for c in range(3))
+    return float(np.sqrt(num / den))
 
 
 def _fmt_t(t):
@@ -184,9 +200,9 @@ def block(data: dict) -> str:
             "each size in a fresh process).*\n\n"
             f"Unit cube, {COUNT} spheres of radius {RADIUS} (E = {E_IN:g} inside, {E_OUT:g} "
             f"outside, ν = {NU}), Gmsh `inclusions` generator graded from the fine size h near "
-            "the spheres to 2h elsewhere, δ = 2h; nonlocal (LPS, corrected interface variant) in "
-            "the shells dist(x, Γ) < 2δ, local P1 elsewhere; clamped at x = 0, traction "
-            f"{TRACTION} at x = 1; AMG-preconditioned GMRES to 1e-8. Differences: relative L² "
+            f"the spheres to {FAR:g}h elsewhere, spheres at least {WALL_GAP} from the faces, δ = 2h; nonlocal (LPS, corrected interface variant) in "
+            "the shells dist(x, Γ) < δ + h, local P1 elsewhere; clamped at x = 0, traction "
+            f"{TRACTION} at x = 1; GMRES to 1e-8 preconditioned by AMG on the local elasticity matrix. Differences: relative L² "
             "(whole body unless marked shells). Peak memory: the process's peak resident set.\n\n"
             + table(rows) + f"{END}\n")
 

@@ -62,9 +62,12 @@ def timed_parts(basis, model, region):
     Timed by the rule of ``benchmarks/timing.py``: the partial nonlocal assembly (plan
     included) the best of 2 calls, the local one warm (fastest of 3 after one discarded).
     """
-    def partial():
+    from nlfem.core.assembly import lps_matrix
+
+    def partial():          # what nlfem.assemble(region=) does: the rows N of the outer elements
         pl = C.plan(basis, model, region)
-        return pl, nlfem.assemble(basis, model, elements=pl.outer_elements)
+        return pl, lps_matrix(basis, model, nlfem.Quadrature(), pl.outer_elements,
+                              rows=pl.nonlocal_rows)
 
     tn = timing.best_of(partial)
     (pl, K_nl), t_nl = tn.value, tn.wall

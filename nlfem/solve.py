@@ -97,29 +97,52 @@ def body_force(basis, f) -> np.ndarray:
 def _coef_at_qp(spec, basis, name):
     ne = basis.mesh.t.shape[1]
     arr = coefficient_per_element(spec, ne, name)
+    tind = getattr(basis, "tind", None)
     if arr is not None:
+        if tind is not None:
+            arr = arr[tind]
         return np.repeat(arr[:, None], basis.X.shape[1], axis=1)
-    return coefficient_at_points(spec, basis.mapping.F(basis.X), name)
+    X = basis.mapping.F(basis.X) if tind is None else basis.mapping.F(basis.X, tind=tind)
+    return coefficient_at_points(spec, X, name)
+
+
+#: elements per scikit-fem call in :func:`local_stiffness` (its COO arrays hold
+#: 144 entries per P1 element, 900 per P2 one: chunks keep them small next to the result)
+LOCAL_CHUNK = 250_000
 
 
 def local_stiffness(basis, lam, mu) -> sp.csr_matrix:
     """Classical linear elasticity ``∫ σ(u) : ε(v) dx`` (scikit-fem) with the same λ, μ.
 
     ``lam``, ``mu`` accept the same kinds as :class:`nlfem.LPS` (float,
-    per-element array, callable).
+    per-element array, callable).  On large meshes the elements are assembled in
+    chunks of :data:`LOCAL_CHUNK` (``basis.with_elements``) and summed, so the peak
+    memory stays near the result's instead of scikit-fem's per-entry COO arrays
+    (11 GiB for 2·10⁶ P1 elements in one call).
     """
     from skfem import BilinearForm
     from skfem.helpers import ddot, sym_grad, trace
-
-    L = _coef_at_qp(lam, basis, "lam")
-    M = _coef_at_qp(mu, basis, "mu")
 
     @BilinearForm
     def elasticity(u, v, w):
         eu, ev = sym_grad(u), sym_grad(v)
         return w["lam"] * trace(eu) * trace(ev) + 2.0 * w["mu"] * ddot(eu, ev)
 
-    return elasticity.assemble(basis, lam=L, mu=M).tocsr()
+    def part(b):
+        return elasticity.assemble(b, lam=_coef_at_qp(lam, b, "lam"),
+                                   mu=_coef_at_qp(mu, b, "mu")).tocsr()
+
+    ne = basis.nelems
+    if ne <= LOCAL_CHUNK or getattr(basis, "tind", None) is not None \
+            or not hasattr(basis, "with_elements"):
+        return part(basis)
+    K = None
+    for start in range(0, ne, LOCAL_CHUNK):
+        Kc = part(basis.with_elements(np.arange(start, min(ne, start + LOCAL_CHUNK))))
+        K = Kc if K is None else K + Kc
+        del Kc
+    K.sort_indices()
+    return K
 
 
 def rigid_modes(basis) -> np.ndarray:

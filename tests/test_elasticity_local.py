@@ -1,6 +1,7 @@
 """Local elasticity quantities (nlfem.pointwise.elasticity) against hand-derived formulas."""
 import numpy as np
 import pytest
+import skfem
 
 import nlfem
 from nlfem.pointwise.elasticity import (divergence, gradient, interface_jumps, navier, navier_parts,
@@ -128,3 +129,19 @@ def test_elasticity_bad_input():
         one_sided_gradient(v_poly, np.array([[0.0], [0.0], [0.5]]), plane, "+")
     with pytest.raises(ValueError, match="side"):
         one_sided_gradient(v_poly, np.zeros((3, 1)), plane, "up")
+
+
+@pytest.mark.parametrize("degree", [1, 2])
+def test_local_stiffness_in_chunks_is_the_one_call_matrix(degree, monkeypatch):
+    """``local_stiffness`` assembles large meshes in element chunks: the sum equals one
+    scikit-fem call (per-element λ and a callable μ, whose points must follow the chunk)."""
+    import nlfem.solve as S
+    mesh = skfem.MeshTet.init_tensor(*[np.linspace(0, 1, 5)] * 3)
+    el = skfem.ElementTetP1() if degree == 1 else skfem.ElementTetP2()
+    basis = skfem.Basis(mesh, skfem.ElementVector(el))
+    lam = 1.0 + np.random.default_rng(0).random(mesh.t.shape[1])
+    mu = lambda x: 1.0 + x[0] * x[1]  # noqa: E731
+    K0 = S.local_stiffness(basis, lam, mu)
+    monkeypatch.setattr(S, "LOCAL_CHUNK", 37)
+    K1 = S.local_stiffness(basis, lam, mu)
+    assert abs(K1 - K0).max() <= 1e-14 * abs(K0).max()
