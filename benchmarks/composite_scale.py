@@ -106,7 +106,8 @@ def one(hf: float, full: bool = False, threads: int | None = None) -> dict:
     out["phases"]["local assembly"] = (time.perf_counter() - t0, _peak_mib())
     _say(out, "local assembly")
 
-    gamma = FacetInterface(mesh, "matrix", incl)
+    # distances beyond 8δ are never read by the forms (FacetInterface cutoff)
+    gamma = FacetInterface(mesh, "matrix", incl, cutoff=8 * delta)
     iface = nlfem.Interface(gamma, "corrected")
     region = near(gamma, delta + hf)          # shells of width 2δ + 2h around every sphere
     t0 = time.perf_counter()

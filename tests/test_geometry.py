@@ -90,3 +90,33 @@ def test_facet_interface_errors():
     m2 = plain.with_subdomains({"a": np.flatnonzero(c[0] < 0.2), "b": np.flatnonzero(c[0] > 0.8)})
     with pytest.raises(ValueError, match="misses the mesh"):
         FacetInterface(m2, minus="a", plus="b")
+
+
+def test_facet_interface_cutoff_and_vertex_cache():
+    """``FacetInterface(..., cutoff=c)``: the same exact signed distances and normals within
+    c, ±inf beyond it with the exact side (the mesh's vertices: from their elements; other
+    points: from the nearest facet), and the vertex array measured once per object."""
+    import skfem
+    from nlfem.interface.geometry import FacetInterface
+    g1 = np.linspace(0, 1, 9)
+    mesh = skfem.MeshTet.init_tensor(g1, g1, g1)
+    c = mesh.p[:, mesh.t].mean(axis=1)
+    inner = np.flatnonzero((np.abs(c - 0.5) < 0.25).all(axis=0))      # a cube inclusion
+    mesh = mesh.with_subdomains({"matrix": np.setdiff1d(np.arange(mesh.t.shape[1]), inner),
+                                 "inclusion": inner})
+    exact = FacetInterface(mesh, "matrix", "inclusion")
+    cut = FacetInterface(mesh, "matrix", "inclusion", cutoff=0.2)
+    d0, d1 = exact.signed_distance(mesh.p), cut.signed_distance(mesh.p)
+    w = np.abs(d0) <= 0.2
+    assert w.any() and (~w).any()
+    assert np.array_equal(d0[w], d1[w])
+    assert np.all(np.isinf(d1[~w])) and np.array_equal(np.sign(d0[~w]), np.sign(d1[~w]))
+    assert np.array_equal(exact.normal_at(mesh.p)[:, w], cut.normal_at(mesh.p)[:, w])
+    assert cut.signed_distance(mesh.p) is not d1 and np.array_equal(cut.signed_distance(mesh.p), d1)
+    assert cut._query(mesh.p) is cut._query(mesh.p)                       # cached
+    x = np.random.default_rng(0).uniform(-0.2, 1.2, (3, 500))
+    a, b = exact.signed_distance(x), cut.signed_distance(x)
+    far = np.abs(a) > 0.2
+    assert np.array_equal(a[~far], b[~far]) and np.array_equal(np.sign(a[far]), np.sign(b[far]))
+    with pytest.raises(ValueError, match="cutoff must be"):
+        FacetInterface(mesh, "matrix", "inclusion", cutoff=0.0)

@@ -49,7 +49,7 @@ class Near:
     def mask(self, mesh) -> np.ndarray:
         """Elements of ``mesh`` in the shell."""
         d = np.asarray(self.interface.signed_distance(mesh.p), dtype=float)
-        if d.shape != (mesh.p.shape[1],) or not np.all(np.isfinite(d)):
+        if d.shape != (mesh.p.shape[1],) or np.any(np.isnan(d)):    # ±inf: beyond a cutoff
             raise ValueError("near: interface.signed_distance returned non-finite values or "
                              "a wrong shape at the mesh vertices")
         dt = d[mesh.t]

@@ -110,7 +110,7 @@ def _vertex_geometry(mesh, interface):
     n = np.asarray(interface.normal_at(mesh.p), dtype=float)
     if d.shape != (mesh.p.shape[1],) or n.shape != mesh.p.shape:
         raise ValueError("interface.signed_distance / normal_at returned wrong shapes")
-    if not (np.all(np.isfinite(d)) and np.all(np.isfinite(n))):
+    if np.any(np.isnan(d)) or not np.all(np.isfinite(n)):       # ±inf: beyond a cutoff
         raise ValueError("the interface geometry is not finite at some mesh vertices")
     return d, n
 

@@ -255,7 +255,12 @@ class FacetInterface(_Interface):
     normals (a continuous normal field on Γ).
     """
 
-    def __init__(self, mesh, minus=None, plus=None):
+    def __init__(self, mesh, minus=None, plus=None, cutoff: float | None = None):
+        if cutoff is not None and not (isinstance(cutoff, (int, float, np.floating, np.integer))
+                                       and not isinstance(cutoff, bool) and cutoff > 0):
+            raise ValueError(f"cutoff must be a number > 0 or None, got {cutoff!r}")
+        self.cutoff = None if cutoff is None else float(cutoff)
+        self._vertex_cache = None
         subs = getattr(mesh, "subdomains", None)
         if not subs:
             raise ValueError("FacetInterface needs a mesh with subdomains (mesh.subdomains), "
@@ -336,24 +341,61 @@ class FacetInterface(_Interface):
         return self.labels.astype(int)
 
     def _closest(self, x):
-        """Closest facet index, closest point (N, 3) and distance for points x (N, 3)."""
-        return self._set.closest(x, normals=self._nrm)
+        """Closest facet index, closest point (N, 3) and distance for points x (N, 3)
+        (``inf`` distance, point ``x`` beyond the cutoff)."""
+        return self._set.closest(x, normals=self._nrm,
+                                 cutoff=np.inf if self.cutoff is None else self.cutoff)
 
-    def signed_distance(self, x: np.ndarray) -> np.ndarray:
-        """Exact signed distance to the facets of Γ (positive on the + side)."""
+    def _side_of_vertices(self) -> np.ndarray:
+        """+1 / −1 for the mesh vertices off Γ from the labels of their elements (0: none)."""
+        side = np.zeros(self.mesh.p.shape[1])
+        for k in range(4):
+            np.maximum.at(side, self.mesh.t[k], self.labels.astype(float))
+        neg = np.zeros(self.mesh.p.shape[1])
+        for k in range(4):
+            np.minimum.at(neg, self.mesh.t[k], self.labels.astype(float))
+        return np.where(side > 0, 1.0, np.where(neg < 0, -1.0, 0.0))
+
+    def _query(self, x):
+        """``(flat points, facet, closest point, distance, sign)``; the mesh's own vertex
+        array (``x is mesh.p``) is computed once and cached."""
+        own = x is self.mesh.p
+        if own and self._vertex_cache is not None:
+            return self._vertex_cache
         x = _points(x)
         flat = x.reshape(3, -1).T
         f, cp, d = self._closest(flat)
         s = np.sign(((flat - cp) * self._nrm[f]).sum(-1))
-        return (np.where(s < 0, -d, d)).reshape(x.shape[1:])
+        far = ~np.isfinite(d)
+        if far.any():           # beyond the cutoff: the side, from the elements or the nearest facet
+            if own:
+                s[far] = self._side_of_vertices()[far]
+            else:
+                _, j = self._set._tree.query(flat[far], k=1)
+                s[far] = np.sign(((flat[far] - self._tri[j].mean(axis=1)) * self._nrm[j]).sum(-1))
+        out = (flat, f, cp, d, s)
+        if own:
+            self._vertex_cache = out
+        return out
+
+    def signed_distance(self, x: np.ndarray) -> np.ndarray:
+        """Exact signed distance to the facets of Γ (positive on the + side).
+
+        With ``cutoff``, distances above it are ``±inf`` (the side from the elements
+        around a mesh vertex, else from the nearest facet): the interface forms read
+        distances within a few δ only, and the exact far distances of an unstructured Γ
+        cost most of a large assembly.  The mesh's own vertices (``x`` is ``mesh.p``)
+        are measured once per interface object.
+        """
+        shape = np.shape(x)[1:]
+        _, f, cp, d, s = self._query(x)
+        return (np.where(s < 0, -d, d)).reshape(shape)
 
     def normal_at(self, x: np.ndarray) -> np.ndarray:
-        """Unit normal of the closest point of Γ (− to +), shape like ``x``."""
-        x = _points(x)
-        flat = x.reshape(3, -1).T
-        f, cp, d = self._closest(flat)
+        """Unit normal of the closest point of Γ (− to +), shape like ``x`` (0 beyond the cutoff)."""
+        shape = np.shape(x)
+        flat, f, cp, d, s = self._query(x)
         v = flat - cp
-        s = np.sign((v * self._nrm[f]).sum(-1))
         scale = max(self._rad, 1e-300)
         on = d <= 1e-9 * scale
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -365,7 +407,8 @@ class FacetInterface(_Interface):
         n_on = np.einsum("kvn,nv->nk", vn, lam)
         n_on /= np.maximum(np.sqrt((n_on ** 2).sum(-1, keepdims=True)), 1e-300)
         n = np.where(on[:, None], n_on, n_off)
-        return n.T.reshape(x.shape)
+        n[~np.isfinite(d)] = 0.0
+        return n.T.reshape(shape)
 
 
 def _closest_on_triangles(p, a, b, c):
