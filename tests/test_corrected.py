@@ -99,6 +99,20 @@ def test_assemble_variant_equals_matrix_sum():
     assert diff <= 1e-12 * abs(K).max()
 
 
+def test_moments_in_row_blocks_and_given_local(monkeypatch):
+    """The moments of the replaced rows formed in blocks of rows (``MOMENT_BLOCK``), and a
+    local stiffness passed in (``K_local=``), give the same matrix."""
+    import nlfem.interface.corrected as corr
+    from nlfem.solve import local_stiffness
+    basis, plane, model, _ = bar(10)
+    K = nlfem.assemble(basis, model)
+    M0 = corrected_matrix(basis, model, plane, K=K)
+    monkeypatch.setattr(corr, "MOMENT_BLOCK", 7)          # rounds down to 6 rows: 2 nodes
+    M1 = corrected_matrix(basis, model, plane, K=K,
+                          K_local=local_stiffness(basis, model.lam, model.mu))
+    assert M0.nnz > 0 and abs(M1 - M0).max() <= 1e-14 * abs(M0).max()
+
+
 def test_solvability_direct_gmres_condition(bar_system):
     """Direct and GMRES solves recover I u; small condition estimate; no NaN (ν = 0.45)."""
     S = bar_system

@@ -136,12 +136,13 @@ def variant_form(variant: str):
         raise ValueError(f"unknown variant {variant!r}; allowed: {', '.join(variants())}") from None
 
 
-def interface_form(basis, model, interface: Interface, quadrature, K=None):
+def interface_form(basis, model, interface: Interface, quadrature, K=None, K_local=None):
     """The extra matrix of ``interface.variant`` (None for ``"plain"``), from the registry.
 
     One route for every caller (:func:`assemble`, the coupling splice, the distributed
-    assembly): ``K`` is the LPS matrix already assembled, handed to the variants that
-    reuse it (``register_variant(..., reuses_matrix=True)``).
+    assembly): ``K`` is the LPS matrix already assembled and ``K_local`` the local
+    stiffness when the caller has it, handed to the variants that reuse them
+    (``register_variant(..., reuses_matrix=True)``; nothing assembled twice).
     """
     form = variant_form(interface.variant)
     if form is None:
@@ -149,6 +150,8 @@ def interface_form(basis, model, interface: Interface, quadrature, K=None):
     kw = dict(variant=interface.variant, halfwidth=interface.band_halfwidth, quadrature=quadrature)
     if interface.variant in _REUSES_MATRIX and K is not None:
         kw["K"] = K
+    if interface.variant in _REUSES_MATRIX and K_local is not None:
+        kw["K_local"] = K_local
     return form(basis, model, interface.geometry, **kw)
 
 
@@ -941,7 +944,8 @@ def lps_matrix(basis, model: LPS, quadrature: Quadrature, elements=None,
 
 
 def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interface | None = None,
-               surface: Surface | None = None, options: Options | None = None) -> sp.csr_matrix:
+               surface: Surface | None = None, options: Options | None = None,
+               K_local=None) -> sp.csr_matrix:
     """``K`` with the interface variant's form added and the surface model applied.
 
     Interface first (the registered variant's matrix, reading ``K`` where the variant
@@ -949,7 +953,7 @@ def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interfac
     rows near the free boundary from the result.
     """
     if interface is not None:
-        extra = interface_form(basis, model, interface, quadrature, K=K)
+        extra = interface_form(basis, model, interface, quadrature, K=K, K_local=K_local)
         if extra is not None:
             K = (K + extra).tocsr()
     if surface is not None:

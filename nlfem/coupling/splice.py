@@ -281,12 +281,13 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
             raise ValueError(f"region must contain the interface band Γ_w (half-width {w:g}): "
                              f"{outside.size // 3 or 1} of its dofs are local rows; enlarge the "
                              "region (e.g. near(interface, r) with r > w + h)")
-        K_nl = add_models(basis, model, K_nl, quad, interface)
     if local is None:
         local = local_stiffness(basis, model.lam, model.mu)
     elif local.shape != (basis.N, basis.N):
         raise ValueError(f"local must be the {basis.N} x {basis.N} local stiffness of the basis, "
                          f"got shape {local.shape}")
+    if interface is not None and interface.variant != "plain":
+        K_nl = add_models(basis, model, K_nl, quad, interface, K_local=local)
     return splice(K_nl, local, rows)
 
 

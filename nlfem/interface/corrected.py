@@ -110,6 +110,9 @@ from ..reconstruction import (DEGREE, KAPPA, basis_size, basis_values, fit_radiu
 from ..solve import local_stiffness
 from .forms import check_interface
 
+#: rows of ``K − K_loc`` whose moments are formed at a time in :func:`corrected_matrix`
+MOMENT_BLOCK = 30_000
+
 __all__ = ["KAPPA", "DEGREE", "corrected_matrix", "fit_radius", "corrected_nodes", "evaluate_corrected",
            "is_planar", "default_degree", "check_curvature",
            "navier_of_fit", "basis_values", "gradient_maps", "basis_size",
@@ -325,17 +328,25 @@ def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", h
         K = assemble(basis, model, elements=els, quadrature=quadrature)
     if K_local is None:
         K_local = local_stiffness(basis, model.lam, model.mu)
-    KC = (sp.csr_matrix(K)[rows] - sp.csr_matrix(K_local)[rows]).tocoo()
-    r, c, v = KC.row, KC.col, KC.data
-    k_of = r // 3                                          # index into nodes
-    g_of = nodes[k_of]
-    hh, ll = c // 3, c % 3
-    Rr = R[k_of]
-    fvals = basis_values(mesh.p[:, hh] - mesh.p[:, g_of], np.maximum(d[hh], 0.0), Rr, degree)
-    Q = np.zeros((rows.size * 3 * nb))
-    for f in range(nb):
-        Q += np.bincount(r * (3 * nb) + nb * ll + f, weights=v * fvals[f], minlength=Q.size)
-    Z = -Q.reshape(nodes.size, 3, 3 * nb)                  # [node, k, (l, f)]
+    K, K_local = sp.csr_matrix(K), sp.csr_matrix(K_local)
+    # the moments Z = −(K − K_loc)[rows] B, in blocks of rows (the entries of all the rows
+    # at once, times the nb basis values each, outgrow the matrix on large composites)
+    Z = np.empty((nodes.size, 3, 3 * nb))
+    step = max(3, 3 * (MOMENT_BLOCK // 3))
+    for a in range(0, rows.size, step):
+        rb = rows[a:a + step]
+        KC = (K[rb] - K_local[rb]).tocoo()
+        r, c, v = KC.row, KC.col, KC.data
+        del KC
+        k_of = a // 3 + r // 3                             # index into nodes
+        hh, ll = c // 3, c % 3
+        fvals = basis_values(mesh.p[:, hh] - mesh.p[:, nodes[k_of]], np.maximum(d[hh], 0.0),
+                             R[k_of], degree)
+        Q = np.zeros(rb.size * 3 * nb)
+        for f in range(nb):
+            Q += np.bincount(r * (3 * nb) + nb * ll + f, weights=v * fvals[f], minlength=Q.size)
+        Z[a // 3:(a + rb.size) // 3] = -Q.reshape(rb.size // 3, 3, 3 * nb)   # [node, k, (l, f)]
+        del r, c, v, fvals, Q
     ri, ci, vi = [], [], []
     for k, (J, P, deg) in enumerate(fits):
         if deg == 0:
