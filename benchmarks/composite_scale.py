@@ -10,7 +10,7 @@ elsewhere (the splice coupling); δ = 2 h_f.  The face x = 0 is clamped (u = 0 o
 dofs, local rows), the face x = 1 carries the traction t = (0.1, 0, 0)
 (``nlfem.solve.traction_load``), the other faces are free.  Solved with AMG-preconditioned
 GMRES (the spliced matrix is not symmetric), the preconditioner one V-cycle of smoothed
-aggregation on the local elasticity matrix (``preconditioner="local"``).
+aggregation on the local elasticity matrix (``preconditioner=K_loc``, the one assembled).
 
 Phases timed (wall clock) with the peak resident memory after each (``ru_maxrss``):
 mesh, local assembly (scikit-fem, reused by the splice), nonlocal assembly (the shells'
@@ -22,11 +22,13 @@ each to local FE (relative L² norms, mass matrix of the elements concerned).
 Usage::
 
     python benchmarks/composite_scale.py one 0.05 [--full]     # one size in this process (JSON)
-    python benchmarks/composite_scale.py table [--sizes 0.08 0.06 0.05] [--big 0.02] [--write]
+    python benchmarks/composite_scale.py table --sizes 0.04 0.032 --big 0.0102 --write
 
-``table`` runs every size in a fresh process (``--full`` on the sizes listed in
-``--sizes``, the coupled model only for ``--big``), writes ``composite_scale.json`` next to
-this script and, with ``--write``, the generated block of docs/coupling.md.
+``table`` runs every size in a fresh process (with the fully nonlocal model on the sizes
+of ``--sizes``, the coupled model only for ``--big``), merges the rows into
+``composite_scale.json`` next to this script (rows of sizes not rerun are kept) and, with
+``--write``, writes the generated block of docs/coupling.md (``table --write`` alone:
+from the JSON).
 """
 from __future__ import annotations
 
@@ -122,8 +124,8 @@ def one(hf: float, full: bool = False, threads: int | None = None) -> dict:
     f = traction_load(basis, "xmax", TRACTION)
     D = basis.get_dofs(mesh.boundaries["xmin"]).all()
     t0 = time.perf_counter()
-    u, info = solve(K, f, D, method="gmres", basis=basis, tol=1e-8, maxiter=3000, model=model,
-                    preconditioner="local")
+    u, info = solve(K, f, D, method="gmres", basis=basis, tol=1e-8, maxiter=3000,
+                    preconditioner=K_loc)             # AMG on the local matrix already there
     out["phases"]["solve"] = (time.perf_counter() - t0, _peak_mib())
     _say(out, "solve")
     out["solver"] = {k: info.get(k) for k in ("method", "preconditioner", "iterations",
@@ -145,8 +147,8 @@ def one(hf: float, full: bool = False, threads: int | None = None) -> dict:
         t0 = time.perf_counter()
         Kf = nlfem.assemble(basis, model, interface=iface, options=nlfem.Options(threads=threads))
         out["full_assembly"] = time.perf_counter() - t0
-        uf, _ = solve(Kf, f, D, method="gmres", basis=basis, tol=1e-10, maxiter=3000, model=model,
-                      preconditioner="local")
+        uf, _ = solve(Kf, f, D, method="gmres", basis=basis, tol=1e-10, maxiter=3000,
+                      preconditioner=K_loc)
         out["diff_coupled_full_shells"] = _rel(basis, u - uf, uf, shell)
         out["diff_coupled_full"] = _rel(basis, u - uf, uf, None)
         out["diff_full_local"] = _rel(basis, uf - u_loc, u_loc, None)
@@ -216,23 +218,30 @@ def main(argv=None):
     a.add_argument("--full", action="store_true")
     a.add_argument("--threads", type=int, default=None)
     b = sub.add_parser("table")
-    b.add_argument("--sizes", type=float, nargs="*", default=[0.08, 0.06, 0.05])
-    b.add_argument("--big", type=float, nargs="*", default=[])
+    b.add_argument("--sizes", type=float, nargs="*", default=[],
+                   help="fine sizes run with the fully nonlocal model too")
+    b.add_argument("--big", type=float, nargs="*", default=[],
+                   help="fine sizes run coupled only; rows of other sizes are kept from the JSON")
     b.add_argument("--write", action="store_true")
     args = ap.parse_args(argv)
     if args.cmd == "one":
         print(json.dumps(one(args.h, args.full, args.threads)))
         return
-    rows = []
+    old = json.loads(JSON.read_text()) if JSON.exists() else {"rows": []}
+    rows = [] if args.sizes or args.big else old["rows"]
     load = os.getloadavg()[0]
     for h, full in [(h, True) for h in args.sizes] + [(h, False) for h in args.big]:
         cmd = [sys.executable, __file__, "one", str(h)] + (["--full"] if full else [])
         res = subprocess.run(cmd, capture_output=True, text=True, check=True)
         rows.append(json.loads(res.stdout.strip().splitlines()[-1]))
+        rows[-1]["load"] = load
         print(table(rows[-1:]), flush=True)
+    keep = [r for r in old["rows"] if r["h_fine"] not in {x["h_fine"] for x in rows}]
+    rows = sorted(keep + rows, key=lambda r: -r["h_fine"])
     data = {"machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python "
                        f"{platform.python_version()}",
-            "date": time.strftime("%Y-%m-%d %H:%M"), "load": load, "rows": rows}
+            "date": time.strftime("%Y-%m-%d %H:%M"), "load": max(r.get("load", load) for r in rows),
+            "rows": rows}
     JSON.write_text(json.dumps(data, indent=1))
     if args.write:
         text = DOC.read_text()

@@ -292,12 +292,17 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
 
 
 def splice(K_nl, K_loc, rows: np.ndarray) -> sp.csr_matrix:
-    """``P K_nl + (I − P) K_loc`` with ``P = diag(rows)`` (``rows``: vector-dof mask)."""
+    """``P K_nl + (I − P) K_loc`` with ``P = diag(rows)`` (``rows``: vector-dof mask).
+
+    When ``K_nl`` stores nothing outside the rows (``lps_matrix(rows=)``), ``P K_nl`` is
+    ``K_nl`` itself and is not copied (the nonlocal rows are most of the memory).
+    """
     rows = np.asarray(rows, dtype=bool)
     if rows.all():
         return sp.csr_matrix(K_nl)
-    P = sp.diags(rows.astype(float))
-    Q = sp.diags((~rows).astype(float))
-    K = (P @ sp.csr_matrix(K_nl) + Q @ sp.csr_matrix(K_loc)).tocsr()
+    K_nl = sp.csr_matrix(K_nl)
+    stored_outside = np.diff(K_nl.indptr)[~rows].any()
+    A = sp.diags(rows.astype(float)) @ K_nl if stored_outside else K_nl
+    K = (A + sp.diags((~rows).astype(float)) @ sp.csr_matrix(K_loc)).tocsr()
     K.eliminate_zeros()
     return K
