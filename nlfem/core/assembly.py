@@ -184,8 +184,9 @@ class Quadrature:
         ``"points"`` (default) at every outer point; ``"element"``: with the element
         mean ``θ_T = Σ_q W_q θ(x_q) / Σ_q W_q`` (one point per element, reduced
         integration): the dense dilatation products shrink by the number of outer
-        points per element (4 for P1), the matrix keeps its pattern.  Its accuracy
-        is measured in ``docs/performance.md``; not the default.
+        points per element (4 for P1), the matrix keeps its pattern.  The patch tests
+        give the default rule's numbers (``tests/test_assembly.py``); its speed is a
+        row of ``benchmarks/bench_assembly.py speed``; not the default.
     """
 
     strategy: str = "rays"
