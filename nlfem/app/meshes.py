@@ -35,6 +35,7 @@ estimates the shape and curvature radius of an interface from its facets.
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
 from typing import Sequence
 
 import numpy as np
@@ -305,12 +306,7 @@ def sphere_inclusion(h=0.15, size=1.0, radius=0.25, center=None, origin=0.0,
             or not all(isinstance(s, str) and s for s in names) or names[0] == names[1]):
         raise ValueError(f"names must be two different non-empty strings, got {names!r}")
 
-    started = gmsh.isInitialized()
-    if not started:
-        gmsh.initialize(interruptible=False)
-    try:
-        gmsh.option.setNumber("General.Terminal", 1 if verbose else 0)
-        gmsh.model.add("sphere_inclusion")
+    with _gmsh_model(gmsh, "sphere_inclusion", verbose):
         occ = gmsh.model.occ
         b = occ.addBox(*origin, *size)
         s = occ.addSphere(*center, radius)
@@ -328,16 +324,38 @@ def sphere_inclusion(h=0.15, size=1.0, radius=0.25, center=None, origin=0.0,
         gmsh.option.setNumber("Mesh.MeshSizeMax", h)
         gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 12)
         gmsh.option.setNumber("Mesh.Algorithm3D", 1)
-        gmsh.model.mesh.generate(3)
-        p, t, sub = _gmsh_tetrahedra(gmsh, [(names[0], mat), (names[1], [inc])])
-        if msh_file is not None:
-            gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
-            gmsh.write(str(msh_file))
-        gmsh.model.remove()
-    finally:
-        if not started:
-            gmsh.finalize()
+        p, t, sub = _gmsh_mesh(gmsh, [(names[0], mat), (names[1], [inc])], msh_file)
     return _compact(p, t).with_subdomains(sub)
+
+
+@contextmanager
+def _gmsh_model(gmsh, name: str, verbose: bool):
+    """A Gmsh model ``name`` for the generators: Gmsh is initialised here unless the caller
+    has a session open, and left as it was afterwards, errors included (the model removed
+    from the caller's session, or Gmsh finalised)."""
+    started = gmsh.isInitialized()
+    if not started:
+        gmsh.initialize(interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 1 if verbose else 0)
+        gmsh.model.add(name)
+        yield
+    finally:
+        if started:
+            gmsh.model.remove()
+        else:
+            gmsh.finalize()
+
+
+def _gmsh_mesh(gmsh, groups, msh_file):
+    """Generate the 3D mesh, return :func:`_gmsh_tetrahedra` of ``groups``, and write the
+    ``.msh`` file (format 4.1) when ``msh_file`` is given."""
+    gmsh.model.mesh.generate(3)
+    out = _gmsh_tetrahedra(gmsh, groups)
+    if msh_file is not None:
+        gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
+        gmsh.write(str(msh_file))
+    return out
 
 
 def _import_gmsh(generator: str):
@@ -821,12 +839,7 @@ def inclusions(h=0.2, size=1.0, origin=0.0, shape="sphere", count=None, radius=N
     if names[0] in inc_names:
         raise ValueError(f"names: the matrix name {names[0]!r} is also an inclusion name")
 
-    started = gmsh.isInitialized()
-    if not started:
-        gmsh.initialize(interruptible=False)
-    try:
-        gmsh.option.setNumber("General.Terminal", 1 if verbose else 0)
-        gmsh.model.add("inclusions")
+    with _gmsh_model(gmsh, "inclusions", verbose):
         occ = gmsh.model.occ
         box_tag = occ.addBox(*origin, *size)
         tools = []
@@ -873,17 +886,8 @@ def inclusions(h=0.2, size=1.0, origin=0.0, shape="sphere", count=None, radius=N
         gmsh.option.setNumber("Mesh.MeshSizeMax", h)
         gmsh.option.setNumber("Mesh.Algorithm3D", 10)       # HXT
         gmsh.option.setNumber("General.NumThreads", int(threads))
-        gmsh.model.mesh.generate(3)
-        p, t, sub = _gmsh_tetrahedra(gmsh, [(names[0], mat)] + [(nm, [tag]) for nm, tag
-                                                                in zip(inc_names, inc)])
-        if msh_file is not None:
-            gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
-            gmsh.write(str(msh_file))
-    finally:
-        if started:                 # the caller's Gmsh session: leave it as it was
-            gmsh.model.remove()
-        else:
-            gmsh.finalize()
+        p, t, sub = _gmsh_mesh(gmsh, [(names[0], mat)] + [(nm, [tag]) for nm, tag
+                                                          in zip(inc_names, inc)], msh_file)
     mesh = _compact(p, t).with_subdomains(sub)
     return mesh.with_boundaries(_box_faces(mesh, origin, size))
 
