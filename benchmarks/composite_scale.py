@@ -35,7 +35,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import resource
 import subprocess
 import sys
@@ -46,6 +45,8 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import docblock  # noqa: E402
 DOC = HERE.parent / "docs" / "coupling.md"
 JSON = HERE / "composite_scale.json"
 BEGIN, END = "<!-- composite_scale:begin -->", "<!-- composite_scale:end -->"
@@ -238,19 +239,14 @@ def main(argv=None):
         print(table(rows[-1:]), flush=True)
     keep = [r for r in old["rows"] if r["h_fine"] not in {x["h_fine"] for x in rows}]
     rows = sorted(keep + rows, key=lambda r: -r["h_fine"])
-    data = {"machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python "
-                       f"{platform.python_version()}",
-            "date": time.strftime("%Y-%m-%d %H:%M"), "load": max(r.get("load", load) for r in rows),
-            "rows": rows}
-    JSON.write_text(json.dumps(data, indent=1))
+    if args.sizes or args.big:
+        data = {"machine": docblock.machine(), "date": time.strftime("%Y-%m-%d %H:%M"),
+                "load": max(r.get("load", load) for r in rows), "rows": rows}
+        JSON.write_text(json.dumps(data, indent=1))
+    else:                                   # nothing rerun: the page from the saved results
+        data = old
     if args.write:
-        text = DOC.read_text()
-        if BEGIN in text:
-            pre, rest = text.split(BEGIN, 1)
-            text = pre + block(data) + rest.split(END, 1)[1].lstrip("\n")
-        else:
-            text = text.rstrip("\n") + "\n\n## The composite at scale\n\n" + block(data)
-        DOC.write_text(text)
+        docblock.write(DOC, BEGIN, END, block(data), "The composite at scale")
 
 
 if __name__ == "__main__":

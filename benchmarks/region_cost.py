@@ -24,13 +24,13 @@ import argparse
 import json
 import os
 import resource
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+import docblock  # noqa: E402
 import timing  # noqa: E402
 
 DOC = HERE.parent / "docs" / "coupling.md"
@@ -42,7 +42,7 @@ def _rss():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def one(N: int, r: float, what: str) -> dict:
+def one(N: int, r: float, what: str, process: int = 0) -> dict:
     import numpy as np
     import skfem
     import nlfem
@@ -81,15 +81,8 @@ def one(N: int, r: float, what: str) -> dict:
 
 
 def run(N, r, processes):
-    rows = []
-    for p in range(processes):
-        res = subprocess.run([sys.executable, __file__, "--one", json.dumps([N, r, "time"])],
-                             capture_output=True, text=True, check=True)
-        rows.append(json.loads(res.stdout.strip().splitlines()[-1]))
-        print(rows[-1], flush=True)
-    res = subprocess.run([sys.executable, __file__, "--one", json.dumps([N, r, "memory"])],
-                         capture_output=True, text=True, check=True)
-    mem = json.loads(res.stdout.strip().splitlines()[-1])
+    rows = timing.fresh_runs(__file__, dict(N=N, r=r, what="time"), processes)
+    mem = timing.fresh_runs(__file__, dict(N=N, r=r, what="memory"), 1)[0]
     return rows, mem
 
 
@@ -130,24 +123,16 @@ def main(argv=None):
     ap.add_argument("--write", action="store_true")
     a = ap.parse_args(argv)
     if a.one:
-        print(json.dumps(one(*json.loads(a.one))))
+        print(json.dumps(one(**json.loads(a.one))))
         return
-    import platform
     load = os.getloadavg()[0]
     rows, mem = run(a.N, a.r, a.processes)
-    data = dict(machine=f"{platform.machine()}, {os.cpu_count()} CPUs, Python "
-                        f"{platform.python_version()}", date=time.strftime("%Y-%m-%d %H:%M"),
+    data = dict(machine=docblock.machine(), date=time.strftime("%Y-%m-%d %H:%M"),
                 load=load, rows=rows, memory=mem)
     JSON.write_text(json.dumps(data, indent=1))
     print(block(data))
     if a.write:
-        text = DOC.read_text()
-        if BEGIN in text:
-            pre, rest = text.split(BEGIN, 1)
-            text = pre + block(data) + rest.split(END, 1)[1].lstrip("\n")
-        else:
-            text = text.rstrip("\n") + "\n\n## Cost proportional to the region\n\n" + block(data)
-        DOC.write_text(text)
+        docblock.write(DOC, BEGIN, END, block(data), "Cost proportional to the region")
 
 
 if __name__ == "__main__":

@@ -329,7 +329,8 @@ def build_pattern(g0, g1, nrow, rptr, rsets, cptr, csets, inc_ptr, inc_el, sym):
 
 
 @njit(cache=True, inline="always")
-def _find(indptr, indices, g, c):
+def find_column(indptr, indices, g, c):
+    """Position of column ``c`` in the sorted row ``g`` of a CSR-like pattern, or −1."""
     lo = indptr[g]
     hi = indptr[g + 1] - 1
     while lo <= hi:
@@ -468,7 +469,7 @@ def _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow, emask, bit):
             miss += tg.boff[gj] == NOT_MINE
             continue
         for a in range(nloc):
-            p = _find(bptr, bind, gj, edofs[T, a])
+            p = find_column(bptr, bind, gj, edofs[T, a])
             if p < 0:
                 miss += 1
                 continue
@@ -796,13 +797,13 @@ def scatter_yy(YY, edofs, tg):
                 ga = edofs[T, a]
                 gb = edofs[T, b]
                 if tg.boff[ga] != SKIP:
-                    p = _find(tg.bptr, tg.bind, ga, gb)
+                    p = find_column(tg.bptr, tg.bind, ga, gb)
                     if p < 0:
                         miss += 1
                     else:
                         _add_block(tg, ga, p, blk, 0, 0)
                 if a != b and tg.boff[gb] != SKIP:
-                    p = _find(tg.bptr, tg.bind, gb, ga)
+                    p = find_column(tg.bptr, tg.bind, gb, ga)
                     if p < 0:
                         miss += 1
                     else:

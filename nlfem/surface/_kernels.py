@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..core.kernels import WALK_FULL, WALK_OK, basis_values, sym_outer, walk_ray
+from ..core.kernels import WALK_FULL, WALK_OK, basis_values, find_column, sym_outer, walk_ray
 
 
 @njit(cache=True, inline="always")
@@ -32,22 +32,6 @@ def pair_factor(l1, l2, delta, mode):
     if mode == 0:
         return 2.0 * delta ** 3 / (l1 ** 3 + l2 ** 3)
     return 2.0 * delta ** 3 * l2 / (l1 ** 3 * (l1 + l2))
-
-
-@njit(cache=True, inline="always")
-def _find(bptr, bind, g, c):
-    lo = bptr[g]
-    hi = bptr[g + 1] - 1
-    while lo <= hi:
-        mid = (lo + hi) >> 1
-        v = bind[mid]
-        if v < c:
-            lo = mid + 1
-        elif v > c:
-            hi = mid - 1
-        else:
-            return mid
-    return -1
 
 
 @njit(cache=True, nogil=True)
@@ -259,8 +243,8 @@ def mirrored_difference(els, A, nbr, edofs, deg, lamq, X, dirs, dw, opp, gx, gw,
                                 nz = True
                     if not nz:
                         continue
-                    p = _find(bptr, bind, ga, gj)
-                    p2 = _find(bptr, bind, gj, ga)
+                    p = find_column(bptr, bind, ga, gj)
+                    p2 = find_column(bptr, bind, gj, ga)
                     if p < 0 or p2 < 0:
                         miss += 1
                         continue
@@ -308,7 +292,7 @@ def mirrored_difference(els, A, nbr, edofs, deg, lamq, X, dirs, dw, opp, gx, gw,
                             for v in range(3):
                                 out[9 * p + 3 * u + v] += Rrow[u, 3 * j + v]
                         if j > i:
-                            p2 = _find(bptr, bind, gj, gi)
+                            p2 = find_column(bptr, bind, gj, gi)
                             if p2 < 0:
                                 miss += 1
                                 continue
@@ -343,7 +327,7 @@ def scatter_pairs(YY, edofs, touched, bptr, bind, out):
                 kk += 1
                 ga = edofs[T, a]
                 gb = edofs[T, b]
-                p = _find(bptr, bind, ga, gb)
+                p = find_column(bptr, bind, ga, gb)
                 if p < 0:
                     miss += 1
                     continue
@@ -351,7 +335,7 @@ def scatter_pairs(YY, edofs, touched, bptr, bind, out):
                     for v in range(3):
                         out[9 * p + 3 * u + v] += blk[u, v]
                 if a != b:
-                    p = _find(bptr, bind, gb, ga)
+                    p = find_column(bptr, bind, gb, ga)
                     if p < 0:
                         miss += 1
                         continue
