@@ -99,18 +99,53 @@ def test_assemble_variant_equals_matrix_sum():
     assert diff <= 1e-12 * abs(K).max()
 
 
-def test_moments_in_row_blocks_and_given_local(monkeypatch):
-    """The moments of the replaced rows formed in blocks of rows (``MOMENT_BLOCK``), and a
-    local stiffness passed in (``K_local=``), give the same matrix."""
-    import nlfem.interface.corrected as corr
+def _dense_correction(basis, model, plane, K, KL, degree):
+    """``M`` by its definition, dense: for each replaced vertex g, the fit ``P`` (point_fit
+    over the vertices within R_g = fit_radius of x_g, found by brute force), the nodal
+    values ``Π u = B P u_J`` of the fit at every vertex, and ``M[3g+k] = −(K − K_loc)[3g+k] Π``."""
+    from nlfem.reconstruction import basis_values, fit_radius, point_fit
+    p = basis.mesh.p
+    d = plane.signed_distance(p)
+    _, parts = corrected_matrix(basis, model, plane, K=K, K_local=KL, degree=degree, parts=True)
+    A = (K - KL).toarray()
+    M = np.zeros((basis.N, basis.N))
+    nv = p.shape[1]
+    for g in parts["nodes"]:
+        R = float(fit_radius(d[g], model.horizon))
+        J = np.flatnonzero(np.linalg.norm(p - p[:, [g]], axis=0) < R * (1 + 1e-12))
+        P, deg, _ = point_fit(p[:, J] - p[:, [g]], np.maximum(d[J], 0), R, degree)
+        B = basis_values(p - p[:, [g]], np.maximum(d, 0), R, degree).T     # (nv, nb)
+        Pi = B @ P                                                      # vertex values ← u_J
+        for k in range(3):
+            for l in range(3):
+                cols = 3 * np.arange(nv) + l
+                M[3 * g + k, 3 * J + l] = -A[3 * g + k, cols] @ Pi
+    return M
+
+
+@pytest.mark.parametrize("degree", [1, 2])
+def test_correction_equals_its_dense_definition(degree):
+    """The moment and fill kernels give ``M`` of the definition (dense brute force), and
+    ``corrected_system`` gives ``K + M`` and, with ``local_rows``, the splice of it."""
+    import scipy.sparse as sp
+    from nlfem.interface.corrected import corrected_system
     from nlfem.solve import local_stiffness
     basis, plane, model, _ = bar(10)
     K = nlfem.assemble(basis, model)
-    M0 = corrected_matrix(basis, model, plane, K=K)
-    monkeypatch.setattr(corr, "MOMENT_BLOCK", 7)          # rounds down to 6 rows: 2 nodes
-    M1 = corrected_matrix(basis, model, plane, K=K,
-                          K_local=local_stiffness(basis, model.lam, model.mu))
-    assert M0.nnz > 0 and abs(M1 - M0).max() <= 1e-14 * abs(M0).max()
+    KL = local_stiffness(basis, model.lam, model.mu)
+    M = corrected_matrix(basis, model, plane, K=K, K_local=KL, degree=degree)
+    ref = _dense_correction(basis, model, plane, K, KL, degree)
+    scale = np.abs(ref).max()
+    assert M.nnz > 0 and np.abs(M.toarray() - ref).max() <= 1e-12 * scale
+    S = corrected_system(basis, model, plane, K, KL, degree=degree)
+    assert abs(S - (K + M)).max() <= 1e-14 * scale
+    local = np.zeros(basis.N, dtype=bool)
+    local[basis.nodal_dofs[:, basis.mesh.p[0] > 0.2].ravel()] = True
+    S2 = corrected_system(basis, model, plane, K, KL, degree=degree, local_rows=local)
+    keep = sp.diags((~local).astype(float))
+    spliced = keep @ (K + M) + sp.diags(local.astype(float)) @ KL
+    assert abs(S2 - spliced).max() <= 1e-14 * scale
+    assert S2.has_sorted_indices and np.all(np.diff(S2.indptr) >= 0)
 
 
 def test_solvability_direct_gmres_condition(bar_system):

@@ -49,7 +49,7 @@ from .quadrature import gauss_legendre_01, outer_rule, sphere_rule
 from .threads import chunks, default_threads, run_partitioned, run_threads
 
 __all__ = ["assemble", "Setup", "setup", "register_variant", "register_region", "variants",
-           "register_surface", "surfaces", "interface_form", "quadrature_of", "legacy_arguments",
+           "register_surface", "surfaces", "interface_form", "interface_system", "quadrature_of", "legacy_arguments",
            "lps_matrix", "add_models", "warn_legacy", "Interface", "Surface", "Options",
            "outer_elements", "Quadrature", "outer_points", "scalar_dofs", "element_degree",
            "MeshData", "mesh_data"]
@@ -74,20 +74,30 @@ MAX_GROUP_SIZE = 62
 _VARIANT_FORMS: dict = {}
 #: variants whose form reads the assembled LPS matrix (``form(..., K=K)``) instead of assembling rows again
 _REUSES_MATRIX: set = set()
+#: variants that also build ``K + form`` in one matrix (``register_variant(..., system=)``)
+_VARIANT_SYSTEMS: dict = {}
 #: free-surface models for ``assemble(..., surface=name)``; :mod:`nlfem.surface` registers its own
 _SURFACE_FORMS: dict = {}
 
 
-def register_variant(name: str, form, reuses_matrix: bool = False) -> None:
+def register_variant(name: str, form, reuses_matrix: bool = False, system=None) -> None:
     """Let ``assemble(..., interface=Interface(geometry, name))`` add ``form(basis, model,
     geometry, variant=name, halfwidth=band_halfwidth, quadrature=Quadrature)`` (a sparse
     matrix) to the LPS form.  ``reuses_matrix``: the form also takes ``K=`` (the LPS matrix
-    just assembled, at least its rows near Γ) so that nothing is assembled twice."""
+    just assembled, at least its rows near Γ) so that nothing is assembled twice.
+    ``system``: optionally ``system(basis, model, geometry, K, K_local, local_rows=mask,
+    variant=name, halfwidth=band_halfwidth, quadrature=Quadrature)`` returning ``K + form``
+    itself (rows ``local_rows`` from ``K_local``: the splice coupling), built without the
+    separate matrix; :func:`add_models` and the splice use it when given."""
     _VARIANT_FORMS[str(name)] = form
     if reuses_matrix:
         _REUSES_MATRIX.add(str(name))
     else:
         _REUSES_MATRIX.discard(str(name))
+    if system is not None:
+        _VARIANT_SYSTEMS[str(name)] = system
+    else:
+        _VARIANT_SYSTEMS.pop(str(name), None)
 
 
 def register_surface(name: str, form) -> None:
@@ -134,6 +144,19 @@ def variant_form(variant: str):
         return _VARIANT_FORMS[variant]
     except (KeyError, TypeError):
         raise ValueError(f"unknown variant {variant!r}; allowed: {', '.join(variants())}") from None
+
+
+def interface_system(basis, model, interface: Interface, quadrature, K, K_local=None,
+                     local_rows=None):
+    """``K`` plus the variant's form as one matrix, or None when the variant registered no
+    ``system`` (then ``K + interface_form(...)``).  ``local_rows``: vector-dof mask of the
+    rows taken from ``K_local`` instead (the splice coupling)."""
+    system = _VARIANT_SYSTEMS.get(interface.variant)
+    if system is None:
+        return None
+    return system(basis, model, interface.geometry, K, K_local, local_rows=local_rows,
+                  variant=interface.variant, halfwidth=interface.band_halfwidth,
+                  quadrature=quadrature)
 
 
 def interface_form(basis, model, interface: Interface, quadrature, K=None, K_local=None):
@@ -954,9 +977,13 @@ def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interfac
     rows near the free boundary from the result.
     """
     if interface is not None:
-        extra = interface_form(basis, model, interface, quadrature, K=K, K_local=K_local)
-        if extra is not None:
-            K = (K + extra).tocsr()
+        combined = interface_system(basis, model, interface, quadrature, K, K_local)
+        if combined is not None:
+            K = combined
+        else:
+            extra = interface_form(basis, model, interface, quadrature, K=K, K_local=K_local)
+            if extra is not None:
+                K = (K + extra).tocsr()
     if surface is not None:
         extra = {"interface": interface} if interface is not None else {}   # rows near Γ too
         K = surface_form(surface.variant)(basis, model, surface, K=sp.csr_matrix(K),

@@ -173,8 +173,15 @@ def longest_edge(mesh) -> float:
     Not to be confused with :func:`nlfem.app.meshes.mesh_size`, the cell size
     ``(6 · mean element volume)^(1/3)`` that scenes measure ``delta_over_h`` in.
     """
-    e = mesh.p[:, mesh.edges[0]] - mesh.p[:, mesh.edges[1]]
-    return float(np.sqrt((e ** 2).sum(axis=0)).max())
+    p, t = mesh.p, mesh.t
+    if t.shape[0] != 4:
+        e = p[:, mesh.edges[0]] - p[:, mesh.edges[1]]
+        return float(np.sqrt((e ** 2).sum(axis=0)).max())
+    best = 0.0
+    for a, b in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)):   # every edge is an element's
+        e = p[:, t[a]] - p[:, t[b]]
+        best = max(best, float((e * e).sum(axis=0).max()))
+    return float(np.sqrt(best))
 
 
 

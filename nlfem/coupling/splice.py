@@ -34,8 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ..core.assembly import (Quadrature, add_models, element_degree, lps_matrix, outer_points,
-                             scalar_dofs)
+from ..core.assembly import (Quadrature, add_models, element_degree, interface_system, lps_matrix,
+                             outer_points, scalar_dofs)
 from ..core.options import Interface, Options, Surface
 from ..interface.forms import band_dofs, resolve_halfwidth
 from ..solve import local_stiffness
@@ -287,6 +287,10 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
         raise ValueError(f"local must be the {basis.N} x {basis.N} local stiffness of the basis, "
                          f"got shape {local.shape}")
     if interface is not None and interface.variant != "plain":
+        # a variant that builds K + form itself also takes the local rows: one matrix, built once
+        K = interface_system(basis, model, interface, quad, K_nl, local, local_rows=~rows)
+        if K is not None:
+            return K
         K_nl = add_models(basis, model, K_nl, quad, interface, K_local=local)
     return splice(K_nl, local, rows)
 

@@ -108,15 +108,13 @@ from ..pointwise.operators import evaluate_corrected
 from ..reconstruction import (DEGREE, KAPPA, basis_size, basis_values, fit_radius, gradient_maps,
                               navier_of_fit, point_fit, traction_jump_matrix)
 from ..solve import local_stiffness
+from . import kernels as _kernels
 from .forms import check_interface
-
-#: rows of ``K − K_loc`` whose moments are formed at a time in :func:`corrected_matrix`
-MOMENT_BLOCK = 30_000
 
 __all__ = ["KAPPA", "DEGREE", "corrected_matrix", "fit_radius", "corrected_nodes", "evaluate_corrected",
            "is_planar", "default_degree", "check_curvature",
            "navier_of_fit", "basis_values", "gradient_maps", "basis_size",
-           "traction_jump_matrix", "check_band"]
+           "traction_jump_matrix", "check_band", "corrected_system"]
 
 
 def is_planar(interface) -> bool:
@@ -243,6 +241,41 @@ def check_band(basis, interface, delta: float, D) -> None:
                              "the free region")
 
 
+def _prepare(basis, model, interface, variant, halfwidth, degree, rows):
+    """Checks, the replaced vertices (those with a dof in ``rows``, default all) and their
+    fits: ``(nodes, fits, R, d, degree)``."""
+    if variant != "corrected":
+        raise ValueError(f"the corrected model is variant 'corrected', got {variant!r}")
+    if not isinstance(model, LPS):
+        raise ValueError(f"model must be an nlfem.LPS, got {type(model).__name__}")
+    if interface is None:
+        raise ValueError("variant 'corrected' needs an interface (nlfem.Plane, ...)")
+    if halfwidth is not None:
+        raise ValueError("variant 'corrected' has a fixed band (|d| < 2δ); band_halfwidth "
+                         f"must be None, got {halfwidth!r}")
+    if degree is None:
+        degree = default_degree(interface)
+    if degree not in (1, 2):
+        raise ValueError(f"degree must be 1 or 2, got {degree!r}")
+    if element_degree(basis) != 1:
+        raise ValueError("variant 'corrected' supports P1 (ElementVector(ElementTetP1())) only")
+    mesh = basis.mesh
+    delta = model.horizon
+    check_curvature(interface, delta)
+    d_all, _ = check_interface(mesh, interface, delta, 2.0 * delta)
+    d = np.asarray(d_all, dtype=float)
+    N = basis.N
+    nodes = corrected_nodes(mesh, interface, delta, d)
+    if rows is not None:
+        wanted = np.zeros(N // 3, dtype=bool)
+        wanted[np.asarray(rows, dtype=np.int64).ravel() // 3] = True
+        nodes = nodes[wanted[nodes]]
+    if nodes.size == 0:
+        return nodes, [], np.zeros(0), d, degree
+    fits, R, _ = _fits(mesh, interface, delta, nodes, d, degree)
+    return nodes, fits, R, d, degree
+
+
 def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", halfwidth=None,
                      quadrature: Quadrature | None = None, K=None, K_local=None,
                      degree: int | None = None, parts: bool = False, rows=None):
@@ -290,81 +323,109 @@ def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", h
         ``M`` (N × N, non-zero only on the replaced rows): ``(K + M)[i] =
         K[i] (I − P^{(g)}) + K_loc[i] P^{(g)}``.
     """
-    if variant != "corrected":
-        raise ValueError(f"corrected_matrix builds variant 'corrected', got {variant!r}")
-    if not isinstance(model, LPS):
-        raise ValueError(f"model must be an nlfem.LPS, got {type(model).__name__}")
-    if interface is None:
-        raise ValueError("variant 'corrected' needs an interface (nlfem.Plane, ...)")
-    if halfwidth is not None:
-        raise ValueError("variant 'corrected' has a fixed band (|d| < 2δ); band_halfwidth "
-                         f"must be None, got {halfwidth!r}")
-    if degree is None:
-        degree = default_degree(interface)
-    if degree not in (1, 2):
-        raise ValueError(f"degree must be 1 or 2, got {degree!r}")
-    if element_degree(basis) != 1:
-        raise ValueError("variant 'corrected' supports P1 (ElementVector(ElementTetP1())) only")
-    mesh = basis.mesh
-    delta = model.horizon
-    check_curvature(interface, delta)
-    d_all, _ = check_interface(mesh, interface, delta, 2.0 * delta)
-    d = np.asarray(d_all, dtype=float)
+    nodes, fits, R, d, degree = _prepare(basis, model, interface, variant, halfwidth, degree,
+                                         rows)
     N = basis.N
-    nodes = corrected_nodes(mesh, interface, delta, d)
-    if rows is not None:
-        wanted = np.zeros(N // 3, dtype=bool)
-        wanted[np.asarray(rows, dtype=np.int64).ravel() // 3] = True
-        nodes = nodes[wanted[nodes]]
+    mesh = basis.mesh
     if nodes.size == 0:
-        return sp.csr_matrix((N, N))
-    fits, R, nrm = _fits(mesh, interface, delta, nodes, d, degree)
-    nb = basis_size(degree)
-    md = mesh_data(mesh)
-    rows = (3 * nodes[:, None] + np.arange(3)[None, :]).ravel()
+        M = sp.csr_matrix((N, N))
+        return (M, {"nodes": nodes, "rows": nodes, "degrees": nodes}) if parts else M
+    delta = model.horizon
     if K is None:
+        md = mesh_data(mesh)
         dt = np.abs(d[mesh.t]).min(axis=0)
         els = np.flatnonzero(dt < 3.0 * delta + 3.0 * md.h)
         K = assemble(basis, model, elements=els, quadrature=quadrature)
     if K_local is None:
         K_local = local_stiffness(basis, model.lam, model.mu)
-    K, K_local = sp.csr_matrix(K), sp.csr_matrix(K_local)
-    # the moments Z = −(K − K_loc)[rows] B, in blocks of rows (the entries of all the rows
-    # at once, times the nb basis values each, outgrow the matrix on large composites)
-    Z = np.empty((nodes.size, 3, 3 * nb))
-    step = max(3, 3 * (MOMENT_BLOCK // 3))
-    for a in range(0, rows.size, step):
-        rb = rows[a:a + step]
-        KC = (K[rb] - K_local[rb]).tocoo()
-        r, c, v = KC.row, KC.col, KC.data
-        del KC
-        k_of = a // 3 + r // 3                             # index into nodes
-        hh, ll = c // 3, c % 3
-        fvals = basis_values(mesh.p[:, hh] - mesh.p[:, nodes[k_of]], np.maximum(d[hh], 0.0),
-                             R[k_of], degree)
-        Q = np.zeros(rb.size * 3 * nb)
-        for f in range(nb):
-            Q += np.bincount(r * (3 * nb) + nb * ll + f, weights=v * fvals[f], minlength=Q.size)
-        Z[a // 3:(a + rb.size) // 3] = -Q.reshape(rb.size // 3, 3, 3 * nb)   # [node, k, (l, f)]
-        del r, c, v, fvals, Q
-    ri, ci, vi = [], [], []
-    for k, (J, P, deg) in enumerate(fits):
-        if deg == 0:
-            continue
-        Zk = Z[k].reshape(3, 3, nb)                        # [k, l, f]
-        blk = np.einsum("klf,fj->klj", Zk, P)              # (3, 3, |J|)
-        g = nodes[k]
-        ri.append(np.broadcast_to((3 * g + np.arange(3))[:, None, None], blk.shape).ravel())
-        ci.append(np.broadcast_to(3 * J[None, None, :] + np.arange(3)[None, :, None],
-                                  blk.shape).ravel())
-        vi.append(blk.ravel())
-    M = sp.csr_matrix((np.concatenate(vi), (np.concatenate(ri), np.concatenate(ci))),
-                      shape=(N, N))
-    M.sum_duplicates()
+    M = _corrected_rows(mesh, nodes, fits, R, d, degree, sp.csr_matrix(K),
+                        sp.csr_matrix(K_local), with_k=False)
     if parts:
+        rows = (3 * nodes[:, None] + np.arange(3)[None, :]).ravel()
         return M, {"nodes": nodes, "rows": rows,
                    "degrees": np.array([f[2] for f in fits], dtype=np.int64)}
     return M
 
 
-register_variant("corrected", corrected_matrix, reuses_matrix=True)
+def corrected_system(basis, model: LPS, interface, K, K_local=None, *, local_rows=None,
+                     degree: int | None = None, quadrature: Quadrature | None = None,
+                     variant: str = "corrected", halfwidth=None) -> sp.csr_matrix:
+    r"""``K + M`` (:func:`corrected_matrix`) written row by row into one CSR matrix.
+
+    Equal to ``K + corrected_matrix(basis, model, interface, K=K, K_local=K_local)``
+    without forming ``M``: the memory is ``K`` and the result.  With ``local_rows``
+    (vector-dof mask) those rows are taken from ``K_local`` instead and only the other
+    rows are corrected: the splice coupling ``P_N (K + M) + (I − P_N) K_loc`` of
+    :func:`nlfem.coupling.splice_matrix` in one step (``K`` need hold only the rows
+    ``N = ~local_rows``).  ``K_local`` defaults to :func:`nlfem.solve.local_stiffness`.
+    """
+    if K is None:
+        raise ValueError("corrected_system needs the assembled LPS matrix K")
+    N = basis.N
+    rows = None if local_rows is None else np.flatnonzero(~np.asarray(local_rows, dtype=bool))
+    nodes, fits, R, d, degree = _prepare(basis, model, interface, variant, halfwidth, degree,
+                                         rows)
+    if K_local is None:
+        K_local = local_stiffness(basis, model.lam, model.mu)
+    if nodes.size == 0 and local_rows is None:
+        return sp.csr_matrix(K)
+    return _corrected_rows(basis.mesh, nodes, fits, R, d, degree, sp.csr_matrix(K),
+                           sp.csr_matrix(K_local), with_k=True, local_rows=local_rows,
+                           shape=(N, N))
+
+
+def _sorted_csr(A):
+    if not A.has_sorted_indices:
+        A = A.copy()
+        A.sort_indices()
+    return A
+
+
+def _corrected_rows(mesh, nodes, fits, R, d, degree, K, L, with_k, local_rows=None,
+                    shape=None) -> sp.csr_matrix:
+    """The corrected rows (kernels in :mod:`nlfem.interface.kernels`): ``M`` alone
+    (``with_k=False``) or ``K + M`` with the rows ``local_rows`` taken from ``L``."""
+    N = K.shape[0]
+    nb = basis_size(degree)
+    K, L = _sorted_csr(K), _sorted_csr(L)
+    keep = np.array([f[2] != 0 for f in fits], dtype=bool)
+    sizes = np.array([f[0].size if f[2] else 0 for f in fits], dtype=np.int64)
+    Jptr = np.zeros(nodes.size + 1, dtype=np.int64)
+    np.cumsum(sizes, out=Jptr[1:])
+    Jidx = np.empty(int(Jptr[-1]), dtype=np.int64)
+    Pdat = np.empty(nb * int(Jptr[-1]))
+    for k, (J, P, deg) in enumerate(fits):
+        if deg:
+            o = np.argsort(J, kind="stable")
+            Jidx[Jptr[k]:Jptr[k + 1]] = J[o]
+            Pdat[nb * Jptr[k]:nb * Jptr[k + 1]] = P[:, o].ravel()
+    del fits
+    Z = np.zeros((nodes.size, 3, 3, nb))
+    _kernels.corrected_moments(nodes.astype(np.int64), np.asarray(R, dtype=float), mesh.p,
+                               np.maximum(d, 0.0), degree, K.indptr, K.indices, K.data,
+                               L.indptr, L.indices, L.data, Z)
+    src = np.full(N, -1, dtype=np.int64)
+    if local_rows is not None:
+        src[np.asarray(local_rows, dtype=bool)] = -2
+    for k in range(3):
+        r = 3 * nodes[keep] + k
+        free = src[r] == -1
+        src[r[free]] = np.flatnonzero(keep)[free]
+    counts = np.zeros(N, dtype=np.int64)
+    _kernels.corrected_counts(src, K.indptr, K.indices, L.indptr, Jptr, Jidx, with_k, counts)
+    total = int(counts.sum())
+    idx = np.int32 if max(total, N) < np.iinfo(np.int32).max else np.int64
+    optr = np.zeros(N + 1, dtype=idx)
+    np.cumsum(counts, out=optr[1:])
+    del counts
+    oind = np.empty(total, dtype=idx)
+    odat = np.empty(total)
+    _kernels.corrected_fill(src, K.indptr, K.indices, K.data, L.indptr, L.indices, L.data,
+                            Jptr, Jidx, Pdat, Z, with_k, optr, oind, odat)
+    out = sp.csr_matrix((N, N))
+    out.data, out.indices, out.indptr = odat, oind, optr       # no copy, no index check
+    out.has_sorted_indices = True
+    return out
+
+
+register_variant("corrected", corrected_matrix, reuses_matrix=True, system=corrected_system)

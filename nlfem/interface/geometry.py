@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import kernels as _kernels
+
 __all__ = ["Plane", "LevelSet", "Sphere", "FacetInterface", "TriangleSet",
            "distance_to_facets", "point_triangle_distance"]
 
@@ -506,26 +508,15 @@ class TriangleSet:
         tol = 1e-12 * max(self.radius, 1e-300)
         tri = self.tri
 
-        def consider(rows, fac):
-            cp = _closest_on_triangles(x[rows], tri[fac, 0], tri[fac, 1], tri[fac, 2])
-            d = np.sqrt(((x[rows] - cp) ** 2).sum(-1))
-            if normals is None:
-                better = d < best[rows]
-                dot = bdot[rows]
-            else:
-                dot = np.abs(((x[rows] - cp) * normals[fac]).sum(-1))
-                better = (d < best[rows] - tol) | ((np.abs(d - best[rows]) <= tol)
-                                                   & (dot > bdot[rows]))
-            r = rows[better]
-            best[r], bidx[r], bcp[r], bdot[r] = d[better], fac[better], cp[better], dot[better]
-
+        nrm = np.zeros((1, 3)) if normals is None else np.ascontiguousarray(normals, dtype=float)
         todo = np.arange(N)
         k = min(16, self.n)
         while todo.size:
             dc, idx = self._tree.query(x[todo], k=k)
             dc, idx = dc.reshape(todo.size, k), idx.reshape(todo.size, k)
-            for j in range(k):
-                consider(todo, idx[:, j])
+            _kernels.closest_candidates(x, tri, nrm, normals is not None, todo,
+                                        np.ascontiguousarray(idx, dtype=np.int64), tol, best,
+                                        bidx, bcp, bdot)
             if k == self.n:
                 break
             bound = dc[:, -1] - self.radius      # no triangle left out is closer than this

@@ -171,3 +171,223 @@ def band_weights(els, A, nbr, edofs, deg, lamq, X, Wq, dirs, dw, gx, gw, delta, 
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1
     return fails, full
+
+
+# --------------------------------------------------------------------------- corrected rows
+# The corrected model (:mod:`nlfem.interface.corrected`) replaces row ``i = 3g + k`` by
+# ``K[i] + M[i]``, ``M[i] = Σ_f Z[n, k, :, f] P_n[f, :]`` (node ``n`` of vertex ``g``, fit
+# ``P_n`` over the vertices ``J_n``) with the moments ``Z[n, k, l, f] = −Σ_c (K − K_loc)[i, c]
+# φ_f(x_h − x_g) [c = 3h + l]``.  The kernels below form ``Z`` from the CSR rows and write
+# the corrected matrix straight into CSR arrays (one count pass, one fill pass): memory is
+# the input and the result, nothing per (row, fit vertex) pair.
+
+
+@njit(cache=True, nogil=True)
+def fit_basis(dx, dy, dz, dp, R, degree, out):
+    """The scalar basis of V at one offset (``nlfem.reconstruction.basis_values``, one column)."""
+    x, y, z, e = dx / R, dy / R, dz / R, dp / R
+    out[0] = 1.0
+    out[1] = x
+    out[2] = y
+    out[3] = z
+    out[4] = e
+    if degree == 2:
+        out[5] = x * x
+        out[6] = y * y
+        out[7] = z * z
+        out[8] = x * y
+        out[9] = x * z
+        out[10] = y * z
+        out[11] = e * x
+        out[12] = e * y
+        out[13] = e * z
+
+
+@njit(cache=True, nogil=True)
+def corrected_moments(nodes, R, p, dplus, degree, Kp, Ki, Kd, Lp, Li, Ld, Z):
+    """``Z[n, k, l, f] = −Σ_c (K − L)[3g+k, c] φ_f^{(g)}(x_{c//3}) [c % 3 = l]`` (g = nodes[n])."""
+    nb = Z.shape[3]
+    phi = np.empty(14)
+    for n in range(nodes.size):
+        g = nodes[n]
+        for k in range(3):
+            i = 3 * g + k
+            for src in range(2):
+                if src == 0:
+                    ptr, ind, dat, sgn = Kp, Ki, Kd, -1.0
+                else:
+                    ptr, ind, dat, sgn = Lp, Li, Ld, 1.0
+                for q in range(ptr[i], ptr[i + 1]):
+                    c = ind[q]
+                    h = c // 3
+                    l = c - 3 * h
+                    fit_basis(p[0, h] - p[0, g], p[1, h] - p[1, g], p[2, h] - p[2, g],
+                              dplus[h], R[n], degree, phi)
+                    v = sgn * dat[q]
+                    for f in range(nb):
+                        Z[n, k, l, f] += v * phi[f]
+
+
+@njit(cache=True, nogil=True)
+def corrected_counts(src, Kp, Ki, Lp, Jptr, Jidx, with_k, counts):
+    """Entries of each output row: ``src[i]`` −1 row of K (if ``with_k``), −2 row of L,
+    ``n ≥ 0`` the union of K's row (if ``with_k``) and the columns ``3 J_n + l``."""
+    for i in range(src.size):
+        s = src[i]
+        if s == -2:
+            counts[i] = Lp[i + 1] - Lp[i]
+        elif s == -1:
+            counts[i] = Kp[i + 1] - Kp[i] if with_k else 0
+        else:
+            a, a1 = Kp[i], Kp[i + 1]
+            if not with_k:
+                a = a1
+            b, b1 = 3 * Jptr[s], 3 * Jptr[s + 1]      # M's columns: 3 J[j] + l, j-major
+            m = 0
+            while a < a1 or b < b1:
+                if b == b1:
+                    a += 1
+                elif a == a1:
+                    b += 1
+                else:
+                    cb = 3 * Jidx[b // 3] + b % 3
+                    ca = Ki[a]
+                    if ca < cb:
+                        a += 1
+                    elif cb < ca:
+                        b += 1
+                    else:
+                        a += 1
+                        b += 1
+                m += 1
+            counts[i] = m
+
+
+@njit(cache=True, nogil=True)
+def corrected_fill(src, Kp, Ki, Kd, Lp, Li, Ld, Jptr, Jidx, Pdat, Z, with_k, optr, oind, odat):
+    """Fill the rows counted by :func:`corrected_counts` (sorted columns per row)."""
+    nb = Z.shape[3]
+    for i in range(src.size):
+        s = src[i]
+        o = optr[i]
+        if s == -2:
+            for q in range(Lp[i], Lp[i + 1]):
+                oind[o] = Li[q]
+                odat[o] = Ld[q]
+                o += 1
+        elif s == -1:
+            if with_k:
+                for q in range(Kp[i], Kp[i + 1]):
+                    oind[o] = Ki[q]
+                    odat[o] = Kd[q]
+                    o += 1
+        else:
+            k = i % 3
+            a, a1 = Kp[i], Kp[i + 1]
+            if not with_k:
+                a = a1
+            j0 = Jptr[s]
+            nj = Jptr[s + 1] - j0
+            b, b1 = 3 * j0, 3 * (j0 + nj)
+            while a < a1 or b < b1:
+                take_a = False
+                take_b = False
+                if b == b1:
+                    take_a = True
+                elif a == a1:
+                    take_b = True
+                else:
+                    cb = 3 * Jidx[b // 3] + b % 3
+                    if Ki[a] < cb:
+                        take_a = True
+                    elif cb < Ki[a]:
+                        take_b = True
+                    else:
+                        take_a = True
+                        take_b = True
+                v = 0.0
+                if take_a:
+                    oind[o] = Ki[a]
+                    v += Kd[a]
+                    a += 1
+                if take_b:
+                    j = b // 3 - j0
+                    l = b % 3
+                    oind[o] = 3 * Jidx[j0 + j] + l
+                    base = nb * j0
+                    acc = 0.0
+                    for f in range(nb):
+                        acc += Z[s, k, l, f] * Pdat[base + f * nj + j]
+                    v += acc
+                    b += 1
+                odat[o] = v
+                o += 1
+
+
+# --------------------------------------------------------------------------- closest points
+@njit(cache=True, nogil=True)
+def _closest_on_triangle(px, py, pz, tri, f):
+    """Closest point of triangle ``tri[f]`` to ``p`` (Ericson, Real-Time Collision Detection 5.1.5)."""
+    ax, ay, az = tri[f, 0, 0], tri[f, 0, 1], tri[f, 0, 2]
+    abx, aby, abz = tri[f, 1, 0] - ax, tri[f, 1, 1] - ay, tri[f, 1, 2] - az
+    acx, acy, acz = tri[f, 2, 0] - ax, tri[f, 2, 1] - ay, tri[f, 2, 2] - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    if d1 <= 0.0 and d2 <= 0.0:
+        return ax, ay, az
+    bpx, bpy, bpz = px - tri[f, 1, 0], py - tri[f, 1, 1], pz - tri[f, 1, 2]
+    d3 = abx * bpx + aby * bpy + abz * bpz
+    d4 = acx * bpx + acy * bpy + acz * bpz
+    if d3 >= 0.0 and d4 <= d3:
+        return tri[f, 1, 0], tri[f, 1, 1], tri[f, 1, 2]
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        return ax + v * abx, ay + v * aby, az + v * abz
+    cpx, cpy, cpz = px - tri[f, 2, 0], py - tri[f, 2, 1], pz - tri[f, 2, 2]
+    d5 = abx * cpx + aby * cpy + abz * cpz
+    d6 = acx * cpx + acy * cpy + acz * cpz
+    if d6 >= 0.0 and d5 <= d6:
+        return tri[f, 2, 0], tri[f, 2, 1], tri[f, 2, 2]
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        return ax + w * acx, ay + w * acy, az + w * acz
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        bx, by, bz = tri[f, 1, 0], tri[f, 1, 1], tri[f, 1, 2]
+        return (bx + w * (tri[f, 2, 0] - bx), by + w * (tri[f, 2, 1] - by),
+                bz + w * (tri[f, 2, 2] - bz))
+    den = 1.0 / (va + vb + vc)
+    v = vb * den
+    w = vc * den
+    return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w
+
+
+@njit(cache=True, nogil=True)
+def closest_candidates(x, tri, normals, use_normals, todo, cand, tol, best, bidx, bcp, bdot):
+    """Measure the candidate triangles ``cand[r, :]`` of the points ``x[todo[r]]`` exactly
+    and keep the closest (ties within ``tol``: the largest ``|n·(x − c)|``)."""
+    for r in range(todo.size):
+        i = todo[r]
+        px, py, pz = x[i, 0], x[i, 1], x[i, 2]
+        for j in range(cand.shape[1]):
+            f = cand[r, j]
+            if f < 0 or f >= tri.shape[0]:
+                continue
+            cx, cy, cz = _closest_on_triangle(px, py, pz, tri, f)
+            ex, ey, ez = px - cx, py - cy, pz - cz
+            dd = np.sqrt(ex * ex + ey * ey + ez * ez)
+            if use_normals:
+                dot = abs(ex * normals[f, 0] + ey * normals[f, 1] + ez * normals[f, 2])
+                better = dd < best[i] - tol or (abs(dd - best[i]) <= tol and dot > bdot[i])
+            else:
+                dot = bdot[i]
+                better = dd < best[i]
+            if better:
+                best[i] = dd
+                bidx[i] = f
+                bcp[i, 0], bcp[i, 1], bcp[i, 2] = cx, cy, cz
+                bdot[i] = dot
