@@ -5,7 +5,8 @@ E = 1, ν = NU in the matrix), meshed by ``nlfem.app.meshes.inclusions`` (Gmsh, 
 graded: size ``h_f`` within ``3δ + 2h_f`` of every sphere, ``FAR h_f`` elsewhere; the spheres
 keep ``WALL_GAP`` from the faces).  The LPS model
 with the corrected interface variant (``nlfem.Interface(Γ, "corrected")``, Γ all sphere
-surfaces) is used in the shells ``dist(x, Γ) < δ + h_f`` (``nlfem.coupling.near``; width 2δ + 2h_f), local P1 FE
+surfaces) is used in the shells ``dist(x, Γ) < δ`` (``nlfem.coupling.near``: the elements with a vertex
+there; width 2δ), local P1 FE
 elsewhere (the splice coupling); δ = 2 h_f.  The face x = 0 is clamped (u = 0 on its
 dofs, local rows), the face x = 1 carries the traction t = (0.1, 0, 0)
 (``nlfem.solve.traction_load``), the other faces are free.  Solved with AMG-preconditioned
@@ -112,7 +113,7 @@ def one(hf: float, full: bool = False, threads: int | None = None) -> dict:
     # distances beyond 8δ are never read by the forms (FacetInterface cutoff)
     gamma = FacetInterface(mesh, "matrix", incl, cutoff=8 * delta)
     iface = nlfem.Interface(gamma, "corrected")
-    region = near(gamma, delta + hf)          # shells of width 2δ + 2h around every sphere
+    region = near(gamma, delta)               # shells of width 2δ around every sphere
     t0 = time.perf_counter()
     pl = plan(basis, model, region)
     K = splice_matrix(basis, model, region, interface=iface,
@@ -205,7 +206,7 @@ def block(data: dict) -> str:
             f"Unit cube, {COUNT} spheres of radius {RADIUS} (E = {E_IN:g} inside, {E_OUT:g} "
             f"outside, ν = {NU}), Gmsh `inclusions` generator graded from the fine size h near "
             f"the spheres to {FAR:g}h elsewhere, spheres at least {WALL_GAP} from the faces, δ = 2h; nonlocal (LPS, corrected interface variant) in "
-            "the shells dist(x, Γ) < δ + h, local P1 elsewhere; clamped at x = 0, traction "
+            "the shells dist(x, Γ) < δ (width 2δ), local P1 elsewhere; clamped at x = 0, traction "
             f"{TRACTION} at x = 1; GMRES to 1e-8 preconditioned by AMG on the local elasticity matrix. Differences: relative L² "
             "(whole body unless marked shells). Peak memory: the process's peak resident set.\n\n"
             + table(rows) + f"{END}\n")

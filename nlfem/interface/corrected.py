@@ -168,56 +168,83 @@ def corrected_nodes(mesh, interface, delta: float, d=None) -> np.ndarray:
     return np.flatnonzero(np.abs(d) < reach)
 
 
+#: replaced vertices whose fit balls are searched at a time in :func:`_fits`
+FIT_CHUNK = 4096
+
+
 def _fits(mesh, interface, delta, nodes, d, degree):
-    """Least-squares fits onto V for every vertex in ``nodes``: (neighbours, P, R, normal)."""
+    """Least-squares fits onto V for every vertex in ``nodes``, packed: ``((Jptr, Jidx, Pdat,
+    degs), R)``; node ``k`` fits over the vertices ``Jidx[Jptr[k]:Jptr[k+1]]`` (sorted) with
+    ``P_k`` (nb × |J|, row-major at ``nb Jptr[k]`` in ``Pdat``), ``degs[k]`` the degree used
+    (0: no fit, an empty ball)."""
     p = mesh.p
     tol = 1e-9 * mesh_data(mesh).h
     dp = np.maximum(d, 0.0)
     R = fit_radius(d[nodes], delta)
+    nb = basis_size(degree)
     tree = cKDTree(p.T)
-    nbrs = tree.query_ball_point(p[:, nodes].T, R * (1 + 1e-12))
-    nrm = np.asarray(interface.normal_at(p[:, nodes]), dtype=float)
-    out = []
     hmax = mesh_data(mesh).h
     planar = is_planar(interface)                       # planes: no widening
-    for k, g in enumerate(nodes):
-        J = np.asarray(nbrs[k], dtype=np.int64)
-        side_p, side_m = np.any(d[J] > tol), np.any(d[J] < -tol)
-        grow = 0
-        while not (side_p and side_m) and grow < 3 and not planar:
-            # curved Γ (convex side): widen the ball by h until it sees both phases
-            grow += 1
-            J = np.asarray(tree.query_ball_point(p[:, g], (R[k] + hmax) * (1 + 1e-12)),
-                           dtype=np.int64)
-            R[k] += hmax
+    degs = np.zeros(nodes.size, dtype=np.int64)
+    sizes = np.zeros(nodes.size, dtype=np.int64)
+    Js, Ps = [], []
+    for c0 in range(0, nodes.size, FIT_CHUNK):
+        chunk = nodes[c0:c0 + FIT_CHUNK]
+        nbrs = tree.query_ball_point(p[:, chunk].T, R[c0:c0 + chunk.size] * (1 + 1e-12))
+        cJ, cP = [], []
+        for kk, g in enumerate(chunk):
+            k = c0 + kk
+            J = np.asarray(nbrs[kk], dtype=np.int64)
             side_p, side_m = np.any(d[J] > tol), np.any(d[J] < -tol)
-        outer = abs(d[g]) >= 2.0 * delta      # sees Γ only through the outermost dilatation tail
-        if not (side_p and side_m) and outer:
-            out.append((J, np.zeros((basis_size(degree), J.size)), 0))
-            continue
-        if not (side_p and side_m):
-            which = "+" if not side_p else "−"
-            raise ValueError(
-                f"Γ is too close to the mesh boundary for the one-sided fits: the fit ball of "
-                f"radius R = max(2δ, |d| + δ) = {R[k]:.4g} around the vertex "
-                f"{np.array2string(p[:, g], precision=4)} (distance {d[g]:+.4g} to Γ) holds no "
-                f"mesh vertex on the {which} side; the mesh must extend at least "
-                f"{R[k] - abs(d[g]):.4g} beyond Γ on each side within {2 * delta:.4g} + h of Γ")
-        # quadratic where the ball's vertices determine it, else kinked affine
-        P, deg, (s_min, s_max) = point_fit(p[:, J] - p[:, [g]], dp[J], R[k], degree)
-        if deg == 0:
-            if outer:
-                out.append((J, P, 0))
+            grow = 0
+            while not (side_p and side_m) and grow < 3 and not planar:
+                # curved Γ (convex side): widen the ball by h until it sees both phases
+                grow += 1
+                J = np.asarray(tree.query_ball_point(p[:, g], (R[k] + hmax) * (1 + 1e-12)),
+                               dtype=np.int64)
+                R[k] += hmax
+                side_p, side_m = np.any(d[J] > tol), np.any(d[J] < -tol)
+            outer = abs(d[g]) >= 2.0 * delta  # sees Γ only through the outermost dilatation tail
+            if not (side_p and side_m) and outer:
                 continue
-            raise ValueError(
-                f"Γ is too close to the mesh boundary (or the mesh too coarse) for the one-sided "
-                f"fits: the vertices within R = {R[k]:.4g} of "
-                f"{np.array2string(p[:, g], precision=4)} (distance {d[g]:+.4g} to Γ) do not "
-                f"determine even the kinked affine fit (singular values {s_min:.1e}/{s_max:.1e}); "
-                f"the mesh must extend at least {R[k] - abs(d[g]):.4g} beyond Γ on each side, "
-                "with vertices off Γ and off a single plane")
-        out.append((J, P, deg))
-    return out, R, nrm
+            if not (side_p and side_m):
+                which = "+" if not side_p else "−"
+                raise ValueError(
+                    f"Γ is too close to the mesh boundary for the one-sided fits: the fit ball "
+                    f"of radius R = max(2δ, |d| + δ) = {R[k]:.4g} around the vertex "
+                    f"{np.array2string(p[:, g], precision=4)} (distance {d[g]:+.4g} to Γ) holds "
+                    f"no mesh vertex on the {which} side; the mesh must extend at least "
+                    f"{R[k] - abs(d[g]):.4g} beyond Γ on each side within {2 * delta:.4g} + h "
+                    "of Γ")
+            J = np.sort(J)
+            # quadratic where the ball's vertices determine it, else kinked affine
+            P, deg, (s_min, s_max) = point_fit(p[:, J] - p[:, [g]], dp[J], R[k], degree)
+            if deg == 0:
+                if outer:
+                    continue
+                raise ValueError(
+                    f"Γ is too close to the mesh boundary (or the mesh too coarse) for the "
+                    f"one-sided fits: the vertices within R = {R[k]:.4g} of "
+                    f"{np.array2string(p[:, g], precision=4)} (distance {d[g]:+.4g} to Γ) do "
+                    f"not determine even the kinked affine fit (singular values "
+                    f"{s_min:.1e}/{s_max:.1e}); the mesh must extend at least "
+                    f"{R[k] - abs(d[g]):.4g} beyond Γ on each side, with vertices off Γ and "
+                    "off a single plane")
+            degs[k], sizes[k] = deg, J.size
+            cJ.append(J)
+            cP.append(P.ravel())
+        if cJ:
+            Js.append(np.concatenate(cJ))
+            Ps.append(np.concatenate(cP))
+        del nbrs, cJ, cP
+    Jptr = np.zeros(nodes.size + 1, dtype=np.int64)
+    np.cumsum(sizes, out=Jptr[1:])
+    Jidx = np.concatenate(Js) if Js else np.zeros(0, dtype=np.int64)
+    del Js
+    Pdat = np.concatenate(Ps) if Ps else np.zeros(0)
+    del Ps
+    assert Pdat.size == nb * Jidx.size
+    return (Jptr, Jidx, Pdat, degs), R
 
 
 def check_band(basis, interface, delta: float, D) -> None:
@@ -271,8 +298,10 @@ def _prepare(basis, model, interface, variant, halfwidth, degree, rows):
         wanted[np.asarray(rows, dtype=np.int64).ravel() // 3] = True
         nodes = nodes[wanted[nodes]]
     if nodes.size == 0:
-        return nodes, [], np.zeros(0), d, degree
-    fits, R, _ = _fits(mesh, interface, delta, nodes, d, degree)
+        empty = (np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0),
+                 np.zeros(0, dtype=np.int64))
+        return nodes, empty, np.zeros(0), d, degree
+    fits, R = _fits(mesh, interface, delta, nodes, d, degree)
     return nodes, fits, R, d, degree
 
 
@@ -342,8 +371,7 @@ def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", h
                         sp.csr_matrix(K_local), with_k=False)
     if parts:
         rows = (3 * nodes[:, None] + np.arange(3)[None, :]).ravel()
-        return M, {"nodes": nodes, "rows": rows,
-                   "degrees": np.array([f[2] for f in fits], dtype=np.int64)}
+        return M, {"nodes": nodes, "rows": rows, "degrees": fits[3]}
     return M
 
 
@@ -361,7 +389,6 @@ def corrected_system(basis, model: LPS, interface, K, K_local=None, *, local_row
     """
     if K is None:
         raise ValueError("corrected_system needs the assembled LPS matrix K")
-    N = basis.N
     rows = None if local_rows is None else np.flatnonzero(~np.asarray(local_rows, dtype=bool))
     nodes, fits, R, d, degree = _prepare(basis, model, interface, variant, halfwidth, degree,
                                          rows)
@@ -370,8 +397,7 @@ def corrected_system(basis, model: LPS, interface, K, K_local=None, *, local_row
     if nodes.size == 0 and local_rows is None:
         return sp.csr_matrix(K)
     return _corrected_rows(basis.mesh, nodes, fits, R, d, degree, sp.csr_matrix(K),
-                           sp.csr_matrix(K_local), with_k=True, local_rows=local_rows,
-                           shape=(N, N))
+                           sp.csr_matrix(K_local), with_k=True, local_rows=local_rows)
 
 
 def _sorted_csr(A):
@@ -381,25 +407,15 @@ def _sorted_csr(A):
     return A
 
 
-def _corrected_rows(mesh, nodes, fits, R, d, degree, K, L, with_k, local_rows=None,
-                    shape=None) -> sp.csr_matrix:
+def _corrected_rows(mesh, nodes, fits, R, d, degree, K, L, with_k,
+                    local_rows=None) -> sp.csr_matrix:
     """The corrected rows (kernels in :mod:`nlfem.interface.kernels`): ``M`` alone
     (``with_k=False``) or ``K + M`` with the rows ``local_rows`` taken from ``L``."""
     N = K.shape[0]
     nb = basis_size(degree)
     K, L = _sorted_csr(K), _sorted_csr(L)
-    keep = np.array([f[2] != 0 for f in fits], dtype=bool)
-    sizes = np.array([f[0].size if f[2] else 0 for f in fits], dtype=np.int64)
-    Jptr = np.zeros(nodes.size + 1, dtype=np.int64)
-    np.cumsum(sizes, out=Jptr[1:])
-    Jidx = np.empty(int(Jptr[-1]), dtype=np.int64)
-    Pdat = np.empty(nb * int(Jptr[-1]))
-    for k, (J, P, deg) in enumerate(fits):
-        if deg:
-            o = np.argsort(J, kind="stable")
-            Jidx[Jptr[k]:Jptr[k + 1]] = J[o]
-            Pdat[nb * Jptr[k]:nb * Jptr[k + 1]] = P[:, o].ravel()
-    del fits
+    Jptr, Jidx, Pdat, degs = fits
+    keep = degs != 0
     Z = np.zeros((nodes.size, 3, 3, nb))
     _kernels.corrected_moments(nodes.astype(np.int64), np.asarray(R, dtype=float), mesh.p,
                                np.maximum(d, 0.0), degree, K.indptr, K.indices, K.data,
@@ -422,8 +438,7 @@ def _corrected_rows(mesh, nodes, fits, R, d, degree, K, L, with_k, local_rows=No
     odat = np.empty(total)
     _kernels.corrected_fill(src, K.indptr, K.indices, K.data, L.indptr, L.indices, L.data,
                             Jptr, Jidx, Pdat, Z, with_k, optr, oind, odat)
-    out = sp.csr_matrix((N, N))
-    out.data, out.indices, out.indptr = odat, oind, optr       # no copy, no index check
+    out = sp.csr_matrix((odat, oind, optr), shape=(N, N), copy=False)
     out.has_sorted_indices = True
     return out
 
