@@ -544,7 +544,11 @@ def solve(K, f, D=None, x=None, method: str = "auto", tol: float = 1e-10, maxite
         ``method``, ``reason`` (why this method), ``preconditioner``, ``iterations``
         (0 for direct), ``residual`` (relative, on the free dofs), ``time`` and
         ``setup_time`` (seconds), ``free_dofs``, ``nnz`` (of the condensed matrix, or
-        of the stored factors), ``symmetric``, ``factor_nnz`` (direct), ``amg_levels``
+        of the stored factors; of K when condensed as an operator), ``condensed``
+        (``"copy"``: ``K_FF`` formed; ``"operator"``: products ``(K [0; v])_F``, for
+        ``"cg"``/``"gmres"`` on a K with at least :data:`CONDENSE_COPY_NNZ` entries and a
+        preconditioner other than ``"system"``, so that the peak memory is K's),
+        ``symmetric``, ``factor_nnz`` (direct), ``amg_levels``
         (AMG) and ``estimate`` (``"auto"``), and what a user strategy adds.
 
     Raises
@@ -557,7 +561,7 @@ def solve(K, f, D=None, x=None, method: str = "auto", tol: float = 1e-10, maxite
         A Krylov method did not reach ``tol`` in ``maxiter`` iterations.
     """
     t0 = time.perf_counter()
-    _get_solver(method)                           # an unknown method fails before any work
+    resolved, _ = _get_solver(method)             # an unknown method fails before any work
     if not (np.isfinite(tol) and 0 < tol < 1):
         raise ValueError(f"tol must lie in (0, 1), got {tol!r}")
     if int(maxiter) != maxiter or maxiter < 1:
@@ -589,7 +593,13 @@ def solve(K, f, D=None, x=None, method: str = "auto", tol: float = 1e-10, maxite
     if memory_limit is not None and not (np.isfinite(memory_limit) and memory_limit > 0):
         raise ValueError(f"memory_limit must be a positive number of bytes, got {memory_limit!r}")
 
-    A, rhs = _condense(K, sparse, f, u, D, free, n)
+    # Krylov methods need only products: a large K is condensed as an operator on the
+    # free dofs instead of a copy of K_FF (which, with K, doubles the peak memory)
+    spec = preconditioner if preconditioner is not None else \
+        ("local" if (model is not None and basis is not None) else "system")
+    as_operator = (sparse and resolved in ("cg", "gmres") and K.nnz >= CONDENSE_COPY_NNZ
+                   and not (isinstance(spec, str) and spec == "system"))
+    A, rhs = _condense(K, sparse and not as_operator, f, u, D, free, n)
     _check_constrained(A, free, D, n, basis)
     symmetric, asym = _symmetry(A, symmetric)
 
@@ -602,10 +612,17 @@ def solve(K, f, D=None, x=None, method: str = "auto", tol: float = 1e-10, maxite
                              memory_limit=memory_limit)
     uf, sinfo = _run_solver(method, problem, options)
     u[free] = uf
-    info = {"free_dofs": int(free.size), "nnz": problem.nnz, "symmetric": symmetric}
+    info = {"free_dofs": int(free.size), "nnz": problem.nnz or (int(K.nnz) if sparse else 0),
+            "symmetric": symmetric, "condensed": "operator" if as_operator or not sparse
+            else "copy"}
     info.update(sinfo)
     info["time"] = time.perf_counter() - t0
     return u, info
+
+
+#: stored entries of a sparse K above which the Krylov methods condense it as an operator
+#: (``v ↦ (K [0; v])_F``) instead of copying ``K_FF`` (:func:`solve`)
+CONDENSE_COPY_NNZ = 50_000_000
 
 
 def _condense(K, sparse, f, u, D, free, n):

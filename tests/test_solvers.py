@@ -133,6 +133,25 @@ def test_gmres_and_direct_on_a_non_symmetric_system(system):
     assert np.linalg.norm(ua - u_ref) <= 1.01 * error_bound(A, b, tol)
 
 
+@pytest.mark.parametrize("method", ["cg", "gmres"])
+def test_large_k_is_condensed_as_an_operator(system, monkeypatch, method):
+    """Above ``CONDENSE_COPY_NNZ`` the Krylov methods use ``v ↦ (K [0; v])_F`` instead of a
+    copy of ``K_FF``: the same solution (spsolve truth, residual bound) and it says so;
+    ``preconditioner="system"`` (AMG on K_FF itself) still copies."""
+    basis, model, K, f, D, x = system
+    u_ref, A, b, free = truth(K, f, D, x)
+    tol = 1e-10
+    u0, i0 = solve(K, f, D, x, method=method, basis=basis, model=model, tol=tol)
+    assert i0["condensed"] == "copy"
+    monkeypatch.setattr(nlsolve, "CONDENSE_COPY_NNZ", 0)
+    u1, i1 = solve(K, f, D, x, method=method, basis=basis, model=model, tol=tol)
+    assert i1["condensed"] == "operator" and i1["residual"] <= tol and i1["nnz"] == K.nnz
+    assert np.linalg.norm(u1 - u_ref) <= 1.01 * error_bound(A, b, tol)
+    assert np.all(u1[D] == x[D])
+    _, i2 = solve(K, f, D, x, method=method, basis=basis, preconditioner="system", tol=tol)
+    assert i2["condensed"] == "copy"
+
+
 def test_auto_reports_its_reason_with_the_estimates(system):
     basis, model, K, f, D, x = system
     u_ref, A, b, free = truth(K, f, D, x)
