@@ -118,7 +118,11 @@ def local_stiffness(basis, lam, mu) -> sp.csr_matrix:
     per-element array, callable).  On large meshes the elements are assembled in
     chunks of :data:`LOCAL_CHUNK` (``basis.with_elements``) and summed, so the peak
     memory stays near the result's instead of scikit-fem's per-entry COO arrays
-    (11 GiB for 2·10⁶ P1 elements in one call).
+    (11 GiB for 2·10⁶ P1 elements in one call).  For ``ElementVector(ElementTetP1())`` on
+    a whole ``MeshTet`` with λ, μ constant per element (numbers or per-element arrays) the
+    element matrices are formed in closed form (constant strains: the one-point rule is
+    exact) and summed the same way, without scikit-fem's per-form evaluations; the test
+    suite checks the two against each other.
     """
     from skfem import BilinearForm
     from skfem.helpers import ddot, sym_grad, trace
@@ -132,6 +136,9 @@ def local_stiffness(basis, lam, mu) -> sp.csr_matrix:
         return elasticity.assemble(b, lam=_coef_at_qp(lam, b, "lam"),
                                    mu=_coef_at_qp(mu, b, "mu")).tocsr()
 
+    fast = _p1_elasticity(basis, lam, mu)
+    if fast is not None:
+        return fast
     ne = basis.nelems
     if ne <= LOCAL_CHUNK or getattr(basis, "tind", None) is not None \
             or not hasattr(basis, "with_elements"):
@@ -141,6 +148,52 @@ def local_stiffness(basis, lam, mu) -> sp.csr_matrix:
         Kc = part(basis.with_elements(np.arange(start, min(ne, start + LOCAL_CHUNK))))
         K = Kc if K is None else K + Kc
         del Kc
+    K.sort_indices()
+    return K
+
+
+def _p1_elasticity(basis, lam, mu):
+    """The P1 elasticity matrix in closed form, or None where the closed form does not apply."""
+    import skfem
+
+    mesh = basis.mesh
+    el = basis.elem
+    if not (isinstance(el, skfem.ElementVector) and type(el.elem) is skfem.ElementTetP1
+            and el.dim == 3 and isinstance(mesh, skfem.MeshTet) and mesh.t.shape[0] == 4
+            and getattr(basis, "tind", None) is None):
+        return None
+    p, t = mesh.p, mesh.t
+    ne, nv = t.shape[1], p.shape[1]
+    if basis.N != 3 * nv or not np.array_equal(basis.nodal_dofs,
+                                               3 * np.arange(nv) + np.arange(3)[:, None]):
+        return None
+    lam_e = coefficient_per_element(lam, ne, "lam")
+    mu_e = coefficient_per_element(mu, ne, "mu")
+    if lam_e is None or mu_e is None:                   # callables: scikit-fem's quadrature
+        return None
+    N = 3 * nv
+    K = None
+    eye = np.eye(3)
+    for s in range(0, ne, LOCAL_CHUNK):
+        tc = t[:, s:s + LOCAL_CHUNK]
+        X = p[:, tc]                                            # (3, 4, nc)
+        J = np.transpose(X[:, 1:] - X[:, :1], (2, 0, 1))         # (nc, 3, 3): columns x_k − x_0
+        Ji = np.linalg.inv(J)                                   # rows: ∇λ_1..3
+        G = np.concatenate([-Ji.sum(axis=1, keepdims=True), Ji], axis=1)   # (nc, 4, 3)
+        vol = np.abs(np.linalg.det(J)) / 6.0
+        lc, mc = lam_e[s:s + LOCAL_CHUNK] * vol, mu_e[s:s + LOCAL_CHUNK] * vol
+        GG = np.einsum("eai,ebi->eab", G, G)                    # ∇φ_a · ∇φ_b
+        Ke = (lc[:, None, None, None, None] * np.einsum("eai,ebj->eaibj", G, G)
+              + mc[:, None, None, None, None] * (np.einsum("eab,ij->eaibj", GG, eye)
+                                                 + np.einsum("eaj,ebi->eaibj", G, G)))
+        dof = (3 * tc.T[:, :, None] + np.arange(3)).reshape(-1, 12)   # (nc, 12): 3 v_a + i
+        r = np.broadcast_to(dof[:, :, None], (dof.shape[0], 12, 12)).ravel()
+        c = np.broadcast_to(dof[:, None, :], (dof.shape[0], 12, 12)).ravel()
+        Kc = sp.csr_matrix((Ke.reshape(-1), (r, c)), shape=(N, N))
+        del Ke, r, c
+        K = Kc if K is None else K + Kc
+        del Kc
+    K.sum_duplicates()
     K.sort_indices()
     return K
 

@@ -140,12 +140,28 @@ def test_correction_equals_its_dense_definition(degree):
     S = corrected_system(basis, model, plane, K, KL, degree=degree)
     assert abs(S - (K + M)).max() <= 1e-14 * scale
     local = np.zeros(basis.N, dtype=bool)
-    local[basis.nodal_dofs[:, basis.mesh.p[0] > 0.2].ravel()] = True
+    local[basis.nodal_dofs[:, basis.mesh.p[0] > 0.2].ravel()] = True       # rows x ≤ 0.2 kept
     S2 = corrected_system(basis, model, plane, K, KL, degree=degree, local_rows=local)
     keep = sp.diags((~local).astype(float))
     spliced = keep @ (K + M) + sp.diags(local.astype(float)) @ KL
     assert abs(S2 - spliced).max() <= 1e-14 * scale
     assert S2.has_sorted_indices and np.all(np.diff(S2.indptr) >= 0)
+    # K handed over (overwrite_k): written into K's own buffers, grown in place, the same
+    # matrix; for an assembled K (prefix views after scipy's prune) and for a plain copy
+    for Kin in (nlfem.assemble(basis, model), K.copy()):
+        S3 = corrected_system(basis, model, plane, Kin, KL, degree=degree, overwrite_k=True)
+        assert abs(S3 - S).max() == 0.0
+    from nlfem.core.assembly import Quadrature, lps_matrix
+    from nlfem.coupling.splice import row_mask
+    rows = np.flatnonzero(basis.mesh.p[0] <= 0.2)
+    mask = row_mask(basis, rows)
+    Kr = lps_matrix(basis, model, Quadrature(), None, None, rows=rows)
+    data_id = id(Kr.data.base if Kr.data.base is not None else Kr.data)
+    S4 = corrected_system(basis, model, plane, Kr, KL, degree=degree, local_rows=~mask,
+                          overwrite_k=True)
+    owner = S4.data.base if S4.data.base is not None else S4.data
+    assert id(owner) == data_id                       # K's buffer became the result's
+    assert abs(S4 - S2).max() <= 1e-14 * scale
 
 
 def test_solvability_direct_gmres_condition(bar_system):

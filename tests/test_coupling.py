@@ -146,14 +146,16 @@ def test_solvable_nearly_incompressible_high_contrast(method):
         assert 0 < info["iterations"] < 2000
 
 
-def test_interface_variant_inside_the_region():
-    """region + variant: rows of the region == rows of (LPS + interface form) on the whole mesh."""
+@pytest.mark.parametrize("variant", ["alali-gunzburger", "corrected"])
+def test_interface_variant_inside_the_region(variant):
+    """region + variant: rows of the region == rows of (LPS + interface form) on the whole
+    mesh (the corrected variant builds the spliced matrix in one step, ``corrected_system``)."""
     mesh = box_mesh(8)
     basis = vector_basis(mesh)
     gamma = nlfem.Plane((1, 0, 0), (0.5, 0, 0))
     c = mesh.p[:, mesh.t].mean(axis=1)
     model = nlfem.LPS(0.125, np.where(c[0] > 0.5, 3.0, 1.5), np.where(c[0] > 0.5, 2.0, 1.0))
-    opts = dict(interface=nlfem.Interface(gamma, "alali-gunzburger"))
+    opts = dict(interface=nlfem.Interface(gamma, variant))
     K = nlfem.assemble(basis, model, **opts)
     region = C.near(gamma, 0.25)
     Kc = nlfem.assemble(basis, model, region=region, **opts)
@@ -162,6 +164,8 @@ def test_interface_variant_inside_the_region():
     assert rel(Kc[rows], K[rows]) <= 1e-13
     KL = local_stiffness(basis, model.lam, model.mu)
     assert rel(Kc[~rows], KL[~rows]) <= 1e-14
+    if variant == "corrected":
+        return
     with pytest.raises(ValueError, match="must contain the interface band"):
         nlfem.assemble(basis, model, region=C.near(gamma, 0.1),
                        interface=nlfem.Interface(gamma, "alali-gunzburger", "2delta"))

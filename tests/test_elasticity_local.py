@@ -145,3 +145,38 @@ def test_local_stiffness_in_chunks_is_the_one_call_matrix(degree, monkeypatch):
     monkeypatch.setattr(S, "LOCAL_CHUNK", 37)
     K1 = S.local_stiffness(basis, lam, mu)
     assert abs(K1 - K0).max() <= 1e-14 * abs(K0).max()
+
+
+@pytest.mark.parametrize("chunk", [None, 29])
+def test_p1_closed_form_local_stiffness_is_scikit_fems(chunk, monkeypatch):
+    """P1 with per-element λ, μ takes the closed-form element matrices: equal to scikit-fem's
+    own assembly of ``∫ λ tr ε(u) tr ε(v) + 2μ ε(u):ε(v)`` on a jittered mesh (also in
+    element chunks); a callable coefficient goes through scikit-fem."""
+    import nlfem.solve as S
+    from skfem import BilinearForm
+    from skfem.helpers import ddot, sym_grad, trace
+    mesh = skfem.MeshTet.init_tensor(*[np.linspace(0, 1, 5)] * 3)
+    rng = np.random.default_rng(3)
+    inner = np.all((mesh.p > 1e-9) & (mesh.p < 1 - 1e-9), axis=0)
+    p = mesh.p.copy()
+    p[:, inner] += 0.05 * rng.uniform(-1, 1, (3, inner.sum()))
+    mesh = skfem.MeshTet(p, mesh.t)
+    basis = skfem.Basis(mesh, skfem.ElementVector(skfem.ElementTetP1()))
+    ne = mesh.t.shape[1]
+    lam, mu = 1.0 + rng.random(ne), 0.5 + rng.random(ne)
+
+    @BilinearForm
+    def elasticity(u, v, w):
+        eu, ev = sym_grad(u), sym_grad(v)
+        return w["lam"] * trace(eu) * trace(ev) + 2.0 * w["mu"] * ddot(eu, ev)
+
+    nq = basis.X.shape[1]
+    ref = elasticity.assemble(basis, lam=np.repeat(lam[:, None], nq, 1),
+                              mu=np.repeat(mu[:, None], nq, 1)).tocsr()
+    if chunk:
+        monkeypatch.setattr(S, "LOCAL_CHUNK", chunk)
+    assert S._p1_elasticity(basis, lam, mu) is not None
+    K = S.local_stiffness(basis, lam, mu)
+    assert abs(K - ref).max() <= 1e-13 * abs(ref).max()
+    assert K.has_sorted_indices
+    assert S._p1_elasticity(basis, lam, lambda x: 1.0 + x[0]) is None

@@ -86,7 +86,8 @@ def register_variant(name: str, form, reuses_matrix: bool = False, system=None) 
     matrix) to the LPS form.  ``reuses_matrix``: the form also takes ``K=`` (the LPS matrix
     just assembled, at least its rows near Γ) so that nothing is assembled twice.
     ``system``: optionally ``system(basis, model, geometry, K, K_local, local_rows=mask,
-    variant=name, halfwidth=band_halfwidth, quadrature=Quadrature)`` returning ``K + form``
+    variant=name, halfwidth=band_halfwidth, quadrature=Quadrature, overwrite_k=bool)``
+    returning ``K + form``
     itself (rows ``local_rows`` from ``K_local``: the splice coupling), built without the
     separate matrix; :func:`add_models` and the splice use it when given."""
     _VARIANT_FORMS[str(name)] = form
@@ -147,16 +148,17 @@ def variant_form(variant: str):
 
 
 def interface_system(basis, model, interface: Interface, quadrature, K, K_local=None,
-                     local_rows=None):
+                     local_rows=None, overwrite: bool = False):
     """``K`` plus the variant's form as one matrix, or None when the variant registered no
     ``system`` (then ``K + interface_form(...)``).  ``local_rows``: vector-dof mask of the
-    rows taken from ``K_local`` instead (the splice coupling)."""
+    rows taken from ``K_local`` instead (the splice coupling).  ``overwrite``: the
+    caller hands ``K`` over (its memory may become the result's; K is not used again)."""
     system = _VARIANT_SYSTEMS.get(interface.variant)
     if system is None:
         return None
     return system(basis, model, interface.geometry, K, K_local, local_rows=local_rows,
                   variant=interface.variant, halfwidth=interface.band_halfwidth,
-                  quadrature=quadrature)
+                  quadrature=quadrature, overwrite_k=bool(overwrite))
 
 
 def interface_form(basis, model, interface: Interface, quadrature, K=None, K_local=None):
@@ -941,7 +943,7 @@ def assemble(basis, model: LPS, quadrature: Quadrature | str | None = None, *,
     if modelled and elements is not None:
         raise ValueError("elements= with an interface variant or a surface model is not supported")
     K = lps_matrix(basis, model, quad, elements, opts)
-    return add_models(basis, model, K, quad, iface, surf, opts)
+    return add_models(basis, model, K, quad, iface, surf, opts, overwrite=True)
 
 
 def lps_matrix(basis, model: LPS, quadrature: Quadrature, elements=None,
@@ -969,15 +971,17 @@ def lps_matrix(basis, model: LPS, quadrature: Quadrature, elements=None,
 
 def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interface | None = None,
                surface: Surface | None = None, options: Options | None = None,
-               K_local=None) -> sp.csr_matrix:
+               K_local=None, overwrite: bool = False) -> sp.csr_matrix:
     """``K`` with the interface variant's form added and the surface model applied.
 
     Interface first (the registered variant's matrix, reading ``K`` where the variant
     reuses it), then the surface model (:func:`register_surface`), which rebuilds the
-    rows near the free boundary from the result.
+    rows near the free boundary from the result.  ``overwrite``: ``K`` is handed over
+    (a variant that builds ``K + form`` itself may reuse its memory).
     """
     if interface is not None:
-        combined = interface_system(basis, model, interface, quadrature, K, K_local)
+        combined = interface_system(basis, model, interface, quadrature, K, K_local,
+                                    overwrite=overwrite)
         if combined is not None:
             K = combined
         else:

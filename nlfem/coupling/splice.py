@@ -288,7 +288,8 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
                          f"got shape {local.shape}")
     if interface is not None and interface.variant != "plain":
         # a variant that builds K + form itself also takes the local rows: one matrix, built once
-        K = interface_system(basis, model, interface, quad, K_nl, local, local_rows=~rows)
+        K = interface_system(basis, model, interface, quad, K_nl, local, local_rows=~rows,
+                             overwrite=True)
         if K is not None:
             return K
         K_nl = add_models(basis, model, K_nl, quad, interface, K_local=local)

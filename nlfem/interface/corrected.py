@@ -377,7 +377,8 @@ def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", h
 
 def corrected_system(basis, model: LPS, interface, K, K_local=None, *, local_rows=None,
                      degree: int | None = None, quadrature: Quadrature | None = None,
-                     variant: str = "corrected", halfwidth=None) -> sp.csr_matrix:
+                     variant: str = "corrected", halfwidth=None,
+                     overwrite_k: bool = False) -> sp.csr_matrix:
     r"""``K + M`` (:func:`corrected_matrix`) written row by row into one CSR matrix.
 
     Equal to ``K + corrected_matrix(basis, model, interface, K=K, K_local=K_local)``
@@ -386,6 +387,8 @@ def corrected_system(basis, model: LPS, interface, K, K_local=None, *, local_row
     rows are corrected: the splice coupling ``P_N (K + M) + (I − P_N) K_loc`` of
     :func:`nlfem.coupling.splice_matrix` in one step (``K`` need hold only the rows
     ``N = ~local_rows``).  ``K_local`` defaults to :func:`nlfem.solve.local_stiffness`.
+    ``overwrite_k=True`` hands ``K`` over: where its arrays can grow in place the result is
+    written into them (memory: the result alone), and ``K`` must not be used afterwards.
     """
     if K is None:
         raise ValueError("corrected_system needs the assembled LPS matrix K")
@@ -397,7 +400,8 @@ def corrected_system(basis, model: LPS, interface, K, K_local=None, *, local_row
     if nodes.size == 0 and local_rows is None:
         return sp.csr_matrix(K)
     return _corrected_rows(basis.mesh, nodes, fits, R, d, degree, sp.csr_matrix(K),
-                           sp.csr_matrix(K_local), with_k=True, local_rows=local_rows)
+                           sp.csr_matrix(K_local), with_k=True, local_rows=local_rows,
+                           overwrite_k=overwrite_k)
 
 
 def _sorted_csr(A):
@@ -407,10 +411,23 @@ def _sorted_csr(A):
     return A
 
 
+def _owner(a: np.ndarray):
+    """The buffer that owns ``a`` when ``a`` is it or a prefix view of it (e.g. after
+    scipy's ``prune``) and it can be grown in place; else None."""
+    base = a if a.base is None else a.base
+    if (isinstance(base, np.ndarray) and base.base is None and base.flags.owndata
+            and base.ndim == 1 and base.dtype == a.dtype and base.flags.c_contiguous
+            and a.ndim == 1 and a.ctypes.data == base.ctypes.data):
+        return base
+    return None
+
+
 def _corrected_rows(mesh, nodes, fits, R, d, degree, K, L, with_k,
-                    local_rows=None) -> sp.csr_matrix:
+                    local_rows=None, overwrite_k=False) -> sp.csr_matrix:
     """The corrected rows (kernels in :mod:`nlfem.interface.kernels`): ``M`` alone
-    (``with_k=False``) or ``K + M`` with the rows ``local_rows`` taken from ``L``."""
+    (``with_k=False``) or ``K + M`` with the rows ``local_rows`` taken from ``L``; with
+    ``overwrite_k`` into ``K``'s own arrays where every row of the result is at least as
+    long as ``K``'s (the fill kernel writes backwards, never over an unread entry)."""
     N = K.shape[0]
     nb = basis_size(degree)
     K, L = _sorted_csr(K), _sorted_csr(L)
@@ -433,13 +450,26 @@ def _corrected_rows(mesh, nodes, fits, R, d, degree, K, L, with_k,
     idx = np.int32 if max(total, N) < np.iinfo(np.int32).max else np.int64
     optr = np.zeros(N + 1, dtype=idx)
     np.cumsum(counts, out=optr[1:])
+    inplace = (overwrite_k and with_k and K.indices.dtype == idx and K.data.dtype == np.float64
+               and bool(np.all(counts >= np.diff(K.indptr))))
     del counts
-    oind = np.empty(total, dtype=idx)
-    odat = np.empty(total)
-    _kernels.corrected_fill(src, K.indptr, K.indices, K.data, L.indptr, L.indices, L.data,
+    Kp, Ki, Kd = K.indptr, K.indices, K.data
+    oind = odat = None
+    bi, bd = (_owner(Ki), _owner(Kd)) if inplace else (None, None)
+    if bi is not None and bd is not None and bi is not bd:
+        K.indices = K.data = None        # K is handed over: no view of the old buffers is kept
+        del Ki, Kd
+        bi.resize(total, refcheck=False)  # realloc: large blocks are remapped, not copied
+        bd.resize(total, refcheck=False)
+        Ki, Kd = oind, odat = bi, bd
+    if oind is None:
+        oind = np.empty(total, dtype=idx)
+        odat = np.empty(total)
+    _kernels.corrected_fill(src, Kp, Ki, Kd, L.indptr, L.indices, L.data,
                             Jptr, Jidx, Pdat, Z, with_k, optr, oind, odat)
     out = sp.csr_matrix((odat, oind, optr), shape=(N, N), copy=False)
     out.has_sorted_indices = True
+    out.eliminate_zeros()         # in place: cancellations and fits that vanish on a column
     return out
 
 

@@ -265,63 +265,67 @@ def corrected_counts(src, Kp, Ki, Lp, Jptr, Jidx, with_k, counts):
 
 @njit(cache=True, nogil=True)
 def corrected_fill(src, Kp, Ki, Kd, Lp, Li, Ld, Jptr, Jidx, Pdat, Z, with_k, optr, oind, odat):
-    """Fill the rows counted by :func:`corrected_counts` (sorted columns per row)."""
+    """Fill the rows counted by :func:`corrected_counts` (sorted columns per row).
+
+    Rows are written from the last to the first, each from its end: with ``oind, odat``
+    the arrays ``Ki, Kd`` themselves, grown to the result's size, no entry of ``K`` is
+    overwritten before it is read (every row of the result is at least as long as the
+    row of ``K`` it replaces, so ``optr[i] ≥ Kp[i]``, and within a row the write position
+    never falls below the read position), i.e. the result can take ``K``'s memory.
+    """
     nb = Z.shape[3]
-    for i in range(src.size):
+    for i in range(src.size - 1, -1, -1):
         s = src[i]
-        o = optr[i]
+        o = optr[i + 1] - 1
         if s == -2:
-            for q in range(Lp[i], Lp[i + 1]):
+            for q in range(Lp[i + 1] - 1, Lp[i] - 1, -1):
                 oind[o] = Li[q]
                 odat[o] = Ld[q]
-                o += 1
+                o -= 1
         elif s == -1:
             if with_k:
-                for q in range(Kp[i], Kp[i + 1]):
-                    oind[o] = Ki[q]
-                    odat[o] = Kd[q]
-                    o += 1
+                for q in range(Kp[i + 1] - 1, Kp[i] - 1, -1):
+                    c = Ki[q]
+                    v = Kd[q]
+                    oind[o] = c
+                    odat[o] = v
+                    o -= 1
         else:
             k = i % 3
-            a, a1 = Kp[i], Kp[i + 1]
+            a0, a = Kp[i], Kp[i + 1] - 1
             if not with_k:
-                a = a1
+                a = a0 - 1
             j0 = Jptr[s]
             nj = Jptr[s + 1] - j0
-            b, b1 = 3 * j0, 3 * (j0 + nj)
-            while a < a1 or b < b1:
+            b0, b = 3 * j0, 3 * (j0 + nj) - 1
+            base = nb * j0
+            while a >= a0 or b >= b0:
                 take_a = False
                 take_b = False
-                if b == b1:
+                ca = Ki[a] if a >= a0 else -1
+                cb = 3 * Jidx[b // 3] + b % 3 if b >= b0 else -1
+                if ca > cb:
                     take_a = True
-                elif a == a1:
+                elif cb > ca:
                     take_b = True
                 else:
-                    cb = 3 * Jidx[b // 3] + b % 3
-                    if Ki[a] < cb:
-                        take_a = True
-                    elif cb < Ki[a]:
-                        take_b = True
-                    else:
-                        take_a = True
-                        take_b = True
+                    take_a = True
+                    take_b = True
                 v = 0.0
                 if take_a:
-                    oind[o] = Ki[a]
                     v += Kd[a]
-                    a += 1
+                    a -= 1
                 if take_b:
                     j = b // 3 - j0
                     l = b % 3
-                    oind[o] = 3 * Jidx[j0 + j] + l
-                    base = nb * j0
                     acc = 0.0
                     for f in range(nb):
                         acc += Z[s, k, l, f] * Pdat[base + f * nj + j]
                     v += acc
-                    b += 1
+                    b -= 1
+                oind[o] = max(ca, cb)
                 odat[o] = v
-                o += 1
+                o -= 1
 
 
 # --------------------------------------------------------------------------- closest points
