@@ -1,7 +1,7 @@
 """The composite at scale: stiff spheres in a box, nonlocal only in shells around them.
 
-Issue 19 item 3.  A unit cube with ``count`` stiff spheres (E = 10, ν = NU inside;
-E = 1, ν = NU in the matrix), meshed by ``nlfem.app.meshes.inclusions`` (Gmsh, conforming,
+Issue 19 item 3.  A unit cube with ``count`` stiff spheres (E = 10, ν = 0.3 inside;
+E = 1, ν = 0.3 in the matrix, or ``--nu-matrix``), meshed by ``nlfem.app.meshes.inclusions`` (Gmsh, conforming,
 graded: size ``h_f`` within ``3δ + 2h_f`` of every sphere, ``FAR h_f`` elsewhere; the spheres
 keep ``WALL_GAP`` from the faces).  The LPS model
 with the corrected interface variant (``nlfem.Interface(Γ, "corrected")``, Γ all sphere
@@ -22,12 +22,13 @@ each to local FE (relative L² norms, mass matrix of the elements concerned).
 
 Usage::
 
-    python benchmarks/composite_scale.py one 0.05 [--full]     # one size in this process (JSON)
-    python benchmarks/composite_scale.py table --sizes 0.04 0.032 --big 0.0102 --write
+    python benchmarks/composite_scale.py one 0.05 [--full] [--nu-matrix 0.45]   # one size (JSON)
+    python benchmarks/composite_scale.py table --sizes 0.04 0.032 --big 0.0088 --write
+    python benchmarks/composite_scale.py table --big 0.0088 --nu-matrix 0.45 --write
 
 ``table`` runs every size in a fresh process (with the fully nonlocal model on the sizes
 of ``--sizes``, the coupled model only for ``--big``), merges the rows into
-``composite_scale.json`` next to this script (rows of sizes not rerun are kept) and, with
+``composite_scale.json`` next to this script (rows of (size, matrix ν) not rerun are kept) and, with
 ``--write``, writes the generated block of docs/coupling.md (``table --write`` alone:
 from the JSON).
 """
@@ -70,7 +71,7 @@ def _lame(E, nu):
     return E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
 
 
-def one(hf: float, full: bool = False, threads: int | None = None) -> dict:
+def one(hf: float, full: bool = False, threads: int | None = None, nu_matrix: float = NU) -> dict:
     """Build, assemble and solve the scene at fine size ``hf``; returns the phase table."""
     import skfem
     import nlfem
@@ -79,7 +80,7 @@ def one(hf: float, full: bool = False, threads: int | None = None) -> dict:
     from nlfem.interface import FacetInterface
     from nlfem.solve import local_stiffness, solve, traction_load
 
-    out = {"h_fine": hf, "phases": {}}
+    out = {"h_fine": hf, "nu_matrix": nu_matrix, "nu_inclusions": NU, "phases": {}}
     delta = 2.0 * hf
     t0 = time.perf_counter()
     mesh = meshes.inclusions(h=FAR * hf, h_interface=hf, fine_width=3 * delta + 2 * hf,
@@ -98,7 +99,7 @@ def one(hf: float, full: bool = False, threads: int | None = None) -> dict:
     for n in incl:
         inside[mesh.subdomains[n]] = True
     li, mi = _lame(E_IN, NU)
-    lo, mo = _lame(E_OUT, NU)
+    lo, mo = _lame(E_OUT, nu_matrix)
     lam = np.where(inside, li, lo)
     mu = np.where(inside, mi, mo)
     model = nlfem.LPS(horizon=delta, lam=lam, mu=mu)
@@ -178,10 +179,10 @@ def _fmt_t(t):
 
 
 def table(rows: list) -> str:
-    head = ("| fine h | dofs | elements | nonlocal rows | mesh [s] | local asm [s] | "
+    head = ("| fine h | ν matrix | dofs | elements | nonlocal rows | mesh [s] | local asm [s] | "
             "nonlocal asm [s] | solve [s] (GMRES its) | output [s] | total [s] | peak memory "
             "[GiB] | coupled − fully nonlocal, shells | coupled − local | fully nonlocal − local "
-            "|\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
+            "|\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
     lines = []
     for r in rows:
         ph = r["phases"]
@@ -189,7 +190,7 @@ def table(rows: list) -> str:
         cf = f"{r['diff_coupled_full_shells']:.2e}" if "diff_coupled_full_shells" in r else "–"
         fl = f"{r['diff_full_local']:.3f}" if "diff_full_local" in r else "–"
         lines.append(
-            f"| {r['h_fine']:g} | {r['dofs']:,} | {r['elements']:,} | {r['nonlocal_rows']:,} "
+            f"| {r['h_fine']:g} | {r.get('nu_matrix', NU):g} | {r['dofs']:,} | {r['elements']:,} | {r['nonlocal_rows']:,} "
             f"({r['nonlocal_rows'] / r['dofs']:.0%}) | {_fmt_t(ph['mesh'][0])} | "
             f"{_fmt_t(ph['local assembly'][0])} | {_fmt_t(ph['nonlocal assembly'][0])} | "
             f"{_fmt_t(ph['solve'][0])} ({r['solver']['iterations']}) | {_fmt_t(ph['output'][0])} | "
@@ -204,7 +205,7 @@ def block(data: dict) -> str:
             f"{data['machine']}, {data['date']} (load average {data['load']:.1f} at the start; "
             "each size in a fresh process).*\n\n"
             f"Unit cube, {COUNT} spheres of radius {RADIUS} (E = {E_IN:g} inside, {E_OUT:g} "
-            f"outside, ν = {NU}), Gmsh `inclusions` generator graded from the fine size h near "
+            f"outside, ν = {NU} inside and as listed outside), Gmsh `inclusions` generator graded from the fine size h near "
             f"the spheres to {FAR:g}h elsewhere, spheres at least {WALL_GAP} from the faces, δ = 2h; nonlocal (LPS, corrected interface variant) in "
             "the shells dist(x, Γ) < δ (width 2δ), local P1 elsewhere; clamped at x = 0, traction "
             f"{TRACTION} at x = 1; GMRES to 1e-8 preconditioned by AMG on the local elasticity matrix. Differences: relative L² "
@@ -219,27 +220,32 @@ def main(argv=None):
     a.add_argument("h", type=float)
     a.add_argument("--full", action="store_true")
     a.add_argument("--threads", type=int, default=None)
+    a.add_argument("--nu-matrix", type=float, default=NU)
     b = sub.add_parser("table")
     b.add_argument("--sizes", type=float, nargs="*", default=[],
                    help="fine sizes run with the fully nonlocal model too")
     b.add_argument("--big", type=float, nargs="*", default=[],
                    help="fine sizes run coupled only; rows of other sizes are kept from the JSON")
+    b.add_argument("--nu-matrix", type=float, default=NU, help="Poisson ratio of the matrix")
     b.add_argument("--write", action="store_true")
     args = ap.parse_args(argv)
     if args.cmd == "one":
-        print(json.dumps(one(args.h, args.full, args.threads)))
+        print(json.dumps(one(args.h, args.full, args.threads, args.nu_matrix)))
         return
     old = json.loads(JSON.read_text()) if JSON.exists() else {"rows": []}
     rows = [] if args.sizes or args.big else old["rows"]
     load = os.getloadavg()[0]
     for h, full in [(h, True) for h in args.sizes] + [(h, False) for h in args.big]:
-        cmd = [sys.executable, __file__, "one", str(h)] + (["--full"] if full else [])
+        cmd = ([sys.executable, __file__, "one", str(h), "--nu-matrix", str(args.nu_matrix)]
+               + (["--full"] if full else []))
         res = subprocess.run(cmd, capture_output=True, text=True, check=True)
         rows.append(json.loads(res.stdout.strip().splitlines()[-1]))
         rows[-1]["load"] = load
         print(table(rows[-1:]), flush=True)
-    keep = [r for r in old["rows"] if r["h_fine"] not in {x["h_fine"] for x in rows}]
-    rows = sorted(keep + rows, key=lambda r: -r["h_fine"])
+    def key(r):
+        return r["h_fine"], r.get("nu_matrix", NU)
+    keep = [r for r in old["rows"] if key(r) not in {key(x) for x in rows}]
+    rows = sorted(keep + rows, key=lambda r: (r.get("nu_matrix", NU), -r["h_fine"]))
     if args.sizes or args.big:
         data = {"machine": docblock.machine(), "date": time.strftime("%Y-%m-%d %H:%M"),
                 "load": max(r.get("load", load) for r in rows), "rows": rows}
