@@ -167,8 +167,12 @@ def _p1_elasticity(basis, lam, mu):
     if basis.N != 3 * nv or not np.array_equal(basis.nodal_dofs,
                                                3 * np.arange(nv) + np.arange(3)[:, None]):
         return None
-    lam_e = coefficient_per_element(lam, ne, "lam")
-    mu_e = coefficient_per_element(mu, ne, "mu")
+    def per_element(spec, name):
+        if isinstance(spec, (int, float, np.integer, np.floating)) and not isinstance(spec, bool):
+            return np.full(ne, float(spec))
+        return coefficient_per_element(spec, ne, name)
+
+    lam_e, mu_e = per_element(lam, "lam"), per_element(mu, "mu")
     if lam_e is None or mu_e is None:                   # callables: scikit-fem's quadrature
         return None
     N = 3 * nv

@@ -180,3 +180,6 @@ def test_p1_closed_form_local_stiffness_is_scikit_fems(chunk, monkeypatch):
     assert abs(K - ref).max() <= 1e-13 * abs(ref).max()
     assert K.has_sorted_indices
     assert S._p1_elasticity(basis, lam, lambda x: 1.0 + x[0]) is None
+    ref_c = elasticity.assemble(basis, lam=np.full((ne, nq), 1.5), mu=np.full((ne, nq), 1.0))
+    Kc = S._p1_elasticity(basis, 1.5, 1)                     # numbers: constant per element
+    assert abs(Kc - ref_c).max() <= 1e-13 * abs(ref_c).max()

@@ -413,39 +413,14 @@ class FacetInterface(_Interface):
         return n.T.reshape(shape)
 
 
-def _closest_on_triangles(p, a, b, c):
-    """Closest points on triangles (a, b, c) to points p, all (N, 3) (Ericson 5.1.5)."""
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = (ab * ap).sum(-1), (ac * ap).sum(-1)
-    bp = p - b
-    d3, d4 = (ab * bp).sum(-1), (ac * bp).sum(-1)
-    cp_ = p - c
-    d5, d6 = (ab * cp_).sum(-1), (ac * cp_).sum(-1)
-    va = d3 * d6 - d5 * d4
-    vb = d5 * d2 - d1 * d6
-    vc = d1 * d4 - d3 * d2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        den = va + vb + vc
-        v = vb / den
-        w = vc / den
-    out = a + v[:, None] * ab + w[:, None] * ac
-    inside = (va >= 0) & (vb >= 0) & (vc >= 0) & (den > 0)
-    if not np.all(inside):
-        o = ~inside
-
-        def seg(s0, s1, q):
-            e = s1 - s0
-            t = np.clip(((q - s0) * e).sum(-1) / np.maximum((e * e).sum(-1), 1e-300), 0, 1)
-            return s0 + t[:, None] * e
-        cands = np.stack([seg(a[o], b[o], p[o]), seg(b[o], c[o], p[o]), seg(a[o], c[o], p[o])])
-        dist = ((cands - p[o][None]) ** 2).sum(-1)
-        out[o] = cands[np.argmin(dist, axis=0), np.arange(o.sum())]
-    return out
-
-
 def point_triangle_distance(p, a, b, c):
     """Exact distances from points ``p`` to triangles ``(a, b, c)``, all shape ``(N, 3)``."""
-    return np.sqrt(((p - _closest_on_triangles(p, a, b, c)) ** 2).sum(-1))
+    p = np.ascontiguousarray(np.asarray(p, dtype=float).reshape(-1, 3))
+    tri = np.ascontiguousarray(np.stack([np.asarray(v, dtype=float).reshape(-1, 3)
+                                         for v in (a, b, c)], axis=1))
+    cp = np.empty_like(p)
+    _kernels.closest_on_each(p, tri, cp)
+    return np.sqrt(((p - cp) ** 2).sum(-1))
 
 
 class TriangleSet:

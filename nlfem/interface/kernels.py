@@ -371,6 +371,13 @@ def _closest_on_triangle(px, py, pz, tri, f):
 
 
 @njit(cache=True, nogil=True)
+def closest_on_each(p, tri, out):
+    """``out[i]``: the closest point of triangle ``tri[i]`` to ``p[i]``."""
+    for i in range(p.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = _closest_on_triangle(p[i, 0], p[i, 1], p[i, 2], tri, i)
+
+
+@njit(cache=True, nogil=True)
 def closest_candidates(x, tri, normals, use_normals, todo, cand, tol, best, bidx, bcp, bdot):
     """Measure the candidate triangles ``cand[r, :]`` of the points ``x[todo[r]]`` exactly
     and keep the closest (ties within ``tol``: the largest ``|n·(x − c)|``)."""
