@@ -198,6 +198,10 @@ def _p1_elasticity(basis, lam, mu):
         K = Kc if K is None else K + Kc
         del Kc
     K.sum_duplicates()
+    # entries that vanish exactly (scikit-fem stores none) come out as 0 or as products of
+    # round-off (~1e-34 of the largest): not stored
+    K.data[np.abs(K.data) <= 1e-14 * np.abs(K.data).max()] = 0.0
+    K.eliminate_zeros()
     K.sort_indices()
     return K
 

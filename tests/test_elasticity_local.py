@@ -183,3 +183,5 @@ def test_p1_closed_form_local_stiffness_is_scikit_fems(chunk, monkeypatch):
     ref_c = elasticity.assemble(basis, lam=np.full((ne, nq), 1.5), mu=np.full((ne, nq), 1.0))
     Kc = S._p1_elasticity(basis, 1.5, 1)                     # numbers: constant per element
     assert abs(Kc - ref_c).max() <= 1e-13 * abs(ref_c).max()
+    ref_c.eliminate_zeros()
+    assert Kc.nnz == ref_c.nnz                          # nothing stored that vanishes
