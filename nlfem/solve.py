@@ -26,6 +26,7 @@ import scipy.sparse.linalg as spla
 
 from .core.assembly import Quadrature, assemble
 from .core.factors import gradient_map
+from .core.mesh import barycentric_maps, element_volumes
 from .core.model import LPS, coefficient_at_points, coefficient_per_element, validate_on_mesh
 from .core.options import Options
 from .interface.geometry import distance_to_facets
@@ -162,8 +163,8 @@ def _p1_elasticity(basis, lam, mu):
             and el.dim == 3 and isinstance(mesh, skfem.MeshTet) and mesh.t.shape[0] == 4
             and getattr(basis, "tind", None) is None):
         return None
-    p, t = mesh.p, mesh.t
-    ne, nv = t.shape[1], p.shape[1]
+    t = mesh.t
+    ne, nv = t.shape[1], mesh.p.shape[1]
     if basis.N != 3 * nv or not np.array_equal(basis.nodal_dofs,
                                                3 * np.arange(nv) + np.arange(3)[:, None]):
         return None
@@ -179,12 +180,10 @@ def _p1_elasticity(basis, lam, mu):
     K = None
     eye = np.eye(3)
     for s in range(0, ne, LOCAL_CHUNK):
-        tc = t[:, s:s + LOCAL_CHUNK]
-        X = p[:, tc]                                            # (3, 4, nc)
-        J = np.transpose(X[:, 1:] - X[:, :1], (2, 0, 1))         # (nc, 3, 3): columns x_k − x_0
-        Ji = np.linalg.inv(J)                                   # rows: ∇λ_1..3
-        G = np.concatenate([-Ji.sum(axis=1, keepdims=True), Ji], axis=1)   # (nc, 4, 3)
-        vol = np.abs(np.linalg.det(J)) / 6.0
+        part = slice(s, s + LOCAL_CHUNK)
+        tc = t[:, part]
+        G = barycentric_maps(mesh, part)[:, :, 1:]              # (nc, 4, 3): ∇φ_a
+        vol = element_volumes(mesh, part)
         lc, mc = lam_e[s:s + LOCAL_CHUNK] * vol, mu_e[s:s + LOCAL_CHUNK] * vol
         GG = np.einsum("eai,ebi->eab", G, G)                    # ∇φ_a · ∇φ_b
         Ke = (lc[:, None, None, None, None] * np.einsum("eai,ebj->eaibj", G, G)
@@ -484,6 +483,15 @@ def _asymmetry(A) -> float:
     return float(abs(w @ Av - v @ Aw) / den) if den > 0 else 0.0
 
 
+def _default_preconditioner(spec, operator: bool, model, basis):
+    """``spec``, or the default choice of :func:`solve` when it is None: ``"shear"`` for an
+    operator, ``"local"`` with ``model`` and ``basis``, else ``"system"``."""
+    if spec is not None:
+        return spec
+    return "shear" if operator else ("local" if (model is not None and basis is not None)
+                                     else "system")
+
+
 def _preconditioner(spec, problem):
     """(M, name, setup seconds) for the ``preconditioner=`` choice ``spec`` of :func:`solve`.
 
@@ -494,9 +502,7 @@ def _preconditioner(spec, problem):
     A, free, n = problem.A, problem.free, problem.n
     basis, model = problem.basis, problem.model
     mf = isinstance(A, MatrixFreeOperator)
-    if spec is None:
-        spec = "shear" if mf else ("local" if (model is not None and basis is not None)
-                                   else "system")
+    spec = _default_preconditioner(spec, mf, model, basis)
     if isinstance(spec, str):
         if spec not in PRECONDITIONERS:
             raise ValueError(f"unknown preconditioner {spec!r}; allowed: "
@@ -656,8 +662,7 @@ def solve(K, f, D=None, x=None, method: str = "auto", tol: float = 1e-10, maxite
 
     # Krylov methods need only products: a large K is condensed as an operator on the
     # free dofs instead of a copy of K_FF (which, with K, doubles the peak memory)
-    spec = preconditioner if preconditioner is not None else \
-        ("local" if (model is not None and basis is not None) else "system")
+    spec = _default_preconditioner(preconditioner, isinstance(K, MatrixFreeOperator), model, basis)
     as_operator = (sparse and resolved in ("cg", "gmres") and K.nnz >= CONDENSE_COPY_NNZ
                    and not (isinstance(spec, str) and spec == "system"))
     A, rhs = _condense(K, sparse and not as_operator, f, u, D, free, n)

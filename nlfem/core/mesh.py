@@ -160,9 +160,9 @@ def _components(t: np.ndarray, nverts: int):
     return n, lab[ne:]
 
 
-def element_volumes(mesh) -> np.ndarray:
-    """Unsigned volumes of all tetrahedra (mirrored elements count positive)."""
-    p = mesh.p[:, mesh.t]
+def element_volumes(mesh, elements=None) -> np.ndarray:
+    """Unsigned volumes of all tetrahedra, or of ``elements`` (mirrored ones count positive)."""
+    p = mesh.p[:, mesh.t if elements is None else mesh.t[:, elements]]
     J = p[:, 1:] - p[:, :1]
     return np.abs(np.einsum("ie,ie->e", J[:, 0], np.cross(J[:, 1], J[:, 2], axis=0))) / 6.0
 
@@ -186,15 +186,16 @@ def longest_edge(mesh) -> float:
 
 
 
-def barycentric_maps(mesh) -> np.ndarray:
-    """Affine maps to barycentric coordinates, shape ``(nelems, 4, 4)``.
+def barycentric_maps(mesh, elements=None) -> np.ndarray:
+    """Affine maps to barycentric coordinates, shape ``(nelems, 4, 4)`` (or of ``elements``).
 
     ``λ_b(x) = A[T, b, 0] + A[T, b, 1:] · x`` for vertex ``b`` of element ``T``
     (vertex order as in ``mesh.t``, so ``λ_b`` is scikit-fem's reference
     coordinate of local vertex ``b``).
     """
-    p = mesh.p[:, mesh.t]                              # (3, 4, ne)
-    M = np.ones((mesh.t.shape[1], 4, 4))
+    t = mesh.t if elements is None else mesh.t[:, elements]
+    p = mesh.p[:, t]                                   # (3, 4, ne)
+    M = np.ones((t.shape[1], 4, 4))
     M[:, 1:, :] = np.transpose(p, (2, 0, 1))           # columns = [1, x_b]
     return np.linalg.inv(M)                            # rows b: λ_b = A[b] @ [1, x]
 
