@@ -133,7 +133,9 @@ def test_a_registered_surface_model_gets_the_assembled_matrix(small):
         # "none" is the plain model
         assert abs(nlfem.assemble(basis, model, surface="none", options=nlfem.Options(threads=1))
                    - K).max() == 0.0
-        with pytest.raises(ValueError, match="not supported yet"):
+        # a form without rows= would rebuild the local rows of a splice too: refused
+        with pytest.raises(ValueError, match=r"surface model 'test-halve' takes no rows= .* "
+                                             r"cannot be combined with region=$"):
             nlfem.assemble(basis, model, surface="test-halve", region=lambda x: x[0] < 0.3)
     finally:
         from nlfem.core import assembly

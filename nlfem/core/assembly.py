@@ -104,7 +104,15 @@ def register_variant(name: str, form, reuses_matrix: bool = False, system=None) 
 def register_surface(name: str, form) -> None:
     """Let ``assemble(..., surface=name)`` (or ``Surface(name, ...)``) call ``form(basis, model,
     surface, K=K, quadrature=Quadrature, options=Options)``; it returns the final CSR matrix
-    built from the LPS matrix ``K`` (assembled once, by :func:`assemble`)."""
+    built from the LPS matrix ``K`` (assembled once, by :func:`assemble`).  With an
+    interface it also gets ``interface=Interface``.  Optional keywords a form may take
+    (by name, or through ``**kwargs``): ``rows=`` (scalar dofs whose rows belong to the
+    nonlocal model; the other rows must be returned as they are), ``K_local=`` (the local
+    stiffness with the same λ, μ, already assembled) and ``elements=`` (the outer elements
+    those rows need).  ``assemble(..., surface=name, region=R)`` calls the form on the
+    spliced matrix with ``rows=`` its nonlocal rows and, where the form takes them, its
+    local stiffness and outer elements (:func:`nlfem.coupling.splice.splice_surface`); a
+    form without ``rows=`` is refused there."""
     if str(name) == "none":
         raise ValueError("surface 'none' is the plain model and cannot be registered")
     _SURFACE_FORMS[str(name)] = form

@@ -13,9 +13,10 @@ Importing this package registers :func:`splice_matrix` with
 from ..core.assembly import register_region
 from .regions import Box, Near, Region, box, element_mask, near, nonlocal_dofs
 from .splice import CouplingPlan, check_constraints, outer_elements_for, plan, row_mask, \
-    splice, splice_matrix
+    splice, splice_matrix, splice_surface
 
 register_region(splice_matrix)
 
 __all__ = ["Region", "Near", "Box", "near", "box", "element_mask", "nonlocal_dofs", "plan",
-           "CouplingPlan", "splice_matrix", "check_constraints", "outer_elements_for", "row_mask", "splice"]
+           "CouplingPlan", "splice_matrix", "check_constraints", "outer_elements_for", "row_mask", "splice",
+           "splice_surface"]

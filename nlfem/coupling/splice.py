@@ -26,23 +26,31 @@ With an interface variant (``variant="alali-gunzburger"``, ``interface=Γ``) the
 interface form ``a_Γ`` of :func:`nlfem.interface.forms.interface_matrix` is
 assembled once and its rows ``N`` are added; the band ``Γ_w`` must lie inside the
 region (its rows are interface equations), which is checked.
+
+With a surface model (``surface="corrected"`` or ``"symmetric"``, :mod:`nlfem.surface`)
+the registered surface form is applied last, to the spliced matrix, on the rows ``N``
+only (``rows=``), with the local stiffness already built (``K_local=``) and the outer
+elements of the plan (``elements=``): rows ``N`` are those of the fully nonlocal matrix
+with the same surface (and interface) model, the other rows stay local (the local form
+has no surface effect to correct).
 """
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
 from ..core.assembly import (Quadrature, add_models, element_degree, interface_system, lps_matrix,
-                             outer_points, scalar_dofs)
-from ..core.options import Interface, Options, Surface
+                             outer_points, scalar_dofs, surface_form)
+from ..core.options import Interface, Options, Surface, as_options, as_surface
 from ..interface.forms import band_dofs, resolve_halfwidth
 from ..solve import local_stiffness
 from .regions import unwrap, element_mask, element_radius, nonlocal_dofs
 
 __all__ = ["CouplingPlan", "plan", "outer_elements_for", "splice_matrix", "check_constraints",
-           "row_mask", "splice"]
+           "row_mask", "splice", "splice_surface"]
 
 
 @dataclass(frozen=True)
@@ -240,7 +248,7 @@ def check_constraints(basis, model, rows: np.ndarray, constrained, X=None) -> No
 
 
 def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
-                  interface: Interface | None = None, surface: Surface | None = None,
+                  interface: Interface | None = None, surface: Surface | str | None = None,
                   options: Options | None = None, local=None) -> sp.csr_matrix:
     r"""The spliced local–nonlocal matrix ``P_N K_nl + (I − P_N) K_loc`` (handler of ``region=``).
 
@@ -252,18 +260,20 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
     registered variant, ``"corrected"`` included); ``K_loc`` is
     :func:`nlfem.solve.local_stiffness` with the model's λ, μ, or ``local`` when the
     caller has assembled it already (e.g. for the local FE solution it compares with:
-    nothing assembled twice).  A surface model is not supported inside a region yet.
+    nothing assembled twice).  A surface model (``surface``) is applied last, on the
+    rows ``N`` only (:func:`splice_surface`): the local rows stay ``K_loc`` rows.
 
     Returns
     -------
     scipy.sparse.csr_matrix
         **Non-symmetric** (unless the region covers every row).  ``K r = 0`` for
-        the rigid motions ``r`` (both forms annihilate them row by row).
+        the rigid motions ``r`` (both forms annihilate them row by row, and so do the
+        surface models).
     """
     quad = quadrature or Quadrature()
+    surface = as_surface(surface)
     if surface is not None:
-        raise ValueError(f"surface={surface.variant!r} with region= is not supported yet; "
-                         "use the surface model without a region, or region= without it")
+        _surface_keywords(surface)                     # a form without rows= fails before any work
     pl = plan(basis, model, region, quad)
     _, constrained = unwrap(region)
     if constrained is not None:
@@ -286,14 +296,71 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
     elif local.shape != (basis.N, basis.N):
         raise ValueError(f"local must be the {basis.N} x {basis.N} local stiffness of the basis, "
                          f"got shape {local.shape}")
+    K = None
     if interface is not None and interface.variant != "plain":
         # a variant that builds K + form itself also takes the local rows: one matrix, built once
         K = interface_system(basis, model, interface, quad, K_nl, local, local_rows=~rows,
                              overwrite=True)
-        if K is not None:
-            return K
-        K_nl = add_models(basis, model, K_nl, quad, interface, K_local=local)
-    return splice(K_nl, local, rows)
+        if K is None:
+            K_nl = add_models(basis, model, K_nl, quad, interface, K_local=local)
+    if K is None:
+        K = splice(K_nl, local, rows)
+    if surface is not None:
+        K = splice_surface(basis, model, surface, K, pl, local, quadrature=quad,
+                           interface=interface, options=options)
+    return K
+
+
+def _accepts(form, name: str) -> bool:
+    """Whether ``form`` takes the keyword ``name`` (by name or through ``**kwargs``)."""
+    try:
+        params = inspect.signature(form).parameters.values()
+    except (TypeError, ValueError):                 # no signature to read: the base keywords
+        return False
+    return any(p.kind is p.VAR_KEYWORD
+               or (p.name == name and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD))
+               for p in params)
+
+
+def _surface_keywords(surface: Surface) -> tuple:
+    """The registered form of ``surface`` and which of ``K_local=``, ``elements=`` it takes.
+
+    ValueError when the form takes no ``rows=``: it would rebuild the local rows too.
+    """
+    form = surface_form(surface.variant)
+    if not _accepts(form, "rows"):
+        raise ValueError(f"surface model {surface.variant!r} takes no rows= (the region's "
+                         "nonlocal rows), so it cannot be combined with region=")
+    return form, tuple(k for k in ("K_local", "elements") if _accepts(form, k))
+
+
+def splice_surface(basis, model, surface: Surface | str, K, pl: CouplingPlan, local, *,
+                   quadrature: Quadrature | None = None, interface: Interface | None = None,
+                   options: Options | None = None) -> sp.csr_matrix:
+    """The surface model ``surface`` applied to the spliced matrix ``K`` on the rows ``N`` only.
+
+    Calls the registered form (:func:`nlfem.core.assembly.register_surface`) with
+    ``rows=pl.nonlocal_rows`` (the other rows are kept: they are the local rows of the
+    splice), and, where the form takes them, ``K_local=local`` (the local stiffness of
+    the splice, not assembled again) and ``elements=pl.outer_elements`` (the outer
+    elements the rows ``N`` need); ``interface`` is passed through as
+    :func:`nlfem.core.assembly.add_models` does (rows the interface model replaced keep
+    its row).  ValueError for a form that takes no ``rows=``; ``surface="none"``: ``K``.
+    """
+    surface = as_surface(surface)
+    if surface is None:
+        return sp.csr_matrix(K)
+    form, optional = _surface_keywords(surface)
+    kw = {"rows": pl.nonlocal_rows}
+    if "K_local" in optional:
+        kw["K_local"] = local
+    if "elements" in optional:
+        kw["elements"] = pl.outer_elements
+    if interface is not None:
+        kw["interface"] = interface
+    return sp.csr_matrix(form(basis, model, surface, K=sp.csr_matrix(K),
+                              quadrature=quadrature or Quadrature(),
+                              options=as_options(options), **kw))
 
 
 def splice(K_nl, K_loc, rows: np.ndarray) -> sp.csr_matrix:

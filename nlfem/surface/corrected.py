@@ -75,8 +75,11 @@ Composition
   vertices, so these rows already act as the local row on every field of the kinked
   space.  This needs the interface passed to the form (``interface=``).  Other interface
   variants: the formula is applied to their rows.
-* ``region=`` (splice coupling): pass the nonlocal rows (``rows=``); the local rows of
-  the spliced matrix are kept as they are.
+* ``region=`` (splice coupling, :func:`nlfem.coupling.splice.splice_surface`): the
+  nonlocal rows are passed (``rows=``), with the local stiffness of the splice
+  (``K_local=``) and its outer elements (``elements=``: the mirrored pass runs on the
+  band elements among them only); the local rows of the spliced matrix are kept as they
+  are, and the replaced rows are those of the fully nonlocal ``K_c``.
 """
 from __future__ import annotations
 
@@ -89,11 +92,12 @@ from ..core.options import Surface
 from ..interface.corrected import corrected_nodes
 from ..solve import local_stiffness
 from . import _kernels
-from .band import surface_dofs
+from .band import band_elements, surface_dofs
 from .weights import DEFAULT_WEIGHTS, mirrored_matrix
 
 __all__ = ["DEGREE", "FIT_RADIUS", "EXPONENTS", "monomials", "basis_size", "polynomial_fits",
-           "row_moments", "correction", "keep_rows", "interface_rows", "corrected_form"]
+           "row_moments", "correction", "keep_rows", "interface_rows", "mirrored_elements",
+           "corrected_form"]
 
 #: default degree of the reconstruction (quadratic where the fit ball determines it)
 DEGREE = 2
@@ -253,8 +257,24 @@ def keep_rows(M, scalar_rows) -> sp.csr_matrix:
     return (sp.diags(np.repeat(keep, 3).astype(float)) @ M).tocsr()
 
 
+def mirrored_elements(basis, delta: float, facets=None, elements=None):
+    """The outer elements of the mirrored pass: the band elements, among ``elements`` if given.
+
+    ``elements``: indices or a boolean mask of the outer elements the caller's rows need
+    (the splice coupling's :attr:`nlfem.coupling.splice.CouplingPlan.outer_elements`);
+    None: every band element (:func:`nlfem.surface.band.band_elements`).
+    """
+    band = band_elements(basis.mesh, delta, facets)
+    if elements is None:
+        return band
+    el = np.asarray(elements)
+    el = np.flatnonzero(el) if el.dtype == bool else el.astype(np.int64).ravel()
+    return np.intersect1d(band, el)
+
+
 def corrected_form(basis, model, surface: Surface | str = "corrected", *, K, quadrature=None,
-                   options=None, interface=None, rows=None, K_local=None, parts: bool = False):
+                   options=None, interface=None, rows=None, K_local=None, elements=None,
+                   parts: bool = False):
     r"""The surface-corrected matrix ``K_c``: rows near the free boundary replaced.
 
     ``K_c[i] = K_s[i] − (K_s − K_loc)[i] P^{(g)}`` for ``i = 3g + k`` with ``g`` within
@@ -285,6 +305,11 @@ def corrected_form(basis, model, surface: Surface | str = "corrected", *, K, qua
         Default: all.
     K_local
         The local stiffness with the same λ, μ, if already assembled.
+    elements
+        The outer elements whose mirrored weights are computed, if not all (indices or a
+        mask; the band elements among them are treated): they must hold every outer
+        point within δ of the supports of ``rows`` (the splice's outer elements do), so
+        that those rows are exact.  Default: every band element.
     parts
         Also return ``{"nodes", "degrees", "radius"}`` (replaced scalar dofs, the degree
         of each fit, its radius).
@@ -308,7 +333,9 @@ def corrected_form(basis, model, surface: Surface | str = "corrected", *, K, qua
         return (K.copy(), {"nodes": nodes, "degrees": nodes, "radius": np.zeros(0)}) if parts \
             else K.copy()
     if weights != "plain":
-        dK = mirrored_matrix(basis, model, quadrature, weights=weights,
+        els = None if elements is None else mirrored_elements(basis, delta, surface.facets,
+                                                               elements)
+        dK = mirrored_matrix(basis, model, quadrature, elements=els, weights=weights,
                              threads=getattr(options, "threads", None), facets=surface.facets)
         if own.size < basis.N // 3:
             dK = keep_rows(dK, own)

@@ -23,14 +23,14 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..core.options import Surface
-from .corrected import interface_rows, keep_rows
+from .corrected import interface_rows, keep_rows, mirrored_elements
 from .weights import DEFAULT_WEIGHTS, mirrored_matrix
 
 __all__ = ["symmetric_form"]
 
 
 def symmetric_form(basis, model, surface: Surface | str = "symmetric", *, K, quadrature=None,
-                   options=None, interface=None, rows=None):
+                   options=None, interface=None, rows=None, elements=None):
     r"""``K_s = K + (K_s − K)``: the LPS matrix with mirrored ray weights near the free boundary.
 
     Parameters
@@ -50,7 +50,14 @@ def symmetric_form(basis, model, surface: Surface | str = "symmetric", *, K, qua
         the weights of its rows are not changed (they are the interface model's rows).
     rows
         Scalar dofs whose rows belong to the nonlocal model (``region=`` coupling);
-        the other rows are kept.  Default: all.
+        the other rows are kept.  Default: all.  The rows kept nonlocal are exactly
+        those of the fully nonlocal ``K_s`` (a row's weights depend on the mesh only), so
+        in a region the result is the splice of ``K_s`` with the local stiffness; it is
+        then not symmetric.
+    elements
+        The outer elements whose mirrored weights are computed, if not all (as for
+        :func:`nlfem.surface.corrected.corrected_form`: every outer point within δ of
+        the supports of ``rows``).
 
     Returns
     -------
@@ -67,7 +74,9 @@ def symmetric_form(basis, model, surface: Surface | str = "symmetric", *, K, qua
     if weights == "plain":
         raise ValueError("surface 'symmetric' with weights='plain' is the plain model; "
                          "use weights 'full' or 'shear', or surface='none'")
-    M = mirrored_matrix(basis, model, quadrature, weights=weights,
+    els = None if elements is None else mirrored_elements(basis, model.horizon, surface.facets,
+                                                           elements)
+    M = mirrored_matrix(basis, model, quadrature, elements=els, weights=weights,
                         threads=getattr(options, "threads", None), facets=surface.facets)
     own = np.arange(basis.N // 3) if rows is None else np.unique(np.asarray(rows, np.int64))
     own = np.setdiff1d(own, interface_rows(basis, model, interface))
