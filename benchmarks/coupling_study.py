@@ -466,19 +466,22 @@ def main(argv=None):
 
 
 def write_sections(path, new: dict) -> None:
-    """Replace sections ``new`` (number -> text) of ``path``, keeping the others."""
+    """Replace sections ``new`` (number -> text) of ``path`` in place, keeping everything
+    else (the other sections and the text around them); a section not yet there is appended."""
     import re
 
-    old = {}
-    if os.path.exists(path):
-        text = open(path).read()
-        for m in re.finditer(r"<!-- section (\d+) -->\n(.*?)\n<!-- end section \1 -->", text,
-                             re.S):
-            old[int(m.group(1))] = m.group(2)
-    old.update(new)
-    with open(path, "w") as f:
-        f.write("\n".join(f"<!-- section {k} -->\n{old[k]}\n<!-- end section {k} -->"
-                           for k in sorted(old)) + "\n")
+    text = open(path).read() if os.path.exists(path) else ""
+    for k in sorted(new):
+        block = f"<!-- section {k} -->\n{new[k]}\n<!-- end section {k} -->"
+        pat = re.compile(rf"<!-- section {k} -->\n.*?\n<!-- end section {k} -->", re.S)
+        if pat.search(text):
+            text = pat.sub(lambda _m: block, text, count=1)
+        else:
+            text = text.rstrip("\n") + ("\n\n" if text else "") + block + "\n"
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
 
 
 if __name__ == "__main__":
