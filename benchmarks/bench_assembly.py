@@ -15,7 +15,7 @@ have results, so each section can be rerun on its own.
 Sections (times: 2 idle cores, 3 processes)::
 
     python benchmarks/bench_assembly.py speed      # ratio to local, δ = 2h, 3h; strategies (≈40 min)
-    python benchmarks/bench_assembly.py scale      # 16³, 24³, 32³ cells: assemble + solve (≈25 min)
+    python benchmarks/bench_assembly.py scale      # 16³-40³ cells, 32³ at δ = 3h: assemble + solve (≈45 min)
     python benchmarks/bench_assembly.py p2         # P2 on 8³ cells against local P2 (≈5 min)
     python benchmarks/bench_assembly.py profile    # phases at 16³, δ = 2h and 3h (≈10 min)
     python benchmarks/bench_assembly.py accuracy   # quadrature sensitivity (padded patch test)
@@ -166,20 +166,21 @@ def one_speed(N, ratio, strategy, order, dirs, threads, lam_eq_mu, with_patch, p
     return out
 
 
-def one_scale(N, threads, process=0):
-    """One row of the scale table: assemble (best of 2), solve (method="auto"), patch-test error."""
+def one_scale(N, threads, process=0, ratio=2.0, calls=timing.NONLOCAL_CALLS):
+    """One row of the scale table: assemble (best of ``calls``), solve (method="auto"),
+    patch-test error, at δ = ``ratio`` h."""
     import nlfem
     from nlfem.app.io import cost_estimate
     from nlfem.solve import l2_error, solve
     timing.jit_warmup(1, None, threads)
     basis = _basis(N)
     t_local = timing.warm_local(basis, LAM, MU).wall
-    model = nlfem.LPS(2.0 / N, LAM, MU)
+    model = nlfem.LPS(ratio / N, LAM, MU)
     est = cost_estimate(basis.mesh, model.horizon)
     pp = patch_problem(basis, model.horizon)
     opts = nlfem.Options(threads=threads)
     rss0 = _rss_mib()
-    tm = timing.best_of(lambda: nlfem.assemble(basis, model, options=opts))
+    tm = timing.best_of(lambda: nlfem.assemble(basis, model, options=opts), calls)
     K, t_asm = tm.value, tm.wall
     del tm
     peak_asm = _rss_mib()
@@ -194,8 +195,9 @@ def one_scale(N, threads, process=0):
         t_solve = time.perf_counter() - t0
         els = free_elements(basis, D)
         err = l2_error(basis, uh, u, els) if els.size else None
-    out = dict(N=N, threads=threads, nelems=int(basis.mesh.t.shape[1]), ndofs=int(basis.N),
-               free=int(basis.N - D.size), nnz=int(K.nnz), csr_mib=csr_mib, t_local=t_local,
+    out = dict(N=N, ratio=ratio, calls=calls, threads=threads, nelems=int(basis.mesh.t.shape[1]),
+               ndofs=int(basis.N), free=int(basis.N - D.size), nnz=int(K.nnz), csr_mib=csr_mib,
+               t_local=t_local,
                t_asm=t_asm, rss_before_mib=rss0, peak_asm_mib=peak_asm,
                predicted_nnz=est["nnz_estimate"], predicted_peak_mib=est.get("assembly_peak_mib"),
                method=info["method"], reason=info.get("reason", ""),
@@ -275,7 +277,7 @@ def _s(row, key, fmt="{:.2f}", suffix=""):
     return timing.fmt_spread(vals, fmt, suffix)
 
 
-def section_speed(quick, sizes=None):
+def section_speed(quick, sizes=None, resume=False):
     Ns = tuple(sizes) if sizes else ((8, 12) if quick else (8, 12, 16))
     plan = [dict(N=N, ratio=r, name="rays o2 4x8 (default)", shear_split=True)
             for r in (2.0, 3.0) for N in Ns]
@@ -285,10 +287,17 @@ def section_speed(quick, sizes=None):
     plan += [dict(N=big, ratio=r, name="rays o2 4x8, θ element mean, groups 48") for r in (2.0, 3.0)]
     plan += [dict(N=big, ratio=2.0, name="rays o2 4x8 (default)", threads=1),
              dict(N=big, ratio=2.0, name="rays o2 4x8 (default)", lam_eq_mu=True)]
+    done = (load("speed") or {}).get("rows", []) if resume else []
     rows = []
     for p in plan:
         strategy, order, dirs, *extra = CASES[p["name"]]
         dil, gsize = extra if extra else ("points", None)
+        key = (p["N"], p["ratio"], p["name"], p.get("threads", 2), p.get("lam_eq_mu", False))
+        old = [r for r in done if (r["N"], r["ratio"], r["name"], r["threads"],
+                                   r["lam_eq_mu"]) == key and "t_asm_runs" in r]
+        if old:                                         # --resume: measured already
+            rows.append(old[0])
+            continue
         d = fresh(dict(kind="speed", N=p["N"], ratio=p["ratio"], strategy=strategy,
                        order=order, dirs=list(dirs), threads=p.get("threads", 2),
                        dilatation=dil, group_size=gsize,
@@ -305,13 +314,27 @@ def section_speed(quick, sizes=None):
         save("speed", rows)
 
 
-def section_scale(sizes):
+#: the scale table's rows: (N, δ/h, fresh processes or None for ``--processes``, nonlocal
+#: calls per process); the two largest run once in one process (issue 18 §5: 40³ at δ = 2h,
+#: 32³ at δ = 3h, each about 3·10⁸ nonzeros and 10 minutes)
+SCALE_PLAN = ((16, 2.0, None, 2), (24, 2.0, None, 2), (32, 2.0, None, 2), (40, 2.0, 1, 1),
+              (32, 3.0, 1, 1))
+
+
+def section_scale(sizes=None):
+    plan = SCALE_PLAN if sizes is None else [(N, 2.0, None, 2) for N in sizes]
     rows = []
-    for N in sizes:
-        d = fresh(dict(kind="scale", N=N, threads=2),
-                  keys=("t_local", "t_asm", "t_solve"))
+    for N, ratio, procs, calls in plan:
+        keep = SETTINGS["processes"]
+        if procs:
+            SETTINGS["processes"] = procs
+        try:
+            d = fresh(dict(kind="scale", N=N, threads=2, ratio=ratio, calls=calls),
+                      keys=("t_local", "t_asm", "t_solve"))
+        finally:
+            SETTINGS["processes"] = keep
         rows.append(d)
-        print(f"N={N}: dofs={d['ndofs']} nnz={d['nnz']:,} asm={_s(d, 't_asm', '{:.1f}')}s "
+        print(f"N={N} δ={ratio:g}h: dofs={d['ndofs']} nnz={d['nnz']:,} asm={_s(d, 't_asm', '{:.1f}')}s "
               f"({_s(d, 'x_local', '{:.1f}', 'x')} local) writes/nnz={d['writes_per_nnz']:.0f} "
               f"peak={d['peak_mib']:.0f}MiB solve={d['method']} it={d['iterations']} "
               f"{_s(d, 't_solve', '{:.1f}')}s err={fmt(d['err'])}", flush=True)
@@ -394,19 +417,21 @@ def speed_table(rows):
 
 
 def scale_table(rows):
-    lines = ["| cells | tets | dofs | free dofs | nnz(K) | writes / nnz | CSR [MiB] | asm [s] | "
-             "ratio to local | assemble peak increase [MiB] (predicted) | process peak [MiB] | "
-             "solve | iterations | solve [s] | patch L² |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| cells | δ/h | tets | dofs | free dofs | nnz(K) | writes / nnz | CSR [MiB] | "
+             "asm [s] | ratio to local | assemble peak increase [MiB] (predicted) | "
+             "process peak [MiB] | solve | iterations | solve [s] | patch L² | processes × calls |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         inc = r["peak_asm_mib"] - r["rss_before_mib"]
         pred = r.get("predicted_peak_mib")
         solver = r["method"] + (f" ({r['preconditioner']})" if r.get("preconditioner") else "")
-        lines.append(f"| {r['N']}³ | {r['nelems']:,} | {r['ndofs']:,} | {r['free']:,} | "
+        lines.append(f"| {r['N']}³ | {r.get('ratio', 2.0):g} | {r['nelems']:,} | {r['ndofs']:,} | "
+                     f"{r['free']:,} | "
                      f"{r['nnz']:,} | {_wpn(r)} | {r['csr_mib']:.0f} | {_s(r, 't_asm', '{:.1f}')} | "
                      f"{_s(r, 'x_local', '{:.1f}', '×')} | {inc:.0f} ({fmt(pred, '{:.0f}')}) | "
                      f"{r['peak_mib']:.0f} | {solver} | {r['iterations']} | "
-                     f"{_s(r, 't_solve', '{:.1f}')} | {fmt(r['err'])} |")
+                     f"{_s(r, 't_solve', '{:.1f}')} | {fmt(r['err'])} | "
+                     f"{r.get('processes', 1)} × {r.get('calls', timing.NONLOCAL_CALLS)} |")
     return "\n".join(lines)
 
 
@@ -510,7 +535,8 @@ def write_page():
     parts = ["# Speed, memory and scale of the assembly", "",
              "Generated by `python benchmarks/bench_assembly.py --write` from the results of its "
              "sections (`speed`, `scale`, `p2`, `profile`, `accuracy`; each reruns on its own, "
-             "see the script's docstring). Every timed row runs in fresh processes next to "
+             "see the script's docstring) and of `python benchmarks/work_precision.py --write` "
+             "(the work–precision diagram). Every timed row runs in fresh processes next to "
              "scikit-fem's local elasticity assembly on the same mesh, timed by the one rule of "
              "`benchmarks/timing.py` (stated above each table). Unit cube, "
              "`MeshTet.init_tensor`, N cells per side (6 N³ tetrahedra), λ = 1.5, μ = 1, P1 "
@@ -531,7 +557,9 @@ def write_page():
     sc = load("scale")
     if sc:
         parts += ["## Scale: assemble and solve", "", _meta(sc), "", _how(sc), "",
-                  "δ = 2h, 2 threads. \"assemble peak increase\" is the resident-set high-water "
+                  "δ = 2h unless the δ/h column says 3, 2 threads; the two largest rows (40³ at "
+                  "δ = 2h, 32³ at δ = 3h) run in one process with one assembly call, the others "
+                  "as the rule above (last column). \"assemble peak increase\" is the resident-set high-water "
                   "mark of `assemble` above the process before it, with the prediction of "
                   "`nlfem.app.io.cost_estimate` (`nlfem info`) in brackets; \"process peak\" "
                   "includes Python, the libraries, the mesh, the basis and the solve (both from "
@@ -549,6 +577,10 @@ def write_page():
                   "layer outside it, δ = 2h, interior vertices jittered by 0.2 h). A rule whose "
                   "numbers do not move when it is refined carries no visible quadrature error.",
                   "", accuracy_table(ac["rows"]), ""]
+    import work_precision
+    if os.path.exists(work_precision.JSON):
+        with open(work_precision.JSON) as fh:
+            parts += work_precision.section(json.load(fh))
     parts += ["## Where the time goes", ""]
     pr = load("profile")
     if pr:
@@ -584,6 +616,8 @@ def main(argv=None):
                     help=f"fresh processes per row (default {timing.PROCESSES})")
     ap.add_argument("--results", default=RESULTS, help="folder of the JSON results")
     ap.add_argument("--write", action="store_true", help="regenerate docs/performance.md")
+    ap.add_argument("--resume", action="store_true",
+                    help="speed: keep the rows already in the results, measure the rest")
     ap.add_argument("--docs", default=DOCS, help="folder --write writes performance.md (and "
                     "img/performance.png) into (default docs/)")
     a = ap.parse_args(argv)
@@ -596,9 +630,9 @@ def main(argv=None):
     SETTINGS.update(processes=a.processes, results=a.results, docs=a.docs)
     for s in a.sections:
         if s == "speed":
-            section_speed(a.quick, a.sizes)
+            section_speed(a.quick, a.sizes, a.resume)
         elif s == "scale":
-            section_scale(a.sizes or [16, 24, 32])
+            section_scale(a.sizes)
         elif s == "p2":
             section_p2(a.sizes or [8])
         elif s == "profile":

@@ -198,7 +198,8 @@ def write_counts(basis, model, quadrature=None, threads=None, group_size=None) -
         gptr, gel = assembly.element_groups(m, 1)
         cptr, cand = assembly._candidate_elements(m, X, model.horizon)
         lptr, lsets = assembly._candidate_dofs(edofs, cptr, cand, gel)
-        su = SimpleNamespace(groups=kernels.Groups(gptr, gel, lptr, lsets), edofs=edofs)
+        su = SimpleNamespace(groups=kernels.Groups(gptr, gel, lptr, lsets), edofs=edofs,
+                             nsdofs=basis.N // 3)
         return assembly.write_counts(su, dil)
     su = assembly.setup(basis, model.horizon, quad, None, 1, threads)   # elements' own sets
     return assembly.write_counts(su, dil, group_size)   # pass-2 groups as assemble forms them
