@@ -25,7 +25,8 @@ import nlfem
 HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE / "mpi_scripts"))
 
-from dist_cases import CASES, NUS, REGION_CASES, build, build_region  # noqa: E402
+from dist_cases import CASES, NUS, REGION_CASES, SURFACE_CASES, build, build_region, \
+    build_surface  # noqa: E402
 
 MISSING = [m for m in ("mpi4py", "petsc4py") if importlib.util.find_spec(m) is None]
 MPIEXEC = shutil.which("mpiexec")
@@ -245,6 +246,61 @@ def test_region_each_rank_assembles_only_the_outer_elements_the_rows_need(mpi_ru
             assert rebuilt == 3 * np.intersect1d(nodes, pl.nonlocal_rows).size > 0
         else:
             assert rebuilt == 0
+
+
+# ------------------------------------------------------------------ free surfaces (surface=)
+#: (ranks, case): the corrected and the symmetric surface model alone, with the corrected
+#: interface variant, and with it inside a region, on 2 and 3 ranks
+SURFACE_RUNS = [(P, name) for name in SURFACE_CASES for P in (2, 3)]
+
+
+@functools.lru_cache(maxsize=None)
+def _serial_surface(name):
+    basis, model, kw, D, f = build_surface(name)
+    K = nlfem.assemble(basis, model, options=nlfem.Options(threads=1), **kw).tocsr()
+    return basis, model, kw, K, D, f
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks,name", SURFACE_RUNS)
+def test_surface_gathered_matrix_equals_serial_assembly(mpi_runs, ranks, name):
+    """Each rank rebuilds its own rows; together they are the serial surface model's rows."""
+    from nlfem.surface.band import surface_dofs
+
+    data, meta = mpi_runs[ranks]
+    basis, model, kw, Ks, _, _ = _serial_surface(name)
+    Kd = _matrix(data, name, basis.N)
+    scale = abs(Ks).max()
+    assert abs(Kd - Ks).max() <= 1e-12 * scale
+    # the surface model changed the matrix (it is not the plain or the interface one)
+    plain = {k: v for k, v in kw.items() if k != "surface"}
+    K0 = nlfem.assemble(basis, model, options=nlfem.Options(threads=1), **plain)
+    assert abs(Ks - K0).max() > 1e-2 * scale
+    sym = abs(Ks - Ks.T).max()
+    assert sym <= 1e-13 * scale if name == "surface_symmetric" else sym > 1e-3 * scale
+    stats = meta["cases"][name]["stats"]
+    assert [s["rank"] for s in stats] == list(range(ranks))
+    rows = surface_dofs(basis, model.horizon)
+    if "region" in kw:
+        from nlfem.coupling import plan
+
+        rows = np.intersect1d(rows, plan(basis, model, kw["region"]).nonlocal_rows)
+    assert sum(s["surface_rows"] for s in stats) == 3 * rows.size > 0
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks,name", SURFACE_RUNS)
+def test_surface_distributed_solve_equals_serial_solve(mpi_runs, ranks, name):
+    from nlfem.solve import solve
+
+    data, meta = mpi_runs[ranks]
+    basis, _, _, K, D, f = _serial_surface(name)
+    info = meta["cases"][name]["info"]
+    krylov = "cg+gamg" if name == "surface_symmetric" else "gmres+gamg"
+    assert info["method"] == krylov and info["residual"] <= 1e-11
+    us, _ = solve(K, f, D=D, method="direct", symmetric=name == "surface_symmetric")
+    u = data[f"{name}_u"]
+    assert np.linalg.norm(u - us) <= 1e-9 * np.linalg.norm(us)
 
 
 # ------------------------------------------------------------------ without MPI

@@ -191,6 +191,17 @@ def test_mirrored_kernel_against_core(cube4):
         assert abs(Ms - Kmu).max() <= 1e-12 * abs(Ke).max()
 
 
+def test_mirrored_pass_is_deterministic(cube4):
+    """Two runs on 3 threads give the same matrix bit for bit (each worker sums a fixed job
+    list: jobs handed out as threads became free summed in a different order each run)."""
+    basis, model, _, _ = cube4
+    runs = [mirrored_matrix(basis, model, threads=3) for _ in range(3)]
+    for M in runs[1:]:
+        assert np.array_equal(M.indptr, runs[0].indptr)
+        assert np.array_equal(M.indices, runs[0].indices)
+        assert np.array_equal(M.data, runs[0].data)
+
+
 @pytest.mark.parametrize("weights", ["full", "shear"])
 def test_symmetric_variant_properties(cube4, weights):
     """Symmetric, exactly the six rigid modes in its kernel, positive definite beyond them."""

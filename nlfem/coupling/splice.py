@@ -50,7 +50,7 @@ from ..solve import local_stiffness
 from .regions import unwrap, element_mask, element_radius, nonlocal_dofs
 
 __all__ = ["CouplingPlan", "plan", "outer_elements_for", "splice_matrix", "check_constraints",
-           "row_mask", "splice", "splice_surface"]
+           "surface_keywords", "row_mask", "splice", "splice_surface"]
 
 
 @dataclass(frozen=True)
@@ -273,7 +273,7 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
     quad = quadrature or Quadrature()
     surface = as_surface(surface)
     if surface is not None:
-        _surface_keywords(surface)                     # a form without rows= fails before any work
+        surface_keywords(surface)                     # a form without rows= fails before any work
     pl = plan(basis, model, region, quad)
     _, constrained = unwrap(region)
     if constrained is not None:
@@ -322,15 +322,17 @@ def _accepts(form, name: str) -> bool:
                for p in params)
 
 
-def _surface_keywords(surface: Surface) -> tuple:
+def surface_keywords(surface: Surface, use: str = "combined with region=") -> tuple:
     """The registered form of ``surface`` and which of ``K_local=``, ``elements=`` it takes.
 
-    ValueError when the form takes no ``rows=``: it would rebuild the local rows too.
+    For a caller that applies the form to some rows only (``region=``, the ranks of
+    :mod:`nlfem.distributed`): ValueError when the form takes no ``rows=`` (it would
+    rebuild every row), the message ending "so it cannot be ``use``".
     """
     form = surface_form(surface.variant)
     if not _accepts(form, "rows"):
-        raise ValueError(f"surface model {surface.variant!r} takes no rows= (the region's "
-                         "nonlocal rows), so it cannot be combined with region=")
+        raise ValueError(f"surface model {surface.variant!r} takes no rows= (the rows it "
+                         f"rebuilds), so it cannot be {use}")
     return form, tuple(k for k in ("K_local", "elements") if _accepts(form, k))
 
 
@@ -350,7 +352,7 @@ def splice_surface(basis, model, surface: Surface | str, K, pl: CouplingPlan, lo
     surface = as_surface(surface)
     if surface is None:
         return sp.csr_matrix(K)
-    form, optional = _surface_keywords(surface)
+    form, optional = surface_keywords(surface)
     kw = {"rows": pl.nonlocal_rows}
     if "K_local" in optional:
         kw["K_local"] = local

@@ -39,6 +39,15 @@ name): no rank assembles a form on the whole mesh.
   those in N) back from PETSc, calls the form with those rows, ``K=`` them and
   ``K_local=`` their local stiffness (assembled on the elements touching them), and
   adds the result (``MatAXPY``, the pattern grows by the fit stencils).
+
+Surface models (``surface=``, :mod:`nlfem.surface`; every registered form that takes
+``rows=``) come last, as in :func:`nlfem.core.assembly.add_models`: rank r reads back
+the rows it owns (with a region, those in N) within the surface width of the free
+boundary, and calls the form with ``rows=`` its own rows, ``K=`` those rows,
+``K_local=`` their local stiffness and ``elements=`` the band elements whose outer
+points reach its rows; the change on its rows is added (``MatAXPY``).  The mirrored
+ray pass is thus split by rows: a band element near a cut between ranks is treated by
+each rank whose rows it reaches.
 """
 from __future__ import annotations
 
@@ -58,10 +67,11 @@ from ..core.options import as_surface
 from ..core.quadrature import outer_rule
 from ..core.threads import default_threads
 from ..coupling.regions import element_mask, nonlocal_dofs, unwrap
-from ..coupling.splice import check_constraints, outer_elements_for
+from ..coupling.splice import check_constraints, outer_elements_for, surface_keywords
 from ..interface.corrected import corrected_nodes
 from ..interface.forms import band_dofs, resolve_halfwidth
 from ..solve import local_stiffness
+from ..surface.band import band_elements, surface_dofs
 from .backend import require_petsc
 from .halo import Halo, check_halo_fits, dof_map, halo, submesh
 from .partition import Layout, layout, rcb_partition
@@ -240,7 +250,10 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
         each rank assembling the nonlocal work of its own elements that the rows N need
         and the local rows it owns.
     surface
-        Not supported yet (ValueError).
+        A free-surface model (as for :func:`nlfem.assemble`; every registered form that
+        takes ``rows=``, i.e. ``"corrected"`` and ``"symmetric"``): applied last, each
+        rank rebuilding the rows it owns (with a region, those in N) from the assembled
+        ones (module notes).
     options
         :class:`nlfem.Options`; ``threads`` are per rank (default: the node's CPUs
         divided by the ranks on it).
@@ -262,8 +275,9 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
     quad, iface, opts = legacy_arguments(deprecated, quadrature, interface, options)
     if not isinstance(model, LPS):
         raise ValueError(f"model must be an nlfem.LPS, got {type(model).__name__}")
-    if as_surface(surface) is not None:
-        raise ValueError("surface= is not supported by nlfem.distributed yet; run it serially")
+    surf = as_surface(surface)
+    if surf is not None:                  # unknown names and forms without rows= fail here
+        sform, s_optional = surface_keywords(surf, "assembled by nlfem.distributed")
     form = variant_form(iface.variant) if iface is not None else None   # unknown names fail here
     if form is not None and iface.geometry is None:
         raise ValueError(f"variant {iface.variant!r} needs an interface (nlfem.Plane, ...)")
@@ -360,6 +374,13 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
         nrep = _rebuild_rows(PETSc, comm, mcomm, A, basis, model, iface, form, quad, lay,
                              rank, np.flatnonzero(replaced), K_loc_replaced)
     t6 = time.perf_counter()
+    # 5. the surface model: my rows (in N with a region) rebuilt from the assembled ones
+    nsurf = 0
+    if surf is not None:
+        own = np.flatnonzero(mine if is_n is None else mine & is_n)
+        nsurf = _surface_rows(PETSc, comm, mcomm, A, basis, model, surf, sform, s_optional,
+                              iface, quad, lay, rank, own, ropts)
+    t7 = time.perf_counter()
     nnz_rows = int(A.getInfo(PETSc.Mat.InfoType.LOCAL)["nz_used"])
     stats = {"rank": rank, "ranks": size, "owned_elements": int(own_el.size),
              "outer_elements": int(outer.size),
@@ -368,11 +389,13 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
              "local_elements": nloc_el, "local_nnz": local_nnz,
              "offrank_nnz": offrank, "rows": int(hi - lo), "nnz": nnz_rows,
              "nonlocal_rows": 3 * int(mine.sum() if is_n is None else (mine & is_n).sum()),
-             "replaced_rows": 3 * nrep, "threads": int(threads),
+             "replaced_rows": 3 * nrep, "surface_rows": 3 * nsurf, "threads": int(threads),
              "t_halo": t1 - t0, "t_assemble": t2 - t1, "cpu_assemble": c2 - c1,
              "t_local": t3 - t2, "t_interface": (t4 - t3) + (t6 - t5), "t_insert": t5 - t4,
+             "t_surface": t7 - t6,
              "peak_mib": peak_memory_mib()}
-    symmetric = (iface is None or iface.variant == "plain") and (is_n is None or is_n.all())
+    symmetric = (iface is None or iface.variant == "plain") and (is_n is None or is_n.all()) \
+        and (surf is None or surf.variant == "symmetric")
     return DistributedMatrix(mat=A, layout=lay, halo=hl, basis=basis, stats=stats,
                              symmetric=symmetric)
 
@@ -425,17 +448,7 @@ def _rebuild_rows(PETSc, comm, mcomm, A, basis, model, iface, form, quad, lay, r
     N = basis.N
     pint = PETSc.IntType
     rows = _vector_rows(nodes)
-    prow = lay.perm[rows]
-    order = np.argsort(prow)
-    rows, prow = rows[order], prow[order]
-    isr = PETSc.IS().createGeneral(prow.astype(pint), comm=PETSc.COMM_SELF)
-    isc = PETSc.IS().createStride(N, 0, 1, comm=PETSc.COMM_SELF)
-    (S,) = A.createSubMatrices(isr, isc)
-    ip, ix, v = S.getValuesCSR()
-    for obj in (S, isr, isc):
-        obj.destroy()
-    sk_of = np.argsort(lay.perm)                            # scikit-fem dof of each PETSc dof
-    K = sp.csr_matrix((v, (np.repeat(rows, np.diff(ip)), sk_of[ix])), shape=(N, N))
+    K = _read_rows(PETSc, A, lay, rows, N)
     kw = dict(variant=iface.variant, halfwidth=iface.band_halfwidth, quadrature=quad, K=K,
               rows=rows)
     if "K_local" in inspect.signature(form).parameters:
@@ -448,6 +461,87 @@ def _rebuild_rows(PETSc, comm, mcomm, A, basis, model, iface, form, quad, lay, r
     A.axpy(1.0, Mp, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
     Mp.destroy()
     return int(nodes.size)
+
+
+def _read_rows(PETSc, A, lay: Layout, rows, N: int) -> sp.csr_matrix:
+    """Rows ``rows`` (scikit-fem dofs) of the assembled ``A`` as an N × N CSR matrix in
+    scikit-fem numbering, the other rows empty (``MatCreateSubMatrices``; collective)."""
+    pint = PETSc.IntType
+    rows = np.asarray(rows, dtype=np.int64)
+    prow = lay.perm[rows]
+    order = np.argsort(prow)
+    rows, prow = rows[order], prow[order]
+    isr = PETSc.IS().createGeneral(prow.astype(pint), comm=PETSc.COMM_SELF)
+    isc = PETSc.IS().createStride(N, 0, 1, comm=PETSc.COMM_SELF)
+    (S,) = A.createSubMatrices(isr, isc)
+    ip, ix, v = S.getValuesCSR()
+    for obj in (S, isr, isc):
+        obj.destroy()
+    sk_of = np.argsort(lay.perm)                            # scikit-fem dof of each PETSc dof
+    return sp.csr_matrix((v, (np.repeat(rows, np.diff(ip)), sk_of[ix])), shape=(N, N))
+
+
+def _local_rows(basis, model, nodes) -> sp.csr_matrix:
+    """The local stiffness rows of the scalar dofs ``nodes`` (all three components), N × N in
+    scikit-fem numbering, assembled on the elements touching them only."""
+    N, ns = basis.N, basis.N // 3
+    touch = np.zeros(ns, dtype=bool)
+    touch[nodes] = True
+    els = np.flatnonzero(touch[scalar_dofs(basis)].any(axis=1))
+    if els.size == 0:
+        return sp.csr_matrix((N, N))
+    sub, _ = submesh(basis.mesh, els)
+    sb = skfem.Basis(sub, basis.elem)
+    gl = dof_map(sb, basis, els)
+    KL = local_stiffness(sb, _restrict(model.lam, els), _restrict(model.mu, els))
+    r = np.flatnonzero(touch[gl // 3])
+    KLr = KL[r].tocoo()
+    return sp.csr_matrix((KLr.data, (gl[r][KLr.row], gl[KLr.col])), shape=(N, N))
+
+
+def _surface_rows(PETSc, comm, mcomm, A, basis, model, surf, form, optional, iface, quad,
+                  lay, rank, own, opts) -> int:
+    """Apply the surface model to my rows ``own`` (scalar dofs) of ``A`` (collective).
+
+    The rows the form reads (those within ``surf.width`` of the free boundary) are read
+    back from PETSc; the form is called with ``rows=own``, ``K=`` those rows and, where
+    it takes them, ``K_local=`` their local stiffness and ``elements=`` the band elements
+    with an outer point within δ of the supports of ``own`` (so that these rows get
+    every mirrored ray they have in the serial form); the change it makes to my rows
+    is added (``MatAXPY``).  Returns the number of rows (scalar dofs) it may rebuild.
+    """
+    N, ns = basis.N, basis.N // 3
+    delta = model.horizon
+    read = np.intersect1d(own, surface_dofs(basis, delta, surf.width, surf.facets)) \
+        if own.size else own
+    K = _read_rows(PETSc, A, lay, _vector_rows(read), N)
+    kw = dict(K=K, quadrature=quad, options=opts, rows=own)
+    if iface is not None:
+        kw["interface"] = iface
+    if own.size and "K_local" in optional:
+        kw["K_local"] = _local_rows(basis, model, read)
+    if own.size and "elements" in optional:
+        support = np.zeros(ns, dtype=bool)
+        support[own] = True
+        support = support[scalar_dofs(basis)].any(axis=1)
+        band = band_elements(basis.mesh, delta, surf.facets)
+        X = _outer_points_of(basis.mesh, band, quad.resolved(element_degree(basis))[0])
+        kw["elements"] = band[outer_elements_for(basis.mesh, support, delta, X)] \
+            if band.size else band
+
+    def rebuilt():
+        if own.size == 0:
+            return sp.csr_matrix((N, N))
+        return sp.csr_matrix(form(basis, model, surf, **kw)) - K
+
+    M = agreed(mcomm, rebuilt)
+    del K
+    ids = np.arange(N)
+    piece = _rows_piece(M, ids, ids, lay.perm, PETSc.IntType, _vector_rows(own))
+    Mp = _insert(PETSc, comm, [piece], lay, rank, N)
+    A.axpy(1.0, Mp, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+    Mp.destroy()
+    return int(read.size)
 
 
 def _piece(K, rowmap, itype):

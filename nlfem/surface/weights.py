@@ -38,7 +38,7 @@ import scipy.sparse as sp
 from ..core.assembly import Quadrature, block_pattern, setup
 from ..core.model import (ball_volume, coefficient_at_points, coefficient_at_vertices,
                           coefficient_per_element)
-from ..core.threads import default_threads, run_threads
+from ..core.threads import default_threads, run_partitioned
 from ..core import kernels as _core_kernels
 from . import _kernels
 from .band import band_elements
@@ -174,7 +174,11 @@ def mirrored_matrix(basis, model, quadrature: Quadrature | None = None, elements
             r.delta, r.maxseg, su.W, cq, muv, 15.0 / (2.0 * B), 3.0 / B, with_dil, lptr, lsets,
             bptr, bind, int(mode), buf["out"], buf["YY"], buf["loc_of"], 1e-12)
 
-    counts = run_threads(jobs, work, nw, False, "nlfem: mirrored weights")
+    # a fixed job list per worker: each buffer sums the same jobs in the same order on
+    # every run, so the result is the same bit for bit (jobs handed out as threads become
+    # free would change which buffer sums which element from run to run)
+    counts = run_partitioned([jobs[w::nw] for w in range(nw)], work, False,
+                             "nlfem: mirrored weights")
     miss = 0
     for buf in bufs:
         touched = np.flatnonzero(np.any(buf["YY"] != 0.0, axis=(1, 2))).astype(np.int64)

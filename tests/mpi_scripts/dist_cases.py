@@ -90,3 +90,33 @@ def build_region(name):
     D = np.flatnonzero((x <= -0.4 + 1e-9) | (x >= 1.8 - 1e-9))
     f = np.asarray(body_force(basis, load))
     return basis, nlfem.LPS(REGION_DELTA, lam, mu), kw, D, f
+
+
+# ---------------------------------------------------------------- free-surface (surface=) cases
+#: name -> (interface variant or None, region?, surface model): the coupling cases' bar, whose
+#: lateral faces are free (every row lies within the surface width 2δ + h of them); the region
+#: is that of the coupling cases
+SURFACE_CASES = {
+    "surface_corrected": (None, False, "corrected"),
+    "surface_symmetric": (None, False, "symmetric"),
+    "surface_iface": ("corrected", False, "corrected"),
+    "surface_region": ("plain", True, "corrected"),
+}
+# (with the corrected variant every row of the region lies in its band, whose rows keep the
+# interface model's row: the surface model would change nothing there)
+
+
+def build_surface(name):
+    """``(basis, model, assemble keywords, prescribed dofs, load vector)`` of a surface case
+    (the bar, materials, constraints and load of :func:`build_region`)."""
+    from nlfem.coupling import near
+
+    variant, with_region, surface = SURFACE_CASES[name]
+    basis, model, _, D, f = build_region("corrected")
+    plane = nlfem.Plane(N_X, (0.0, 0.0, 0.0))
+    kw = {"surface": nlfem.Surface(surface)}
+    if variant is not None:
+        kw["interface"] = nlfem.Interface(plane, variant)
+    if with_region:
+        kw["region"] = near(plane, REGION_R)
+    return basis, model, kw, D, f

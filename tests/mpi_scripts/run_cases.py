@@ -1,16 +1,18 @@
 """MPI side of tests/test_distributed.py: ``mpiexec -n P python run_cases.py OUT.npz [--region]``.
 
-Assembles and solves every case of dist_cases.CASES and dist_cases.REGION_CASES with
-nlfem.distributed and writes, on rank 0, the gathered matrices (CSR arrays), solutions,
-solver info, per-rank statistics and the messages of the bad set-ups to OUT.npz;
-with ``--region`` only the coupling cases (REGION_CASES with a region).
+Assembles and solves every case of dist_cases.CASES, dist_cases.REGION_CASES and
+dist_cases.SURFACE_CASES with nlfem.distributed and writes, on rank 0, the gathered
+matrices (CSR arrays), solutions, solver info, per-rank statistics and the messages of
+the bad set-ups to OUT.npz; with ``--region`` only the coupling cases (REGION_CASES with a
+region) and the surface cases.
 """
 import json
 import sys
 
 import numpy as np
 
-from dist_cases import CASES, NUS, REGION_CASES, build, build_region
+from dist_cases import CASES, NUS, REGION_CASES, SURFACE_CASES, build, build_region, \
+    build_surface
 
 import nlfem
 import nlfem.distributed as nd
@@ -35,6 +37,12 @@ for name in REGION_CASES:
     if "--region" in sys.argv and not REGION_CASES[name][1]:
         continue
     basis, model, kw, D, f = build_region(name)
+    dA = nd.assemble(basis, model, options=nlfem.Options(threads=1), **kw)
+    u, info = nd.solve(dA, f, D=D, tol=1e-12)
+    keep(name, dA, u, info)
+    dA.mat.destroy()
+for name in SURFACE_CASES:
+    basis, model, kw, D, f = build_surface(name)
     dA = nd.assemble(basis, model, options=nlfem.Options(threads=1), **kw)
     u, info = nd.solve(dA, f, D=D, tol=1e-12)
     keep(name, dA, u, info)
