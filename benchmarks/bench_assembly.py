@@ -287,14 +287,25 @@ def section_speed(quick, sizes=None, resume=False):
     plan += [dict(N=big, ratio=r, name="rays o2 4x8, θ element mean, groups 48") for r in (2.0, 3.0)]
     plan += [dict(N=big, ratio=2.0, name="rays o2 4x8 (default)", threads=1),
              dict(N=big, ratio=2.0, name="rays o2 4x8 (default)", lam_eq_mu=True)]
-    done = (load("speed") or {}).get("rows", []) if resume else []
+    done = [r for r in (load("speed") or {}).get("rows", []) if "t_asm_runs" in r] \
+        if resume else []
+
+    def key_of(r):
+        return r["N"], r["ratio"], r["name"], r["threads"], r["lam_eq_mu"]
+
     rows = []
+
+    def keep():
+        """Save the rows so far and every measured row not reached yet (an interrupted
+        --resume loses nothing)."""
+        have = {key_of(r) for r in rows}
+        save("speed", rows + [r for r in done if key_of(r) not in have])
+
     for p in plan:
         strategy, order, dirs, *extra = CASES[p["name"]]
         dil, gsize = extra if extra else ("points", None)
         key = (p["N"], p["ratio"], p["name"], p.get("threads", 2), p.get("lam_eq_mu", False))
-        old = [r for r in done if (r["N"], r["ratio"], r["name"], r["threads"],
-                                   r["lam_eq_mu"]) == key and "t_asm_runs" in r]
+        old = [r for r in done if key_of(r) == key]
         if old:                                         # --resume: measured already
             rows.append(old[0])
             continue
@@ -311,7 +322,8 @@ def section_speed(quick, sizes=None, resume=False):
               f"λ=μ={d['lam_eq_mu']} local={_s(d, 't_local')}s nonlocal={_s(d, 't_asm')}s "
               f"ratio={_s(d, 'x_local', '{:.1f}', 'x')} writes/nnz={d['writes_per_nnz']:.0f} "
               f"dil={_s(d, 'dil_rate', '{:.2e}')} add/s peak={d['peak_mib']:.0f}MiB", flush=True)
-        save("speed", rows)
+        keep()
+    keep()
 
 
 #: the scale table's rows: (N, δ/h, fresh processes or None for ``--processes``, nonlocal

@@ -28,7 +28,9 @@ with ``--write``):
   δ = 2h, generalized problem ``K v = ω² M v`` with the P1 mass matrix; relative to
   local P1 on the same mesh and to local P2 on the same mesh (≈ the continuum).
 * **cost**: the correction's time against the plain assembly on the free cube at
-  12³ and 16³ cells, δ = 2h.
+  12³ and 16³ cells, δ = 2h (issue 17, acceptance test 5); every size in fresh
+  processes (``--processes``, default 3), timed by the rule of ``benchmarks/timing.py``
+  (≈ 4 min a process at 16³ on 2 idle cores).
 
     python benchmarks/surface_study.py --write            # all parts (indicative times)
     python benchmarks/surface_study.py --part bar cube    # some parts; the others' JSON reused
@@ -628,8 +630,34 @@ def cube_part(ns):
 
 
 # --------------------------------------------------------------------------- cost
-def cost_part(ns):
-    """Time of the plain assembly and of each surface model's extra work (one process)."""
+#: the times of one cost row (the ratios to ``t_plain`` are taken per process)
+COST_KEYS = ("t_plain", "t_mirrored", "t_mirrored_shear") + tuple(
+    "t_" + k for k, v in MODELS.items() if v is not None)
+
+
+def cost_part(ns, processes=None):
+    """Time of the plain assembly and of each surface model's extra work: every size in
+    ``processes`` fresh processes (``timing.PROCESSES`` by default), one after the other,
+    combined as ``benchmarks/timing.py`` does (minimum and the spread over processes)."""
+    import sys
+
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+    import timing
+
+    rows = []
+    for n in ns:
+        runs = timing.fresh_runs(__file__, dict(n=n), processes or timing.PROCESSES,
+                                 flag="--one-cost")
+        ratios = tuple(("x_" + k[2:], k, "t_plain") for k in COST_KEYS[1:])
+        row = timing.combine(runs, COST_KEYS, ratios)
+        rows.append(row)
+        print({k: row[k] for k in ("n", "dofs", "t_plain", "t_corrected", "t_symmetric")},
+              flush=True)
+    return rows
+
+
+def cost_one(ns):
+    """The cost rows of sizes ``ns`` measured in this process (``--one-cost``)."""
     import sys
 
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
@@ -667,7 +695,6 @@ def cost_part(ns):
             row["t_" + name] = t.wall
             row["nnz_" + name] = int(t.value.nnz)
         rows.append(row)
-        print(row, flush=True)
     return rows
 
 
@@ -801,20 +828,34 @@ def tables(res) -> str:
         out.append("")
     if res.get("cost"):
         names = [k for k, v in MODELS.items() if v is not None]
+        from timing import fmt_spread, runs_of
+
+        def pct(r, k):       # the form's time relative to the plain assembly, per process
+            vals = [100 * x for x in runs_of(r, "x_" + k)] if "x_" + k in r else \
+                [100 * r["t_" + k] / r["t_plain"]]
+            return "+" + fmt_spread(vals, "{:.0f}", " %")
+
+        names = [k for k, v in MODELS.items() if v is not None]
+        fresh = "processes" in res["cost"][0]
+        how = (f"Wall-clock seconds, 2 threads; every size in {res['cost'][0]['processes']} "
+               "fresh processes (min–max over them), in each the best of 2 calls after a JIT "
+               "warm-up on a tiny mesh" if fresh else
+               "Wall-clock seconds in one process on 2 shared cores (indicative only: other "
+               "jobs shared the CPU), best of 2 after a JIT warm-up")
         out += ["### Cost (free cube, δ = 2h)", "",
-                "Wall-clock seconds in one process on 2 shared cores (indicative only: other "
-                "jobs shared the CPU): the plain assembly (best of 2 after a JIT warm-up) and "
-                "each surface model's form on top of it (`+%`: relative to the plain "
-                "assembly); `mirrored`: the mirrored-weight pass alone (full / shear only); "
-                "`band`: share of elements with a cut ball, `rows`: share of replaced rows.", "",
+                how + ": the plain assembly and each surface model's form on top of it "
+                "(`+%`: relative to the plain assembly, per process); `mirrored`: the "
+                "mirrored-weight pass alone (full / shear only); `band`: share of elements "
+                "with a cut ball, `rows`: share of replaced rows.", "",
                 "| cells | dofs | plain | band | rows | mirrored (full / shear) | "
                 + " | ".join(names) + " |", "|---|---|---|---|---|---|" + "---|" * len(names)]
         for r in res["cost"]:
-            cells = " | ".join(f"{r['t_' + k]:.1f} (+{100 * r['t_' + k] / r['t_plain']:.0f} %)"
+            cells = " | ".join(f"{fmt_spread(runs_of(r, 't_' + k), '{:.1f}')} ({pct(r, k)})"
                                for k in names)
-            out.append(f"| {r['n']}³ | {r['dofs']} | {r['t_plain']:.1f} | "
+            out.append(f"| {r['n']}³ | {r['dofs']} | {fmt_spread(runs_of(r, 't_plain'), '{:.1f}')} | "
                        f"{100 * r['band_elements']:.0f} % | {100 * r['rows']:.0f} % | "
-                       f"{r['t_mirrored']:.1f} / {r['t_mirrored_shear']:.1f} | {cells} |")
+                       f"{fmt_spread(runs_of(r, 't_mirrored'), '{:.1f}')} / "
+                       f"{fmt_spread(runs_of(r, 't_mirrored_shear'), '{:.1f}')} | {cells} |")
         out.append("")
     return "\n".join(out)
 
@@ -835,7 +876,14 @@ def main(argv=None):
     ap.add_argument("--part", nargs="+", choices=PARTS + ("none",), default=list(PARTS))
     ap.add_argument("--quick", action="store_true", help="the smallest cases only")
     ap.add_argument("--write", action="store_true", help="update docs/surfaces.md")
+    ap.add_argument("--processes", type=int, default=None,
+                    help="cost: fresh processes per size (default: benchmarks/timing.py's)")
+    ap.add_argument("--one-cost", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.one_cost is not None:                       # one fresh process of the cost part
+        spec = json.loads(args.one_cost)
+        print(json.dumps(cost_one([spec["n"]])[0]), flush=True)
+        return
     res = json.loads(JSON.read_text()) if JSON.exists() else {}
     q = args.quick
     todo = [p for p in args.part if p != "none"]
@@ -857,7 +905,7 @@ def main(argv=None):
         elif part == "cube":
             res[part] = cube_part([4] if q else [6, 10])
         elif part == "cost":
-            res[part] = cost_part([6] if q else [12, 16])
+            res[part] = cost_part([6] if q else [12, 16], args.processes)
         res.setdefault("seconds", {})[part] = time.perf_counter() - t0
         JSON.write_text(json.dumps(res, indent=1))
     text = tables(res)

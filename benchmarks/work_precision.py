@@ -235,9 +235,10 @@ def table(rows):
 def rate(rows, name):
     """The convergence rate in the element size: least-squares slope of log(error) against
     log(n^(−1/3)), n the elements inside B (Gmsh's curvature rule refines near the sphere, so
-    the nominal h overstates the coarse sizes); None with fewer than 2 sizes."""
+    the nominal h overstates the coarse sizes); None with fewer than 3 sizes (two nearby
+    meshes give a slope that is mostly noise)."""
     rr = [r for r in rows if r["method"] == name]
-    if len(rr) < 2 or any("tets_body" not in r for r in rr):
+    if len(rr) < 3 or any("tets_body" not in r for r in rr):
         return None
     x = -np.log([r["tets_body"] for r in rr]) / 3.0
     return float(np.polyfit(x, np.log([r["err"] for r in rr]), 1)[0])
@@ -288,7 +289,8 @@ def section(res) -> list:
             "![work against precision](img/work_precision.png)", "",
             "Rate: the least-squares slope of log error against log n^(−1/3), n the elements "
             "inside B (Gmsh refines near the sphere by curvature, so the nominal h overstates "
-            "the coarse sizes). "
+            "the coarse sizes); \"–\" with fewer than 3 sizes (nonlocal P2: two, each "
+            "about 140 s and 8 GiB on this machine). "
             "Time to reach a relative error (log–log interpolation between a method's sizes; "
             "\"≤\": its coarsest size already does better; bold: the fastest; \"–\": no size "
             "reached it):", "", rt, "",
