@@ -174,12 +174,18 @@ REGION_RUNS = [(P, f"region_{v}") for v in ("corrected", "alali", "plain") for P
 
 
 @functools.lru_cache(maxsize=None)
-def _serial_region(name):
-    basis, model, kw, D, f = build_region(name)
+def _serial_built(kind, name):
+    """``(basis, model, kw, K, D, f)`` of a coupling (``kind="region"``) or surface case,
+    ``K`` the serial matrix without stored zeros, its indices sorted."""
+    basis, model, kw, D, f = {"region": build_region, "surface": build_surface}[kind](name)
     K = nlfem.assemble(basis, model, options=nlfem.Options(threads=1), **kw).tocsr()
     K.eliminate_zeros()
     K.sort_indices()
     return basis, model, kw, K, D, f
+
+
+def _serial_region(name):
+    return _serial_built("region", name)
 
 
 @needs_mpi
@@ -249,16 +255,13 @@ def test_region_each_rank_assembles_only_the_outer_elements_the_rows_need(mpi_ru
 
 
 # ------------------------------------------------------------------ free surfaces (surface=)
-#: (ranks, case): the corrected and the symmetric surface model alone, with the corrected
-#: interface variant, and with it inside a region, on 2 and 3 ranks
+#: (ranks, case): the corrected and the symmetric surface model alone, the corrected one with
+#: the corrected interface variant and inside a region (dist_cases.SURFACE_CASES), on 2 and 3 ranks
 SURFACE_RUNS = [(P, name) for name in SURFACE_CASES for P in (2, 3)]
 
 
-@functools.lru_cache(maxsize=None)
 def _serial_surface(name):
-    basis, model, kw, D, f = build_surface(name)
-    K = nlfem.assemble(basis, model, options=nlfem.Options(threads=1), **kw).tocsr()
-    return basis, model, kw, K, D, f
+    return _serial_built("surface", name)
 
 
 @needs_mpi

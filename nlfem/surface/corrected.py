@@ -261,7 +261,7 @@ def mirrored_elements(basis, delta: float, facets=None, elements=None):
     """The outer elements of the mirrored pass: the band elements, among ``elements`` if given.
 
     ``elements``: indices or a boolean mask of the outer elements the caller's rows need
-    (the splice coupling's :attr:`nlfem.coupling.splice.CouplingPlan.outer_elements`);
+    (the ``outer_elements`` of the splice coupling's :class:`nlfem.coupling.splice.CouplingPlan`);
     None: every band element (:func:`nlfem.surface.band.band_elements`).
     """
     band = band_elements(basis.mesh, delta, facets)
