@@ -265,8 +265,11 @@ def test_interrupt_while_writing_keeps_the_old_file_and_no_temporary(tmp_path, c
 
 @pytest.mark.slow
 def test_ctrl_c_in_a_real_run(tmp_path):
-    """SIGINT to ``python -m nlfem run`` during assembly: status 130, one line, no files."""
-    scene, out = _scene(tmp_path, n=8), tmp_path / "out"
+    """SIGINT to ``python -m nlfem run`` during assembly: status 130, one line, no files.
+
+    n = 12 (about 3 s of assembly on one thread): at n = 8 a warm JIT cache let the whole
+    run finish within the half second before the signal."""
+    scene, out = _scene(tmp_path, n=12), tmp_path / "out"
     env = dict(os.environ, NLFEM_NUM_THREADS="1")
     proc = subprocess.Popen([sys.executable, "-m", "nlfem", "run", str(scene), "-o", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
