@@ -335,19 +335,11 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
     local = np.zeros(ns, dtype=bool) if is_n is None else mine & ~is_n
     K_loc_replaced, nloc_el = None, 0
     if (local | replaced).any():
-        els = np.flatnonzero((local | replaced)[edofs].any(axis=1))
-        nloc_el = int(els.size)
-        sub, _ = submesh(mesh, els)
-        sb = skfem.Basis(sub, basis.elem)
-        gl = dof_map(sb, basis, els)
-        KL = local_stiffness(sb, _restrict(model.lam, els), _restrict(model.mu, els))
+        KL, gl, nloc_el = _local_on(basis, model, local | replaced)
         if local.any():
             pieces.append(_rows_piece(KL, gl, gl, perm, pint, np.flatnonzero(local[gl // 3])))
         if replaced.any():
-            r = np.flatnonzero(replaced[gl // 3])
-            KLr = KL[r].tocoo()
-            K_loc_replaced = sp.csr_matrix((KLr.data, (gl[r][KLr.row], gl[KLr.col])),
-                                           shape=(N, N))
+            K_loc_replaced = _global_rows(KL, gl, replaced, N)
         del KL
     t3 = time.perf_counter()
     # 3. a form that is a sum over outer elements: my elements (the rows of N with a region)
@@ -481,22 +473,35 @@ def _read_rows(PETSc, A, lay: Layout, rows, N: int) -> sp.csr_matrix:
     return sp.csr_matrix((v, (np.repeat(rows, np.diff(ip)), sk_of[ix])), shape=(N, N))
 
 
-def _local_rows(basis, model, nodes) -> sp.csr_matrix:
-    """The local stiffness rows of the scalar dofs ``nodes`` (all three components), N × N in
-    scikit-fem numbering, assembled on the elements touching them only."""
-    N, ns = basis.N, basis.N // 3
-    touch = np.zeros(ns, dtype=bool)
-    touch[nodes] = True
+def _local_on(basis, model, touch):
+    """``(KL, gl, nelems)``: the local stiffness on the submesh of the elements touching the
+    scalar dofs ``touch`` (a mask), ``gl`` the global dof of each submesh dof."""
     els = np.flatnonzero(touch[scalar_dofs(basis)].any(axis=1))
-    if els.size == 0:
-        return sp.csr_matrix((N, N))
     sub, _ = submesh(basis.mesh, els)
     sb = skfem.Basis(sub, basis.elem)
     gl = dof_map(sb, basis, els)
-    KL = local_stiffness(sb, _restrict(model.lam, els), _restrict(model.mu, els))
-    r = np.flatnonzero(touch[gl // 3])
+    return local_stiffness(sb, _restrict(model.lam, els), _restrict(model.mu, els)), gl, \
+        int(els.size)
+
+
+def _global_rows(KL, gl, rows, N: int) -> sp.csr_matrix:
+    """The rows of the scalar dofs ``rows`` (a mask) of a submesh matrix ``KL`` (global dofs
+    ``gl``) as an N × N CSR matrix in scikit-fem numbering, the other rows empty."""
+    r = np.flatnonzero(rows[gl // 3])
     KLr = KL[r].tocoo()
     return sp.csr_matrix((KLr.data, (gl[r][KLr.row], gl[KLr.col])), shape=(N, N))
+
+
+def _local_rows(basis, model, nodes) -> sp.csr_matrix:
+    """The local stiffness rows of the scalar dofs ``nodes`` (all three components), N × N in
+    scikit-fem numbering, assembled on the elements touching them only."""
+    N = basis.N
+    if len(nodes) == 0:
+        return sp.csr_matrix((N, N))
+    touch = np.zeros(N // 3, dtype=bool)
+    touch[nodes] = True
+    KL, gl, _ = _local_on(basis, model, touch)
+    return _global_rows(KL, gl, touch, N)
 
 
 def _surface_rows(PETSc, comm, mcomm, A, basis, model, surf, form, optional, iface, quad,
