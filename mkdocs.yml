@@ -27,6 +27,7 @@ nav:
   - Home: index.md
   - Installation: install.md
   - Quick start: quickstart.md
+  - Which model do I pick?: choosing.md
   - Scenes and the command line: scenes.md
   - Theory: theory.md
   - "Verification: what holds in the paper": verification.md
