@@ -18,6 +18,8 @@ from pathlib import Path
 
 __all__ = ["main", "build_parser", "demo_scene"]
 
+from .demo import demo_scene  # noqa: E402  (the cube demo's scene, importable from here)
+
 
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose usage errors are one line and exit status 2."""
@@ -100,23 +102,46 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     _common(p, suppress=True)
 
-    p = sub.add_parser("demo", help="the built-in example: a cube, cubic solution, "
-                                    "nonlocal vs local",
-                       description="Solve a homogeneous cube with a cubic manufactured "
-                                   "solution, nonlocally (LPS, volume-constraint layer of "
-                                   "width 2 delta) and locally (scikit-fem), print the "
-                                   "comparison and write nlfem-demo.vtu and nlfem-demo.json.")
-    p.add_argument("--n", type=int, default=8,
-                   help="cells per side of the cube (default 8; the mesh adds the layer)")
-    p.add_argument("--delta-over-h", type=float, default=1.0,
-                   help="horizon in units of the cell size (default 1)")
-    p.add_argument("--element", choices=("P1", "P2"), default="P1", help="element (P1)")
-    p.add_argument("--jitter", type=float, default=0.2,
-                   help="perturb interior vertices by up to JITTER * h (default 0.2; 0: uniform)")
-    p.add_argument("--strategy", choices=("rays", "indicator"), default="rays",
-                   help="quadrature strategy (default rays)")
+    from .demo import MODELS, SIZES
+
+    p = sub.add_parser("demo", help="the built-in example: local FE, plain LPS and the "
+                                    "recommended nonlocal model on a composite with free faces",
+                       description="A stiff sphere in a soft cube on a clamped slab, pressed "
+                                   "on its top face, the lateral faces free: solved with local "
+                                   "P1 FE, plain LPS and a nonlocal model (default: the "
+                                   "recommended one, the corrected interface variant with the "
+                                   "symmetric surface model). Prints the relative differences "
+                                   "to local FE in the cube, near the interface and near the "
+                                   "free faces and which model to pick; writes nlfem-demo.png "
+                                   "(a slice of the fields and differences), nlfem-demo.vtu and "
+                                   "nlfem-demo.json into the output folder (overwriting them). "
+                                   "--case cube runs the cube demo of release 0.2 instead (a "
+                                   "cubic manufactured solution: the patch test).")
+    p.add_argument("--size", choices=tuple(SIZES), default="medium",
+                   help="mesh size: " + ", ".join(f"{k} ({v} cells per side)"
+                                                  for k, v in SIZES.items())
+                        + " (default medium; small is a quick check, δ then reaches the "
+                          "sphere's curvature radius)")
+    p.add_argument("--model", choices=tuple(MODELS), default="recommended",
+                   help="the nonlocal model shown beside plain LPS: "
+                        + "; ".join(f"{k}: {v[0]}" for k, v in MODELS.items())
+                        + " (default recommended)")
     p.add_argument("-o", "--out", type=Path, default=Path("."),
                    help="output folder (default: the current folder)")
+    p.add_argument("--case", choices=("composite", "cube"), default=None,
+                   help="composite (default) or cube (the patch-test cube of release 0.2; "
+                        "the options below select it)")
+    cube = p.add_argument_group("the cube case (--case cube)")
+    cube.add_argument("--n", type=int, default=None,
+                      help="cells per side of the cube (default 8; the mesh adds the layer)")
+    cube.add_argument("--delta-over-h", type=float, default=None,
+                      help="horizon in units of the cell size (default 1)")
+    cube.add_argument("--element", choices=("P1", "P2"), default=None, help="element (P1)")
+    cube.add_argument("--jitter", type=float, default=None,
+                      help="perturb interior vertices by up to JITTER * h (default 0.2; "
+                           "0: uniform)")
+    cube.add_argument("--strategy", choices=("rays", "indicator"), default=None,
+                      help="quadrature strategy (default rays)")
     _common(p, suppress=True)
     return parser
 
@@ -323,37 +348,41 @@ def _vec(v) -> str:
     return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
 
 
-def demo_scene(n: int = 8, delta_over_h: float = 1.0, element: str = "P1",
-               strategy: str = "rays", jitter: float = 0.2):
-    """The scene of ``nlfem demo``: a unit cube, ``n`` cells per side, cubic solution.
-
-    The mesh is padded by the constraint layer (``pad = "auto"``), so every dof
-    of the cube itself is free, and its interior vertices are moved by up to
-    ``jitter · h`` so that the comparison does not profit from a uniform grid.
-    """
-    from .scene import parse_scene
-
-    return parse_scene({
-        "title": "nlfem demo: homogeneous cube, cubic manufactured solution",
-        "mesh": {"generator": "box", "n": n, "pad": "auto", "jitter": jitter,
-                 "element": element},
-        "materials": {"all": {"E": 1.0, "nu": 0.25}},
-        "horizon": {"delta_over_h": delta_over_h},
-        "constraints": {"layer": 2.0},
-        "load": {"solution": "cubic"},
-        "quadrature": {"strategy": strategy},
-        "output": {"name": "nlfem-demo", "formats": ["vtu"]},
-    })
+#: the options of the cube demo and their defaults (``nlfem demo --case cube``)
+CUBE_DEFAULTS = {"n": 8, "delta_over_h": 1.0, "element": "P1", "jitter": 0.2,
+                 "strategy": "rays"}
 
 
 def _cmd_demo(args) -> int:
+    given = [k for k in CUBE_DEFAULTS if getattr(args, k, None) is not None]
+    if args.case == "composite" and given:
+        raise ValueError(f"--{given[0].replace('_', '-')}: an option of --case cube, not of "
+                         "the composite demo")
+    if args.case == "cube" or given:
+        return _demo_cube(args)
+    from .demo import run_demo
+
+    t0 = time.perf_counter()
+    res = run_demo(args.size, args.model, out=args.out, progress=not args.quiet)
+    print(res.table)
+    print(res.summary["pick"])
+    for f in res.files:
+        print(f"wrote {f}")
+    print(f"total time {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _demo_cube(args) -> int:
+    from .demo import demo_scene
     from .run import run
 
-    if args.n < 1:
-        raise ValueError(f"--n: must be a positive integer, got {args.n}")
-    if not args.delta_over_h > 0:
-        raise ValueError(f"--delta-over-h: must be > 0, got {args.delta_over_h}")
-    scene = demo_scene(args.n, args.delta_over_h, args.element, args.strategy, args.jitter)
+    o = {k: CUBE_DEFAULTS[k] if getattr(args, k, None) is None else getattr(args, k)
+         for k in CUBE_DEFAULTS}
+    if o["n"] < 1:
+        raise ValueError(f"--n: must be a positive integer, got {o['n']}")
+    if not o["delta_over_h"] > 0:
+        raise ValueError(f"--delta-over-h: must be > 0, got {o['delta_over_h']}")
+    scene = demo_scene(o["n"], o["delta_over_h"], o["element"], o["strategy"], o["jitter"])
     t0 = time.perf_counter()
     res = run(scene, out_dir=args.out, progress=not args.quiet)
     _print_summary(res.summary, title=scene.title)
