@@ -456,6 +456,14 @@ submesh of just those elements, and adds the rows of N; the rows it owns outside
 a scikit-fem local assembly on the elements touching them. The variants' forms add their
 rows of N. A rank far from the region assembles no nonlocal element at all.
 
+With `surface=` (`"corrected"` or `"symmetric"`, [free surfaces](surfaces.md), `[model] surface`
+in a scene) the surface model comes last, as in the serial `nlfem.assemble`: each rank reads
+back the rows it owns (with a region, those in N) within the surface width of the free
+boundary, calls the surface form with `rows=` its own rows, their local stiffness and the band
+elements whose outer points reach them, and adds the change on its rows. The mirrored ray pass
+is split by rows: a band element near a cut between ranks is treated by every rank whose rows
+it reaches.
+
 `tests/test_distributed.py` checks on 2 ranks that the gathered matrix equals the serial
 `nlfem.assemble` (same pattern, ≤ 1e-13 relative) for P1 and P2, homogeneous and per-element
 materials and the Alali–Gunzburger interface variant, that the solves satisfy the serial
@@ -463,7 +471,9 @@ system to the solver tolerance, and that the bad set-ups (a rank without element
 larger than the mesh, petsc4py missing) give one clear error; on 2 and 3 ranks, that
 `region=` with every registered variant (corrected, Alali–Gunzburger, plain; and the corrected
 variant without a region) gives the serial matrix (same pattern, ≤ 1e-12 relative) and the serial
-direct solve (≤ 1e-9 relative), that the ranks together assemble each outer element the
+direct solve (≤ 1e-9 relative), the same for both surface models alone, the corrected one with the
+corrected interface variant and inside a region (≤ 1e-12 relative; the symmetric model stays symmetric
+and is solved by CG), that the ranks together assemble each outer element the
 rows N need exactly once (none more), and that `mpiexec -n 2 nlfem run` on a scene with
 `[model] region` and `variant = "corrected"` writes what the serial run writes.
 

@@ -250,8 +250,8 @@ def solve_model(sp: Specimen, A, symmetric: bool, local: bool = False):
 
 def _rel_l2(basis, u, ref, elements) -> float:
     """``‖u − ref‖ / ‖ref‖`` in L² over ``elements`` (P1 fields, the basis' quadrature)."""
-    uq = np.asarray(basis.interpolate(u).value)
-    rq = np.asarray(basis.interpolate(ref).value)
+    uq = np.asarray(basis.interpolate(u))
+    rq = np.asarray(basis.interpolate(ref))
     dx = basis.dx[elements]
     num = (((uq - rq)[:, elements] ** 2).sum(axis=0) * dx).sum()
     den = ((rq[:, elements] ** 2).sum(axis=0) * dx).sum()
