@@ -70,7 +70,12 @@ def _residual(K, uI, D):
 
 @pytest.mark.parametrize("field", sorted(GRADS))
 def test_weak_form_patch_test_exact(bar_system, field):
-    """I u of every piecewise-linear bimaterial solution satisfies the corrected rows to round-off."""
+    """I u of every piecewise-linear bimaterial solution satisfies the corrected rows to round-off.
+
+    What this checks: the kinked fits and local FE, not the nonlocal operator: a replaced row
+    ``K[i] − (K − K_loc)[i] P`` returns ``K_loc[i] u`` on every kinked affine field whatever
+    ``K`` is (issue 29: it passes with K = 0, ≤ 4.5e-15).  The nonlocal part is pinned in
+    tests/test_pin_interface.py (rows outside the band, replaced rows = their definition)."""
     S = bar_system
     n = S["plane"].n
     Am = GRADS[field]

@@ -149,7 +149,11 @@ def test_bimaterial_weak_form_against_pointwise():
 
 
 def test_consistency_solution_and_interface_condition():
-    """Cubic u, homogeneous, b = −L* u: the AG solution is as accurate as plain LPS on b = −N u."""
+    """Cubic u, homogeneous, b = −L* u: the AG solution is as accurate as plain LPS on b = −N u.
+
+    Not a pin of the form's size or sign: ``e_ag < 1.5 e_0`` also holds with the form scaled
+    by 0, 0.5 or −1 (0.97, 0.96, 1.44 × e_0, issue 29); tests/test_pin_interface.py pins it
+    (rows against the pointwise operator, with a mutation twin)."""
     lam, mu, delta = 2.0, 1.0, 0.25
     u = cubic_field(1)
     plane = nlfem.Plane(N_X, (0.5, 0, 0))

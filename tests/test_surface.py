@@ -117,7 +117,12 @@ def bars():
 @pytest.mark.parametrize("case", [(4, "structured"), (4, "jittered"), (4, "oblique"),
                                   (6, "structured"), (6, "jittered")])
 def test_free_surface_patch_test(bars, case):
-    """Uniaxial tension: corrected ≤ 1e-8 (relative L²), every free row to round-off; plain misses."""
+    """Uniaxial tension: corrected ≤ 1e-8 (relative L²), every free row to round-off; plain misses.
+
+    What this checks: the fits and local FE, not the nonlocal operator.  A replaced row
+    ``K_s[i] − (K_s − K_loc)[i] P`` returns ``K_loc[i] u`` for every affine ``u`` whatever
+    ``K_s`` is (issue 29: it passes with K = 0 and K = 3K), and on this mesh every row is
+    replaced.  The nonlocal rows are pinned in tests/test_pin_surface.py."""
     basis, model, F, D, uI, K = bars[case]
     err_p, _ = bar_error(K, F, D, uI, basis)
     A = corrected_form(basis, model, "corrected", K=K)
@@ -128,7 +133,12 @@ def test_free_surface_patch_test(bars, case):
 
 
 def test_patch_test_plain_weights_and_all_rows(bars):
-    """The literal formula on the plain rows (weights='plain') and width=inf are exact too."""
+    """The literal formula on the plain rows (weights='plain') and width=inf are exact too.
+
+    What this checks: the fits and local FE, not the nonlocal operator.  A replaced row
+    ``K_s[i] − (K_s − K_loc)[i] P`` returns ``K_loc[i] u`` for every affine ``u`` whatever
+    ``K_s`` is (issue 29: it passes with K = 0 and K = 3K), and on this mesh every row is
+    replaced.  The nonlocal rows are pinned in tests/test_pin_surface.py."""
     basis, model, F, D, uI, K = bars[6, "jittered"]
     for surf in (Surface("corrected", weights="plain"), Surface("corrected", width=float("inf")),
                  Surface("corrected", degree=1), Surface("corrected", degree=3, radius=2.5)):
@@ -137,6 +147,8 @@ def test_patch_test_plain_weights_and_all_rows(bars):
 
 
 def test_patch_test_P2():
+    """P2 bar: the patch test of the fits and local P2 FE (see test_free_surface_patch_test:
+    the nonlocal rows are not tested by it)."""
     basis, model, F, D, uI = bar(4, "structured", degree=2)
     K = nlfem.assemble(basis, model)
     err, res = bar_error(corrected_form(basis, model, "corrected", K=K), F, D, uI, basis)
@@ -161,7 +173,12 @@ def cube4():
 
 @pytest.mark.parametrize("width", [None, float("inf")])
 def test_affine_fields_every_row(cube4, width):
-    """Every affine field with its constant-stress traction on all faces: K_c u = f on every row."""
+    """Every affine field with its constant-stress traction on all faces: K_c u = f on every row.
+
+    What this checks: the fits and local FE, not the nonlocal operator.  A replaced row
+    ``K_s[i] − (K_s − K_loc)[i] P`` returns ``K_loc[i] u`` for every affine ``u`` whatever
+    ``K_s`` is (issue 29: it passes with K = 0 and K = 3K), and on this 4³ cube at δ = 2h
+    every row is replaced (the default width is width=inf here).  The nonlocal rows are pinned in tests/test_pin_surface.py."""
     basis, model, K, Kl = cube4
     A = corrected_form(basis, model, Surface("corrected", width=width), K=K, K_local=Kl)
     bf = basis.mesh.boundary_facets()
@@ -253,7 +270,10 @@ def test_cube_eigenvalues():
     """Free 5³ cube, δ = 2h: the 7th–12th eigenvalues against local P1 and local P2 (≈ the
     continuum: P1 at this size is 12–28 % above P2).  Measured (vs P2): plain −37…−44 %,
     symmetric −5.4…+6.3 %, corrected +3.1…+20 %; issue 17's 2 % against local P1 is not
-    reached at this size (nor at 10³, docs/surfaces.md)."""
+    reached at this size (nor at 10³, docs/surfaces.md).
+
+    Not a pin of the corrected model's scale: its bound 0.25 (measured 0.20) also holds with
+    the nonlocal matrix halved (0.136, issue 29); tests/test_pin_surface.py pins it."""
     mesh = box((1.0, 1.0, 1.0), 0.2)
     basis = vbasis(mesh)
     model = nlfem.LPS(0.4, LAM, MU)

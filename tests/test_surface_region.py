@@ -131,7 +131,12 @@ def test_local_stiffness_is_assembled_once(long_bar, monkeypatch):
 def test_free_surface_patch_test_with_coupling(half, jitter):
     """Uniaxial tension (layer x < 0, traction e_x on xmax, other faces free), nonlocal in half
     the bar: the exact affine solution to 1e-8 (relative L²), every free row to round-off;
-    the same splice without the surface model misses it (the surface effect)."""
+    the same splice without the surface model misses it (the surface effect).
+
+    What this checks: the fits, local FE and the splice, not the nonlocal operator: a
+    replaced row returns ``K_loc[i] u`` on affine fields whatever ``K_s`` is (issue 29); the
+    nonlocal rows of the region are pinned by test_region_rows_are_the_surface_rows_and_the_others_local
+    (against the fully nonlocal surface model, itself pinned in tests/test_pin_surface.py)."""
     basis = vbasis(bar_mesh(2.0, jitter=jitter))
     D = np.flatnonzero(basis.doflocs[0] < -1e-9 * H)
     F = traction_load(basis, "xmax", [1.0, 0.0, 0.0])
@@ -156,7 +161,10 @@ def test_affine_fields_with_free_lateral_faces_every_free_row():
     """Layers on both ends, lateral faces free: every affine field with zero traction on them
     (uniaxial stress plus a rigid motion) gives K I u = 0 on every free row of the coupled
     matrix with the surface model, nonlocal and local rows alike; the rigid motions on every
-    row.  Without the surface model the nonlocal rows near the free faces do not vanish."""
+    row.  Without the surface model the nonlocal rows near the free faces do not vanish.
+
+    What this checks: the fits and local FE on affine fields (the replaced rows act as local
+    rows there for any nonlocal matrix, issue 29), not the size of the nonlocal part."""
     basis = vbasis(bar_mesh(2.0, layers=("xmin", "xmax")))
     D = np.flatnonzero((basis.doflocs[0] < -1e-9 * H) | (basis.doflocs[0] > 2.0 + 1e-9 * H))
     free = np.setdiff1d(np.arange(basis.N), D)
