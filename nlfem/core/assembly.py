@@ -44,8 +44,10 @@ from . import kernels as _kernels
 from .model import LPS, ball_volume, coefficient_at_points, coefficient_at_vertices, \
     coefficient_per_element, validate_on_mesh
 from .options import Interface, Options, Surface, as_interface, as_options, as_surface
-from .mesh import barycentric_maps, check_mesh, element_volumes, face_neighbours, longest_edge
+from .mesh import (barycentric_maps, check_mesh, element_volumes, face_neighbours, longest_edge,
+                   outer_elements_for)
 from .quadrature import gauss_legendre_01, outer_rule, sphere_rule
+from .rayweights import PAIR_RULES, PairWeights
 from .threads import chunks, default_threads, run_partitioned, run_threads
 
 __all__ = ["assemble", "Setup", "setup", "register_variant", "register_region", "variants",
@@ -78,6 +80,8 @@ _REUSES_MATRIX: set = set()
 _VARIANT_SYSTEMS: dict = {}
 #: free-surface models for ``assemble(..., surface=name)``; :mod:`nlfem.surface` registers its own
 _SURFACE_FORMS: dict = {}
+#: the ray weights of a surface model, set in the one ray pass (``register_surface(ray_weights=)``)
+_SURFACE_WEIGHTS: dict = {}
 
 
 def register_variant(name: str, form, reuses_matrix: bool = False, system=None) -> None:
@@ -101,7 +105,7 @@ def register_variant(name: str, form, reuses_matrix: bool = False, system=None) 
         _VARIANT_SYSTEMS.pop(str(name), None)
 
 
-def register_surface(name: str, form) -> None:
+def register_surface(name: str, form, ray_weights=None) -> None:
     """Let ``assemble(..., surface=name)`` (or ``Surface(name, ...)``) call ``form(basis, model,
     surface, K=K, quadrature=Quadrature, options=Options)``; it returns the final CSR matrix
     built from the LPS matrix ``K`` (assembled once, by :func:`assemble`).  With an
@@ -112,10 +116,20 @@ def register_surface(name: str, form) -> None:
     those rows need).  ``assemble(..., surface=name, region=R)`` calls the form on the
     spliced matrix with ``rows=`` its nonlocal rows and, where the form takes them, its
     local stiffness and outer elements (:func:`nlfem.coupling.splice.splice_surface`); a
-    form without ``rows=`` is refused there."""
+    form without ``rows=`` is refused there.
+
+    ``ray_weights``: optionally ``ray_weights(basis, model, surface, interface=Interface |
+    None, quadrature=Quadrature)`` returning a :class:`nlfem.core.rayweights.PairWeights`
+    (or None): the factors the model puts on the ray weights of the cut balls.
+    :func:`assemble` then sets them in its one ray pass and calls ``form(...,
+    weighted=True)`` with that matrix, so that the form does not weight the rays again."""
     if str(name) == "none":
         raise ValueError("surface 'none' is the plain model and cannot be registered")
     _SURFACE_FORMS[str(name)] = form
+    if ray_weights is not None:
+        _SURFACE_WEIGHTS[str(name)] = ray_weights
+    else:
+        _SURFACE_WEIGHTS.pop(str(name), None)
 
 
 def surfaces() -> tuple:
@@ -950,18 +964,33 @@ def assemble(basis, model: LPS, quadrature: Quadrature | str | None = None, *,
     modelled = (iface is not None and iface.variant != "plain") or surf is not None
     if modelled and elements is not None:
         raise ValueError("elements= with an interface variant or a surface model is not supported")
-    K = lps_matrix(basis, model, quad, elements, opts)
-    return add_models(basis, model, K, quad, iface, surf, opts, overwrite=True)
+    weights = surface_weights(basis, model, surf, iface, quad)
+    K = lps_matrix(basis, model, quad, elements, opts, weights=weights)
+    return add_models(basis, model, K, quad, iface, surf, opts, overwrite=True,
+                      weighted=weights is not None)
+
+
+def surface_weights(basis, model: LPS, surface: Surface | None, interface: Interface | None,
+                    quadrature: Quadrature) -> PairWeights | None:
+    """The ray weights the surface model sets in the one ray pass (None: it sets none)."""
+    if surface is None or quadrature.strategy != "rays":
+        return None
+    hook = _SURFACE_WEIGHTS.get(surface.variant)
+    return None if hook is None else hook(basis, model, surface, interface=interface,
+                                          quadrature=quadrature)
 
 
 def lps_matrix(basis, model: LPS, quadrature: Quadrature, elements=None,
-               options: Options | None = None, rows=None) -> sp.csr_matrix:
-    """The plain LPS matrix (no interface or surface model) of the outer ``elements``.
+               options: Options | None = None, rows=None,
+               weights: PairWeights | None = None) -> sp.csr_matrix:
+    """The LPS matrix (no interface or surface model) of the outer ``elements``.
 
     ``rows``: scalar dofs (indices into ``basis.N // 3``) whose rows (all three
     components) are wanted; the other rows are empty and nothing is formed for them
     (the splice coupling's nonlocal rows).  Each kept row is the row of the matrix
-    without ``rows`` (for the same ``elements``).
+    without ``rows`` (for the same ``elements``).  ``weights``: pair factors on the ray
+    weights (:class:`nlfem.core.rayweights.PairWeights`, ray quadrature only), set in
+    the same pass; its ``plain_rows`` are formed again without them.
     """
     opts = as_options(options)
     nthreads = opts.threads or default_threads()
@@ -970,22 +999,66 @@ def lps_matrix(basis, model: LPS, quadrature: Quadrature, elements=None,
         if rows.size and (rows[0] < 0 or rows[-1] >= basis.N // 3):
             raise ValueError(f"rows must be scalar dofs in [0, {basis.N // 3}), got "
                              f"{rows[0]}..{rows[-1]}")
+    if weights is not None and weights.empty:
+        weights = None
     if quadrature.strategy == "indicator":
+        if weights is not None:
+            raise ValueError("ray weights need the ray quadrature (strategy='rays')")
         return _assemble_indicator(basis, model, quadrature, elements, nthreads, opts.progress,
                                    opts.chunk, rows)
-    return _assemble_rays(basis, model, quadrature, elements, nthreads, opts.progress, opts.chunk,
-                          opts.group_size, rows)
+    K = _assemble_rays(basis, model, quadrature, elements, nthreads, opts.progress, opts.chunk,
+                       opts.group_size, rows, weights)
+    if weights is not None and weights.plain_rows.size:
+        plain = weights.plain_rows if rows is None else np.intersect1d(weights.plain_rows, rows)
+        if plain.size:
+            _replace_rows(K, _plain_rows(basis, model, quadrature, elements, opts, plain), plain)
+    return K
+
+
+def _plain_rows(basis, model, quadrature, elements, options, rows):
+    """Rows ``rows`` of the plain LPS matrix, from the outer elements that reach them."""
+    edofs = scalar_dofs(basis)
+    is_row = np.zeros(basis.N // 3, dtype=bool)
+    is_row[rows] = True
+    X = outer_points(basis.mesh, quadrature.resolved(element_degree(basis))[0])[0]
+    reach = outer_elements_for(basis.mesh, is_row[edofs].any(axis=1), model.horizon, X)
+    if elements is not None:
+        reach = np.intersect1d(reach, outer_elements(basis.mesh, elements))
+    return lps_matrix(basis, model, quadrature, reach, options, rows=rows)
+
+
+def _replace_rows(K, K_rows, rows):
+    """Rows ``rows`` (scalar dofs, all three components) of CSR ``K`` := those of ``K_rows``,
+    in place; ``K_rows``' pattern on those rows lies in ``K``'s; entries left zero are dropped."""
+    r3 = (3 * np.asarray(rows, np.int64)[:, None] + np.arange(3)).ravel()
+    lo, hi = K.indptr[r3].astype(np.int64), K.indptr[r3 + 1].astype(np.int64)
+    cnt = hi - lo
+    pos = np.repeat(lo - np.concatenate([[0], np.cumsum(cnt)[:-1]]), cnt) + np.arange(cnt.sum())
+    K.data[pos] = 0.0
+    n = np.int64(K.shape[1])
+    krow = np.repeat(r3, cnt)
+    keys = krow * n + K.indices[pos]
+    S = sp.csr_matrix(K_rows)
+    S.sum_duplicates()
+    srow = np.repeat(np.arange(S.shape[0], dtype=np.int64), np.diff(S.indptr))
+    skeys = srow * n + S.indices
+    at = np.searchsorted(keys, skeys)
+    if np.any(at >= keys.size) or np.any(keys[np.minimum(at, keys.size - 1)] != skeys):
+        raise RuntimeError("internal error: plain rows outside the pattern of the weighted matrix")
+    K.data[pos[at]] = S.data
+    K.eliminate_zeros()
 
 
 def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interface | None = None,
                surface: Surface | None = None, options: Options | None = None,
-               K_local=None, overwrite: bool = False) -> sp.csr_matrix:
+               K_local=None, overwrite: bool = False, weighted: bool = False) -> sp.csr_matrix:
     """``K`` with the interface variant's form added and the surface model applied.
 
     Interface first (the registered variant's matrix, reading ``K`` where the variant
     reuses it), then the surface model (:func:`register_surface`), which rebuilds the
     rows near the free boundary from the result.  ``overwrite``: ``K`` is handed over
-    (a variant that builds ``K + form`` itself may reuse its memory).
+    (a variant that builds ``K + form`` itself may reuse its memory).  ``weighted``: ``K``
+    was assembled with the surface model's ray weights (:func:`surface_weights`).
     """
     if interface is not None:
         combined = interface_system(basis, model, interface, quadrature, K, K_local,
@@ -998,6 +1071,8 @@ def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interfac
                 K = (K + extra).tocsr()
     if surface is not None:
         extra = {"interface": interface} if interface is not None else {}   # rows near Γ too
+        if weighted:
+            extra["weighted"] = True
         K = surface_form(surface.variant)(basis, model, surface, K=sp.csr_matrix(K),
                                           quadrature=quadrature, options=as_options(options),
                                           **extra)
@@ -1005,7 +1080,7 @@ def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interfac
 
 
 def _assemble_rays(basis, model, quad, elements, nthreads, progress, chunk, group_size,
-                   rows=None):
+                   rows=None, weights=None):
     """The ray quadrature (``strategy="rays"``, the default) of :func:`assemble`."""
     mesh = basis.mesh
     mesh_data(mesh)                                    # mesh checks first
@@ -1016,6 +1091,10 @@ def _assemble_rays(basis, model, quad, elements, nthreads, progress, chunk, grou
     B = ball_volume(model.horizon)
     forms = _kernels.Forms(su.W, cq, muv, 15.0 / (2.0 * B), 3.0 / B, with_dil,
                            quad.dilatation == "element")
+    if weights is not None:
+        forms = forms._replace(pair_el=weights.mask(mesh.t.shape[1]),
+                               pair_rule=PAIR_RULES[weights.rule],
+                               pair_shear=bool(weights.shear), pair_dil=bool(weights.dilatation))
     groups, own_sets = pass2_groups(su, group_size if with_dil else 1)
     return _finish(basis, su.rays(), forms, groups, with_dil, nthreads, progress, chunk, None,
                    own_sets, rows)

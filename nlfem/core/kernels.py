@@ -25,7 +25,12 @@ Rays = namedtuple("Rays", ["A", "nbr", "edofs", "deg", "lamq", "X", "dirs", "dw"
                            "delta", "maxseg"])
 #: the coefficients of the two forms at the outer points / element vertices; ``dil_mean``:
 #: the dilatation energy with the element mean of θ (``Quadrature(dilatation="element")``)
-Forms = namedtuple("Forms", ["Wq", "cq", "muv", "cshear", "cdil", "with_dil", "dil_mean"])
+#: ``pair_el[T] != 0``: the outer points of element T take the pair factors ``s_d(x)`` of
+#: rule ``pair_rule`` on their ray weights (:func:`pair_factor`; the shear form when
+#: ``pair_shear``, the dilatation when ``pair_dil``); an empty ``pair_el``: no element does
+Forms = namedtuple("Forms", ["Wq", "cq", "muv", "cshear", "cdil", "with_dil", "dil_mean",
+                             "pair_el", "pair_rule", "pair_shear", "pair_dil"],
+                   defaults=(np.zeros(0, np.int64), 1, True, True))
 #: element groups and their reach sets (pass 1)
 Groups = namedtuple("Groups", ["gptr", "gel", "lptr", "lsets"])
 #: where a worker adds its blocks: the block pattern ``bptr, bind`` (3×3 blocks on scalar dofs)
@@ -72,6 +77,51 @@ def sym_outer(e, ee):
 
 
 WALK_OK, WALK_FULL, WALK_LOST = 0, 1, 2
+#: the pair rules of :func:`pair_factor` (``Forms.pair_rule``)
+PAIR_EVEN, PAIR_ODD, PAIR_DOUBLE = 0, 1, -1
+#: a pair factor within this of 1 is 1 (the pair is not cut)
+PAIR_TOL = 1e-12
+
+
+@njit(cache=True, inline="always")
+def pair_factor(l1, l2, delta, rule):
+    """Weight factor ``s`` of a ray of length ``l1`` whose antipode has length ``l2``.
+
+    ``PAIR_EVEN`` (even moments): ``s = 2δ³/(l1³ + l2³)`` on both rays of the pair;
+    ``PAIR_ODD`` (even and first odd moment): ``s = 2δ³ l2 / (l1³ (l1 + l2))``;
+    ``PAIR_DOUBLE``: ``s = 2`` on every ray (a check: the change is then the plain form).
+    An uncut pair (``l1 = l2 = δ``) gets 1 under both moment rules.
+    """
+    if rule == PAIR_DOUBLE:
+        return 2.0
+    if rule == PAIR_EVEN:
+        return 2.0 * delta ** 3 / (l1 ** 3 + l2 ** 3)
+    return 2.0 * delta ** 3 * l2 / (l1 ** 3 * (l1 + l2))
+
+
+@njit(cache=True)
+def direction_pairs(dirs):
+    """The antipodal pairs of a direction rule: ``(npairs, 2)``, ``[d, d']`` with
+    ``e_d' = −e_d`` (to 1e-12) and ``d < d'``, or ``[d, −1]`` for a direction without
+    antipode.  Every direction appears once."""
+    nd = dirs.shape[0]
+    used = np.zeros(nd, np.bool_)
+    out = np.empty((nd, 2), np.int64)
+    n = 0
+    for d in range(nd):
+        if used[d]:
+            continue
+        used[d] = True
+        out[n, 0] = d
+        out[n, 1] = -1
+        for k in range(d + 1, nd):
+            if not used[k] and abs(dirs[k, 0] + dirs[d, 0]) <= 1e-12 and \
+                    abs(dirs[k, 1] + dirs[d, 1]) <= 1e-12 and abs(dirs[k, 2] + dirs[d, 2]) <= 1e-12:
+                used[k] = True
+                out[n, 1] = k
+                break
+        n += 1
+    return out[:n]
 
 
 @njit(cache=True)
@@ -598,11 +648,16 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
     nd = dirs.shape[0]
     ng = gx.shape[0]
     npair = nloc * (nloc + 1) // 2
-    segT = np.empty(maxseg, np.int64)
-    segr0 = np.empty(maxseg)
-    segr1 = np.empty(maxseg)
-    alpha = np.empty((maxseg, 4))
-    beta = np.empty((maxseg, 4))
+    # the two rays x ± r e of an antipodal pair are walked before either is integrated
+    # (a pair factor needs both lengths); side 0: e_d, side 1: e_d' = −e_d
+    pairs = direction_pairs(dirs)
+    segT = np.empty((2, maxseg), np.int64)
+    segr0 = np.empty((2, maxseg))
+    segr1 = np.empty((2, maxseg))
+    alpha = np.empty((2, maxseg, 4))
+    beta = np.empty((2, maxseg, 4))
+    nsg = np.zeros(2, np.int64)
+    Rs = np.zeros(2)
     x = np.empty(3)
     e = np.empty(3)
     ee = np.empty(6)
@@ -610,6 +665,8 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
     phi = np.empty(nloc)
     Cb = np.empty(nloc)
     Db = np.empty(nloc)
+    pair_el, prule = forms.pair_el, forms.pair_rule
+    any_pair = pair_el.shape[0] > 0
     maxl = 0
     maxg = 0
     for G in range(g0, g1):
@@ -633,11 +690,11 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
     emask = np.zeros(maxl, np.int64)
     dmask = np.zeros(maxl, np.int64)
     ownloc = np.empty(nloc, np.int64)
-    # y–y pair sums of one direction, per element the rays of that direction cross
+    # y–y pair sums of one direction pair, per element its rays cross
     ne = edofs.shape[0]
     el_loc = -np.ones(ne, np.int64)
-    el_list = np.empty(nq * maxseg, np.int64)
-    Pd = np.zeros((nq * maxseg, npair))
+    el_list = np.empty(2 * nq * maxseg, np.int64)
+    Pd = np.zeros((2 * nq * maxseg, npair))
     fails = 0
     full = 0
     miss = 0
@@ -684,71 +741,97 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
                 for c in range(4):
                     mx += lam[c] * muv[T, c]
                 mux[q] = mx
-            for d in range(nd):
+            paired = any_pair and pair_el[T] != 0
+            for ip in range(pairs.shape[0]):
+                nside = 1 if pairs[ip, 1] < 0 else 2
+                # e ⊗ e is the same for both rays of a pair: their y–y sums share Pd
                 for c in range(3):
-                    e[c] = dirs[d, c]
+                    e[c] = dirs[pairs[ip, 0], c]
                 sym_outer(e, ee)
-                om = dw[d]
                 nel = 0
                 for q in range(nq):
                     Ws = cshear * Wq[T, q]
                     for c in range(3):
                         x[c] = X[T, q, c]
-                    nseg, Rr, st = walk_ray(T, x, e, delta, A, nbr, segT, segr0, segr1, alpha, beta)
-                    if st == WALK_FULL:
-                        full += 1
-                    elif st != WALK_OK:
-                        fails += 1
-                    S0 = 0.0
-                    for s in range(nseg):
-                        Tp = segT[s]
-                        r0 = segr0[s]
-                        L = segr1[s] - r0
-                        if L <= 0.0:
-                            continue
-                        le = el_loc[Tp]
-                        if le < 0:
-                            le = nel
-                            el_loc[Tp] = le
-                            el_list[le] = Tp
-                            for k in range(npair):
-                                Pd[le, k] = 0.0
-                            nel += 1
-                        for a in range(nloc):
-                            Cb[a] = 0.0
-                            Db[a] = 0.0
-                        for g in range(ng):
-                            rg = r0 + L * gx[g]
-                            wg = L * gw[g] * om
-                            for c in range(4):
-                                lam[c] = alpha[s, c] + beta[s, c] * rg
-                            basis_values(lam, deg, phi)
-                            muy = 0.0
-                            for c in range(4):
-                                muy += lam[c] * muv[Tp, c]
-                            sw = wg * (mux[q] + muy)
-                            S0 += sw
-                            k = 0
+                    for sd in range(nside):
+                        d = pairs[ip, sd]
+                        for c in range(3):
+                            e[c] = dirs[d, c]
+                        ns, Rr, st = walk_ray(T, x, e, delta, A, nbr, segT[sd], segr0[sd],
+                                              segr1[sd], alpha[sd], beta[sd])
+                        if st == WALK_FULL:
+                            full += 1
+                        elif st != WALK_OK:
+                            fails += 1
+                        nsg[sd] = ns
+                        Rs[sd] = Rr
+                    for sd in range(nside):
+                        d = pairs[ip, sd]
+                        for c in range(3):
+                            e[c] = dirs[d, c]
+                        # ray weights: ω_d, times the model's pair factor s_d(x) (if any)
+                        om_s = dw[d]
+                        om_d = dw[d]
+                        if paired and nside == 2:
+                            sf = pair_factor(Rs[sd], Rs[1 - sd], delta, prule)
+                            if abs(sf - 1.0) > PAIR_TOL:
+                                if forms.pair_shear:
+                                    om_s *= sf
+                                if forms.pair_dil:
+                                    om_d *= sf
+                        S0 = 0.0
+                        for s in range(nsg[sd]):
+                            Tp = segT[sd, s]
+                            r0 = segr0[sd, s]
+                            L = segr1[sd, s] - r0
+                            if L <= 0.0:
+                                continue
+                            le = el_loc[Tp]
+                            if le < 0:
+                                le = nel
+                                el_loc[Tp] = le
+                                el_list[le] = Tp
+                                for k in range(npair):
+                                    Pd[le, k] = 0.0
+                                nel += 1
                             for a in range(nloc):
-                                Cb[a] += sw * phi[a]
-                                Db[a] += wg * rg * phi[a]
-                                sa = Ws * sw * phi[a]
-                                for b in range(a, nloc):
-                                    Pd[le, k] += sa * phi[b]
-                                    k += 1
-                        for a in range(nloc):
-                            j = loc_of[edofs[Tp, a]]
-                            for c in range(6):
-                                C[q, j, c] += Cb[a] * ee[c]
-                            if with_dil:
-                                f = cdil * Db[a]
-                                for c in range(3):
-                                    DT[col0 + q, 3 * j + c] += f * e[c]
-                    for c in range(6):
-                        Mxx[q, c] += S0 * ee[c]
-                    half = 0.5 * om * Rr * Rr
-                    for c in range(3):
-                        tx[q, c] += half * e[c]
+                                Cb[a] = 0.0
+                                Db[a] = 0.0
+                            # Gauss points of the segment: the shear sums Cb (x–y), Pd (y–y)
+                            # and S0 (x–x), weight ω_s g (μ(x)+μ(y)); θ's y part Db, weight g r
+                            for g in range(ng):
+                                rg = r0 + L * gx[g]
+                                wl = L * gw[g]
+                                for c in range(4):
+                                    lam[c] = alpha[sd, s, c] + beta[sd, s, c] * rg
+                                basis_values(lam, deg, phi)
+                                muy = 0.0
+                                for c in range(4):
+                                    muy += lam[c] * muv[Tp, c]
+                                sw = wl * om_s * (mux[q] + muy)
+                                S0 += sw
+                                k = 0
+                                for a in range(nloc):
+                                    Cb[a] += sw * phi[a]
+                                    Db[a] += wl * rg * phi[a]
+                                    sa = Ws * sw * phi[a]
+                                    for b in range(a, nloc):
+                                        Pd[le, k] += sa * phi[b]
+                                        k += 1
+                            for a in range(nloc):
+                                j = loc_of[edofs[Tp, a]]
+                                for c in range(6):
+                                    C[q, j, c] += Cb[a] * ee[c]
+                                if with_dil:
+                                    f = cdil * om_d * Db[a]
+                                    for c in range(3):
+                                        DT[col0 + q, 3 * j + c] += f * e[c]
+                        for c in range(6):
+                            Mxx[q, c] += S0 * ee[c]
+                        half = 0.5 * om_d * Rs[sd] * Rs[sd]
+                        for c in range(3):
+                            tx[q, c] += half * e[c]
+                # y–y blocks of this direction pair, per element crossed
                 for i in range(nel):
                     Tp = el_list[i]
                     el_loc[Tp] = -1

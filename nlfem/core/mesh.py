@@ -22,7 +22,8 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 __all__ = ["check_mesh", "folded_faces", "barycentric_maps", "face_neighbours", "element_volumes",
-           "longest_edge"]
+           "longest_edge",
+           "element_radius", "outer_elements_for"]
 
 
 def check_mesh(mesh, name: str = "mesh", connected: bool = False) -> None:
@@ -241,3 +242,27 @@ def face_neighbours(mesh) -> np.ndarray:
     except TypeError:  # pragma: no cover - unhashable mesh
         pass
     return nbr.copy()
+
+
+def element_radius(mesh) -> np.ndarray:
+    """Per element the largest centroid-to-vertex distance."""
+    p = mesh.p[:, mesh.t]
+    return np.sqrt(((p - p.mean(axis=1, keepdims=True)) ** 2).sum(axis=0)).max(axis=0)
+
+
+def outer_elements_for(mesh, rows_support: np.ndarray, delta: float, X: np.ndarray) -> np.ndarray:
+    """Elements with an outer point within ``δ`` of the elements ``rows_support`` (a mask).
+
+    Conservative (a superset): an outer point ``x`` is kept when the nearest
+    centroid of a support element is closer than ``δ + ρ`` (``ρ`` the largest
+    centroid-to-vertex distance of the support elements), which holds whenever
+    ``dist(x, supp) < δ``.  ``X``: outer points ``(nelems, nq, 3)``.  These are the
+    outer elements whose rays can reach the rows of the dofs supported there.
+    """
+    c = mesh.p[:, mesh.t].mean(axis=1).T
+    rho = float(element_radius(mesh)[rows_support].max())
+    tree = cKDTree(c[rows_support])
+    ne, nq, _ = X.shape
+    dist, _ = tree.query(X.reshape(-1, 3), k=1, distance_upper_bound=delta + rho * (1 + 1e-9))
+    keep = np.isfinite(dist).reshape(ne, nq).any(axis=1)
+    return np.flatnonzero(keep)

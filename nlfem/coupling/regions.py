@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from ..core.mesh import element_radius
+
 __all__ = ["Region", "Near", "Box", "near", "box", "element_mask", "nonlocal_dofs",
            "element_radius", "unwrap"]
 
@@ -179,9 +181,3 @@ def element_mask(mesh, region) -> np.ndarray:
 def nonlocal_dofs(edofs: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Sorted scalar dofs of the nonlocal elements (``edofs``: ``(nelems, nloc)`` scalar dofs)."""
     return np.unique(edofs[mask].ravel())
-
-
-def element_radius(mesh) -> np.ndarray:
-    """Per element the largest centroid-to-vertex distance."""
-    p = mesh.p[:, mesh.t]
-    return np.sqrt(((p - p.mean(axis=1, keepdims=True)) ** 2).sum(axis=0)).max(axis=0)

@@ -43,11 +43,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..core.assembly import (Quadrature, add_models, element_degree, interface_system, lps_matrix,
-                             outer_points, scalar_dofs, surface_form)
+                             outer_points, scalar_dofs, surface_form, surface_weights)
+from ..core.mesh import element_radius, outer_elements_for
 from ..core.options import Interface, Options, Surface, as_options, as_surface
 from ..interface.forms import band_dofs, resolve_halfwidth
 from ..solve import local_stiffness
-from .regions import unwrap, element_mask, element_radius, nonlocal_dofs
+from .regions import unwrap, element_mask, nonlocal_dofs
 
 __all__ = ["CouplingPlan", "plan", "outer_elements_for", "splice_matrix", "check_constraints",
            "surface_keywords", "row_mask", "splice", "splice_surface"]
@@ -76,25 +77,6 @@ class CouplingPlan:
     outer_elements: np.ndarray
     share: float
     outer_share: float
-
-
-def outer_elements_for(mesh, rows_support: np.ndarray, delta: float, X: np.ndarray) -> np.ndarray:
-    """Elements with an outer point within ``δ`` of the elements ``rows_support`` (a mask).
-
-    Conservative (a superset): an outer point ``x`` is kept when the nearest
-    centroid of a support element is closer than ``δ + ρ`` (``ρ`` the largest
-    centroid-to-vertex distance of the support elements), which holds whenever
-    ``dist(x, supp) < δ``.  ``X``: outer points ``(nelems, nq, 3)``.
-    """
-    from scipy.spatial import cKDTree
-
-    c = mesh.p[:, mesh.t].mean(axis=1).T
-    rho = float(element_radius(mesh)[rows_support].max())
-    tree = cKDTree(c[rows_support])
-    ne, nq, _ = X.shape
-    dist, _ = tree.query(X.reshape(-1, 3), k=1, distance_upper_bound=delta + rho * (1 + 1e-9))
-    keep = np.isfinite(dist).reshape(ne, nq).any(axis=1)
-    return np.flatnonzero(keep)
 
 
 def plan(basis, model, region, quadrature: Quadrature | None = None) -> CouplingPlan:
@@ -280,7 +262,9 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
         check_constraints(basis, model, pl.nonlocal_rows, constrained,
                           outer_points(basis.mesh, quad.resolved(element_degree(basis))[0])[0])
     rows = row_mask(basis, pl.nonlocal_rows)
-    K_nl = lps_matrix(basis, model, quad, pl.outer_elements, options, rows=pl.nonlocal_rows)
+    weights = surface_weights(basis, model, surface, interface, quad)   # set in the one pass
+    K_nl = lps_matrix(basis, model, quad, pl.outer_elements, options, rows=pl.nonlocal_rows,
+                      weights=weights)
     if interface is not None and interface.variant != "plain":
         if interface.geometry is None:
             raise ValueError(f"variant {interface.variant!r} needs an interface (nlfem.Plane, ...)")
@@ -307,7 +291,7 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
         K = splice(K_nl, local, rows)
     if surface is not None:
         K = splice_surface(basis, model, surface, K, pl, local, quadrature=quad,
-                           interface=interface, options=options)
+                           interface=interface, options=options, weighted=weights is not None)
     return K
 
 
@@ -338,7 +322,7 @@ def surface_keywords(surface: Surface, use: str = "combined with region=") -> tu
 
 def splice_surface(basis, model, surface: Surface | str, K, pl: CouplingPlan, local, *,
                    quadrature: Quadrature | None = None, interface: Interface | None = None,
-                   options: Options | None = None) -> sp.csr_matrix:
+                   options: Options | None = None, weighted: bool = False) -> sp.csr_matrix:
     """The surface model ``surface`` applied to the spliced matrix ``K`` on the rows ``N`` only.
 
     Calls the registered form (:func:`nlfem.core.assembly.register_surface`) with
@@ -348,6 +332,8 @@ def splice_surface(basis, model, surface: Surface | str, K, pl: CouplingPlan, lo
     elements the rows ``N`` need); ``interface`` is passed through as
     :func:`nlfem.core.assembly.add_models` does (rows the interface model replaced keep
     its row).  ValueError for a form that takes no ``rows=``; ``surface="none"``: ``K``.
+    ``weighted``: the rows ``N`` of ``K`` were assembled with the model's ray weights
+    (:func:`nlfem.core.assembly.surface_weights`), passed on to the form.
     """
     surface = as_surface(surface)
     if surface is None:
@@ -360,6 +346,8 @@ def splice_surface(basis, model, surface: Surface | str, K, pl: CouplingPlan, lo
         kw["elements"] = pl.outer_elements
     if interface is not None:
         kw["interface"] = interface
+    if weighted:
+        kw["weighted"] = True
     return sp.csr_matrix(form(basis, model, surface, K=sp.csr_matrix(K),
                               quadrature=quadrature or Quadrature(),
                               options=as_options(options), **kw))

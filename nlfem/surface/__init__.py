@@ -12,13 +12,13 @@ Importing this package registers the models with
 :func:`nlfem.core.assembly.register_surface`.
 """
 from ..core.assembly import register_surface
-from .corrected import corrected_form
-from .symmetric import symmetric_form
+from .corrected import corrected_form, corrected_weights
+from .symmetric import symmetric_form, symmetric_weights
 
 __all__ = ["corrected_form", "symmetric_form", "SURFACES"]
 
 #: the surface models this package registers
 SURFACES = ("corrected", "symmetric")
 
-register_surface("corrected", corrected_form)
-register_surface("symmetric", symmetric_form)
+register_surface("corrected", corrected_form, ray_weights=corrected_weights)
+register_surface("symmetric", symmetric_form, ray_weights=symmetric_weights)

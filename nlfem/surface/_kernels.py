@@ -16,22 +16,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..core.kernels import WALK_FULL, WALK_OK, basis_values, find_column, sym_outer, walk_ray
-
-
-@njit(cache=True, inline="always")
-def pair_factor(l1, l2, delta, mode):
-    """Weight factor ``s`` of a ray of length ``l1`` whose antipode has length ``l2``.
-
-    mode 0 (even moments): ``s = 2δ³/(l1³ + l2³)`` on both rays of the pair;
-    mode 1 (even and first odd moment): ``s = 2δ³ l2 / (l1³ (l1 + l2))``;
-    mode −1: ``s = 2`` on every ray (a check: the shear change is then the plain form).
-    """
-    if mode == -1:
-        return 2.0
-    if mode == 0:
-        return 2.0 * delta ** 3 / (l1 ** 3 + l2 ** 3)
-    return 2.0 * delta ** 3 * l2 / (l1 ** 3 * (l1 + l2))
+from ..core.kernels import (WALK_FULL, WALK_OK, basis_values, find_column, pair_factor,
+                            sym_outer, walk_ray)
 
 
 @njit(cache=True, nogil=True)

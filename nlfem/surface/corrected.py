@@ -93,7 +93,7 @@ from ..interface.corrected import corrected_nodes
 from ..solve import local_stiffness
 from . import _kernels
 from .band import band_elements, surface_dofs
-from .weights import DEFAULT_WEIGHTS, mirrored_matrix
+from .weights import DEFAULT_WEIGHTS, mirrored_matrix, pair_weights
 
 __all__ = ["DEGREE", "FIT_RADIUS", "EXPONENTS", "monomials", "basis_size", "polynomial_fits",
            "row_moments", "correction", "keep_rows", "interface_rows", "mirrored_elements",
@@ -272,9 +272,30 @@ def mirrored_elements(basis, delta: float, facets=None, elements=None):
     return np.intersect1d(band, el)
 
 
+def _replaced(basis, model, surface: Surface, interface, rows=None) -> tuple:
+    """``(nodes, own)``: the rows the model replaces and the rows it may change."""
+    nodes = surface_dofs(basis, model.horizon, surface.width, surface.facets)
+    own = np.arange(basis.N // 3) if rows is None else np.unique(np.asarray(rows, np.int64))
+    own = np.setdiff1d(own, interface_rows(basis, model, interface))
+    return np.intersect1d(nodes, own), own
+
+
+def corrected_weights(basis, model, surface: Surface | str = "corrected", *, interface=None,
+                      quadrature=None):
+    """The mirrored ray weights ``K_s`` is built with, for the one ray pass of
+    :func:`nlfem.assemble` (None when ``weights="plain"`` or no row is replaced)."""
+    if isinstance(surface, str):
+        surface = Surface(surface)
+    nodes, own = _replaced(basis, model, surface, interface)
+    if nodes.size == 0:
+        return None
+    return pair_weights(basis, model, quadrature, surface.weights or DEFAULT_WEIGHTS,
+                        surface.facets, plain_rows=np.setdiff1d(np.arange(basis.N // 3), own))
+
+
 def corrected_form(basis, model, surface: Surface | str = "corrected", *, K, quadrature=None,
                    options=None, interface=None, rows=None, K_local=None, elements=None,
-                   parts: bool = False):
+                   parts: bool = False, weighted: bool = False):
     r"""The surface-corrected matrix ``K_c``: rows near the free boundary replaced.
 
     ``K_c[i] = K_s[i] − (K_s − K_loc)[i] P^{(g)}`` for ``i = 3g + k`` with ``g`` within
@@ -313,6 +334,8 @@ def corrected_form(basis, model, surface: Surface | str = "corrected", *, K, qua
     parts
         Also return ``{"nodes", "degrees", "radius"}`` (replaced scalar dofs, the degree
         of each fit, its radius).
+    weighted
+        ``K`` was assembled with :func:`corrected_weights` (one ray pass): it is ``K_s``.
 
     Returns
     -------
@@ -324,15 +347,12 @@ def corrected_form(basis, model, surface: Surface | str = "corrected", *, K, qua
     delta = model.horizon
     degree = DEGREE if surface.degree is None else int(surface.degree)
     weights = surface.weights or DEFAULT_WEIGHTS
-    nodes = surface_dofs(basis, delta, surface.width, surface.facets)
-    own = np.arange(basis.N // 3) if rows is None else np.unique(np.asarray(rows, np.int64))
-    own = np.setdiff1d(own, interface_rows(basis, model, interface))
-    nodes = np.intersect1d(nodes, own)
+    nodes, own = _replaced(basis, model, surface, interface, rows)
     K = sp.csr_matrix(K)
     if nodes.size == 0:
         return (K.copy(), {"nodes": nodes, "degrees": nodes, "radius": np.zeros(0)}) if parts \
             else K.copy()
-    if weights != "plain":
+    if weights != "plain" and not weighted:
         els = None if elements is None else mirrored_elements(basis, delta, surface.facets,
                                                                elements)
         dK = mirrored_matrix(basis, model, quadrature, elements=els, weights=weights,

@@ -24,13 +24,38 @@ import scipy.sparse as sp
 
 from ..core.options import Surface
 from .corrected import interface_rows, keep_rows, mirrored_elements
-from .weights import DEFAULT_WEIGHTS, mirrored_matrix
+from .weights import DEFAULT_WEIGHTS, mirrored_matrix, pair_weights
 
-__all__ = ["symmetric_form"]
+__all__ = ["symmetric_form", "symmetric_weights"]
+
+
+def _resolve(surface) -> tuple:
+    """``(Surface, weights)`` of a symmetric surface model; ValueError for what it cannot take."""
+    if isinstance(surface, str):
+        surface = Surface(surface)
+    for name in ("width", "degree", "radius"):
+        if getattr(surface, name) is not None:
+            raise ValueError(f"surface 'symmetric' has no {name} (it changes the ray weights "
+                             "of the cut balls, it fits nothing)")
+    weights = surface.weights or DEFAULT_WEIGHTS
+    if weights == "plain":
+        raise ValueError("surface 'symmetric' with weights='plain' is the plain model; "
+                         "use weights 'full' or 'shear', or surface='none'")
+    return surface, weights
+
+
+def symmetric_weights(basis, model, surface: Surface | str = "symmetric", *, interface=None,
+                      quadrature=None):
+    """The mirrored ray weights of the symmetric model for the one ray pass of
+    :func:`nlfem.assemble` (:func:`nlfem.surface.weights.pair_weights`); the rows of a
+    corrected interface keep the plain weights."""
+    surface, weights = _resolve(surface)
+    return pair_weights(basis, model, quadrature, weights, surface.facets,
+                        plain_rows=interface_rows(basis, model, interface))
 
 
 def symmetric_form(basis, model, surface: Surface | str = "symmetric", *, K, quadrature=None,
-                   options=None, interface=None, rows=None, elements=None):
+                   options=None, interface=None, rows=None, elements=None, weighted=False):
     r"""``K_s = K + (K_s − K)``: the LPS matrix with mirrored ray weights near the free boundary.
 
     Parameters
@@ -58,22 +83,17 @@ def symmetric_form(basis, model, surface: Surface | str = "symmetric", *, K, qua
         The outer elements whose mirrored weights are computed, if not all (as for
         :func:`nlfem.surface.corrected.corrected_form`: every outer point within δ of
         the supports of ``rows``).
+    weighted
+        ``K`` was assembled with :func:`symmetric_weights` (one ray pass): it is ``K_s``.
 
     Returns
     -------
     scipy.sparse.csr_matrix
         Symmetric when ``K`` is; ``K_s r = 0`` for the rigid motions.
     """
-    if isinstance(surface, str):
-        surface = Surface(surface)
-    for name in ("width", "degree", "radius"):
-        if getattr(surface, name) is not None:
-            raise ValueError(f"surface 'symmetric' has no {name} (it changes the ray weights "
-                             "of the cut balls, it fits nothing)")
-    weights = surface.weights or DEFAULT_WEIGHTS
-    if weights == "plain":
-        raise ValueError("surface 'symmetric' with weights='plain' is the plain model; "
-                         "use weights 'full' or 'shear', or surface='none'")
+    surface, weights = _resolve(surface)
+    if weighted:
+        return sp.csr_matrix(K)
     els = None if elements is None else mirrored_elements(basis, model.horizon, surface.facets,
                                                            elements)
     M = mirrored_matrix(basis, model, quadrature, elements=els, weights=weights,

@@ -35,15 +35,18 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..core.assembly import Quadrature, block_pattern, setup
+from ..core.assembly import Quadrature, block_pattern, element_degree, setup
+from ..core.rayweights import PairWeights
 from ..core.model import (ball_volume, coefficient_at_points, coefficient_at_vertices,
                           coefficient_per_element)
+from ..core.quadrature import sphere_rule
 from ..core.threads import default_threads, run_partitioned
 from ..core import kernels as _core_kernels
 from . import _kernels
 from .band import band_elements
 
-__all__ = ["WEIGHTS", "DEFAULT_WEIGHTS", "MODE", "antipodes", "blocks_to_csr", "mirrored_matrix"]
+__all__ = ["WEIGHTS", "DEFAULT_WEIGHTS", "MODE", "antipodes", "blocks_to_csr", "mirrored_matrix",
+           "pair_weights"]
 
 #: the ray weightings a surface model can use: the paper's ("plain"), mirrored on the
 #: shear form only, mirrored on shear and dilatation ("full")
@@ -52,6 +55,8 @@ WEIGHTS = ("plain", "shear", "full")
 DEFAULT_WEIGHTS = "full"
 #: the default pair factor (1: even and first odd moment; 0: even moments only)
 MODE = 1
+#: the pair rule of :class:`nlfem.core.rayweights.PairWeights` for each ``mode``
+_RULE_OF_MODE = {1: "odd", 0: "even", -1: "double"}
 
 
 def antipodes(dirs) -> np.ndarray:
@@ -78,6 +83,27 @@ def _coefficients(model, mesh, X):
 
     return (np.ascontiguousarray(muv, dtype=float),
             np.ascontiguousarray(at_q(model.lam, "lam") - at_q(model.mu, "mu"), dtype=float))
+
+
+def pair_weights(basis, model, quadrature, weights: str = DEFAULT_WEIGHTS, facets=None,
+                 plain_rows=None, mode: int = MODE) -> PairWeights | None:
+    """The mirrored ray weights as :class:`~nlfem.core.rayweights.PairWeights` for the one ray
+    pass of :func:`nlfem.assemble`: the band elements take the pair factors (``mode``) on the
+    shear form (``weights="shear"``) or on both forms (``"full"``); None for ``"plain"``.
+    The result equals ``K +`` :func:`mirrored_matrix` to round-off.  ``plain_rows``: scalar dofs
+    whose rows keep the plain weights (the rows of a corrected interface).
+    """
+    quad = quadrature or Quadrature()
+    if weights not in WEIGHTS:
+        raise ValueError(f"unknown ray weights {weights!r}; allowed: {', '.join(WEIGHTS)}")
+    if weights == "plain":
+        return None
+    if quad.strategy != "rays":
+        raise ValueError("mirrored ray weights need the ray quadrature (strategy='rays')")
+    antipodes(sphere_rule(*quad.resolved(element_degree(basis))[1])[0])
+    return PairWeights(band_elements(basis.mesh, model.horizon, facets), _RULE_OF_MODE[mode],
+                       shear=True, dilatation=weights == "full",
+                       plain_rows=np.zeros(0, np.int64) if plain_rows is None else plain_rows)
 
 
 def blocks_to_csr(bptr, bind, out, N) -> sp.csr_matrix:
