@@ -23,7 +23,7 @@ MODULES = ["nlfem",
            "nlfem.loads", "nlfem.solve", "nlfem.solvers", "nlfem.manufactured",
            "nlfem.app.scene", "nlfem.app.meshes", "nlfem.app.io", "nlfem.app.problem",
            "nlfem.app.run", "nlfem.app.accuracy", "nlfem.app.convergence", "nlfem.app.progress",
-           "nlfem.app.cli"]
+           "nlfem.app.demo", "nlfem.app.cli"]
 LIST_SECTIONS = {"Parameters", "Returns", "Raises", "Attributes", "Yields", "Other Parameters"}
 
 

@@ -152,8 +152,10 @@ def test_differences_are_the_measured_ones(medium):
     assert m["plain"]["symmetric"] and not m["recommended"]["symmetric"]
     assert m["plain"]["solver"] == "cg" and m["recommended"]["solver"] == "gmres"
     # the pick line quotes the numbers of the table
-    d = m["recommended"]["differences"]
-    assert f"{100 * d['body']:.2f} %" in s["pick"] and f"{100 * d['body']:.2f} %" in s["table"]
+    d, dp = m["recommended"]["differences"], m["plain"]["differences"]
+    for x in (d["body"], dp["body"]):
+        assert f"{100 * x:.2f} %" in s["pick"] and f"{100 * x:.2f} %" in s["table"]
+    assert f"{dp['body'] / d['body']:.1f}x closer" in s["pick"]
 
 
 def test_claim_fails_when_the_nonlocal_matrix_is_halved(monkeypatch, tmp_path):

@@ -289,11 +289,10 @@ def pick_line(summary: dict) -> str:
     better = [k for k in REGIONS if mine[k] < plain[k]]
     if len(better) == len(REGIONS):
         ratio = plain["body"] / mine["body"] if mine["body"] > 0 else float("inf")
-        return (f"pick: {label} ({summary['models'][name]['call']}): closer to local FE than "
-                f"plain LPS in the cube ({_pct(mine['body'])} against {_pct(plain['body'])}, "
-                f"{ratio:.1f}x), near Γ ({_pct(mine['band'])} against {_pct(plain['band'])}) "
-                f"and near the free faces ({_pct(mine['faces'])} against "
-                f"{_pct(plain['faces'])}); why it is the default: docs/choosing.md")
+        return (f"pick: {label} ({m[name]['call']}): {ratio:.1f}x closer to local FE than "
+                f"plain LPS in the cube ({_pct(mine['body'])} against {_pct(plain['body'])}), "
+                f"closer near Γ and near the free faces too; why it is the default: "
+                f"docs/choosing.md")
     worse = ", ".join(REGIONS[k] for k in REGIONS if k not in better)
     return (f"pick: not {label} on this mesh: it is farther from local FE than plain LPS "
             f"{worse} ({_pct(mine['body'])} against {_pct(plain['body'])} in the cube); "
@@ -325,18 +324,18 @@ def _table(sp: Specimen, summary: dict) -> str:
         f"({s['prescribed']} prescribed: the slab z < 0); delta = {s['delta']:.4g} "
         f"({s['delta_over_h']:.3g} h)",
         "  relative L2 difference to local P1 FE:",
-        f"  {'model':42} {'cube':>8} {'near Γ':>8} {'faces':>8}  {'matrix':9} "
+        f"  {'model':42} {'cube':>8} {'near Γ':>8} {'free faces':>11}  {'matrix':9} "
         f"{'solver':12} {'assembly':>9} {'solve':>8}",
     ]
     loc = summary["models"]["local"]
-    lines.append(f"  {LOCAL_LABEL:42} {'0':>8} {'0':>8} {'0':>8}  {'symmetric':9} "
+    lines.append(f"  {LOCAL_LABEL:42} {'0':>8} {'0':>8} {'0':>11}  {'symmetric':9} "
                  f"{'direct':12} {_sec(loc['assembly_s']):>9} {_sec(loc['solve_s']):>8}")
     for key in ("plain", summary["model"]):
         r = summary["models"][key]
         d = r["differences"]
         solver = f"{r['solver']} {r['iterations']}"
         lines.append(f"  {r['label']:42} {_pct(d['body']):>8} {_pct(d['band']):>8} "
-                     f"{_pct(d['faces']):>8}  {'symmetric' if r['symmetric'] else 'non-sym.':9} "
+                     f"{_pct(d['faces']):>11}  {'symmetric' if r['symmetric'] else 'non-sym.':9} "
                      f"{solver:12} {_sec(r['assembly_s']):>9} {_sec(r['solve_s']):>8}")
     return "\n".join(lines)
 
@@ -490,6 +489,34 @@ def _write(sp: Specimen, summary: dict, fields: dict, out: Path) -> list:
 
 
 # --------------------------------------------------------------------------- the figure
+def _slice_geometry(mesh, axis: int = 1, level: float = 0.5):
+    """The section of ``mesh`` by the plane ``x[axis] = level``: ``(points2d, triangles,
+    ia, ib, s)``, each section point on the edge ``(ia, ib)`` at ``x_ia + s (x_ib − x_ia)``."""
+    d = mesh.p[axis] - level
+    d = np.where(np.abs(d) < 1e-12, 1e-12, d)          # no vertex exactly on the plane
+    edges = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
+    other = [k for k in range(3) if k != axis]
+    t = mesh.t
+    cut = np.flatnonzero((d[t].min(axis=0) < 0) & (d[t].max(axis=0) > 0))
+    pts, ias, ibs, ss, tris = [], [], [], [], []
+    npts = 0
+    for e in cut:
+        ia = np.array([t[a, e] for a, b in edges if d[t[a, e]] * d[t[b, e]] < 0])
+        ib = np.array([t[b, e] for a, b in edges if d[t[a, e]] * d[t[b, e]] < 0])
+        s = d[ia] / (d[ia] - d[ib])
+        poly = mesh.p[other][:, ia] + s * (mesh.p[other][:, ib] - mesh.p[other][:, ia])
+        c = poly.mean(axis=1)
+        order = np.argsort(np.arctan2(poly[1] - c[1], poly[0] - c[0]))
+        pts.append(poly[:, order].T)
+        ias.append(ia[order])
+        ibs.append(ib[order])
+        ss.append(s[order])
+        tris += [(npts, npts + k, npts + k + 1) for k in range(1, len(ia) - 1)]
+        npts += len(ia)
+    return (np.vstack(pts), np.array(tris), np.concatenate(ias), np.concatenate(ibs),
+            np.concatenate(ss))
+
+
 def plane_slice(mesh, values, axis: int = 1, level: float = 0.5):
     """The exact P1 restriction of vertex ``values`` to the plane ``x[axis] = level``.
 
@@ -497,32 +524,9 @@ def plane_slice(mesh, values, axis: int = 1, level: float = 0.5):
     quadrilateral, split in two); returns ``(points2d, triangles, vals)`` for
     :class:`matplotlib.tri.Triangulation`.
     """
-    d = mesh.p[axis] - level
-    d = np.where(np.abs(d) < 1e-12, 1e-12, d)          # no vertex exactly on the plane
-    edges = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
-    other = [k for k in range(3) if k != axis]
-    pts, vals, tris = [], [], []
-    npts = 0
-    t = mesh.t
-    cut = (d[t].min(axis=0) < 0) & (d[t].max(axis=0) > 0)
-    for e in np.nonzero(cut)[0]:
-        poly, pv = [], []
-        for a, b in edges:
-            ia, ib = t[a, e], t[b, e]
-            if d[ia] * d[ib] < 0:
-                s = d[ia] / (d[ia] - d[ib])
-                poly.append(mesh.p[other, ia] + s * (mesh.p[other, ib] - mesh.p[other, ia]))
-                pv.append(values[ia] + s * (values[ib] - values[ia]))
-        poly = np.array(poly)
-        c = poly.mean(axis=0)
-        order = np.argsort(np.arctan2(poly[:, 1] - c[1], poly[:, 0] - c[0]))
-        poly, pv = poly[order], np.asarray(pv)[order]
-        pts.append(poly)
-        vals.append(pv)
-        for k in range(1, len(poly) - 1):
-            tris.append((npts, npts + k, npts + k + 1))
-        npts += len(poly)
-    return np.vstack(pts), np.array(tris), np.concatenate(vals)
+    pts, tris, ia, ib, s = _slice_geometry(mesh, axis, level)
+    values = np.asarray(values)
+    return pts, tris, values[ia] + s * (values[ib] - values[ia])
 
 
 def make_figure(sp: Specimen, fields: dict, summary: dict, path) -> Path:
@@ -541,11 +545,12 @@ def make_figure(sp: Specimen, fields: dict, summary: dict, path) -> Path:
     nd = sp.basis.nodal_dofs
     mags = {k: np.linalg.norm(fields[k][nd], axis=0) for k in keys}
     diffs = {k: np.linalg.norm((fields[k] - fields["local"])[nd], axis=0) for k in keys[1:]}
-    pts, tris, _ = plane_slice(sp.mesh, mags["local"])
+    pts, tris, ia, ib, s = _slice_geometry(sp.mesh)
     tri = mtri.Triangulation(pts[:, 0], pts[:, 1], tris)
-    sl = {k: plane_slice(sp.mesh, v)[2] for k, v in {**mags,
-                                                     **{f"d_{k}": v for k, v in diffs.items()}}.items()}
-    fig, axes = plt.subplots(2, 3, figsize=(12.5, 7.6), constrained_layout=True)
+    sl = {k: v[ia] + s * (v[ib] - v[ia])
+          for k, v in {**mags, **{f"d_{k}": v for k, v in diffs.items()}}.items()}
+    fig, axes = plt.subplots(2, 3, figsize=(12.5, 7.6))
+    fig.subplots_adjust(left=0.05, right=0.97, bottom=0.07, top=0.92, wspace=0.35, hspace=0.3)
     vmax = max(sl[k].max() for k in keys)
     dmax = max(sl[f"d_{k}"].max() for k in keys[1:]) or 1.0
 
