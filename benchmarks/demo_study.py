@@ -14,6 +14,7 @@ picture, ``docs/img/demo.png``.
     python benchmarks/demo_study.py             # measure: benchmarks/demo_study.json (≈ 3 min)
     python benchmarks/demo_study.py --write     # measure, then write the docs
     python benchmarks/demo_study.py --write-only   # the docs from the stored JSON
+    python benchmarks/demo_study.py --demo-only --write   # the demo again (≈ 20 s), rows kept
 
 ``--write`` puts the table into ``docs/choosing.md`` (between ``<!-- demo_study:begin -->``
 and ``<!-- demo_study:end -->``) and the demo's printed table into ``README.md`` and
@@ -104,22 +105,27 @@ def measure_size(n: int, threads=None) -> list:
     return rows
 
 
+def measure_demo(threads=None) -> dict:
+    """``nlfem demo`` (size medium) once: its summary; its picture into docs/img/demo.png."""
+    from nlfem.app.demo import run_demo
+
+    tmp = Path(tempfile.mkdtemp(prefix="nlfem-demo-study-"))
+    res = run_demo("medium", out=tmp, progress=False, threads=threads)
+    FIGURE.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(tmp / "nlfem-demo.png", FIGURE)
+    shutil.rmtree(tmp, ignore_errors=True)
+    return dict(res.summary, load=os.getloadavg()[0])
+
+
 def measure(sizes=SIZES, threads=None) -> dict:
     """The study (a warm-up pass at the smallest size first) and the demo's summary."""
     import platform
-
-    from nlfem.app.demo import run_demo
 
     t0 = time.perf_counter()
     load = os.getloadavg()[0]
     measure_size(sizes[0], threads)                     # warm-up: JIT compile or cache load
     rows = [r for n in sizes for r in measure_size(n, threads)]
-    tmp = Path(tempfile.mkdtemp(prefix="nlfem-demo-study-"))
-    res = run_demo("medium", out=tmp, progress=False, threads=threads)
-    FIGURE.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(tmp / "nlfem-demo.png", FIGURE)
-    summary = {k: v for k, v in res.summary.items()}
-    shutil.rmtree(tmp, ignore_errors=True)
+    summary = measure_demo(threads)
     return {"command": "python benchmarks/demo_study.py", "machine": docblock.machine(),
             "date": time.strftime("%Y-%m-%d %H:%M"), "load": load,
             "threads": threads or int(os.environ.get("NLFEM_NUM_THREADS", 0)) or os.cpu_count(),
@@ -167,11 +173,33 @@ def table(data: dict) -> str:
                    f"{_pct(d['body'])} | {_pct(d['band'])} | {_pct(d['faces'])} | {asm} | "
                    f"{forms} | {r['t_solve']:.2f} | {r['solver']} {r['iterations']} | "
                    f"{r['asymmetry']:.1e} |")
+    out += ["", "Read from the rows above:", ""] + findings(data)
     warned = sorted({(r["n"], w) for r in data["rows"] for w in r.get("warnings", [])})
     if warned:
         out += ["", "Warnings raised while building the models:", ""]
         out += [f"* n = {n}: {w}" for n, w in warned]
     return "\n".join(out)
+
+
+def findings(data: dict) -> list:
+    """Sentences computed from the rows: the recommended model against plain LPS and
+    against the corrected surface model, per size."""
+    out = []
+    for n in sorted({r["n"] for r in data["rows"]}):
+        m = rows_of(data, n)
+        if not {"plain", "recommended", "corrected"} <= set(m):
+            continue
+        rec, pl, co = (m[k]["differences"] for k in ("recommended", "plain", "corrected"))
+        closer = [k for k in rec if rec[k] < pl[k]]
+        sym_first = [k for k in rec if rec[k] < co[k]]
+        where = ("in every region" if len(sym_first) == len(rec) else
+                 "in no region" if not sym_first else "only " + ", ".join(sym_first))
+        out.append(f"* n = {n}: the recommended model is {pl['body'] / rec['body']:.1f}× closer "
+                   f"to local FE than plain LPS in the cube "
+                   f"({'and closer in every region' if len(closer) == len(rec) else 'not in every region'}); "
+                   f"the symmetric surface model under the corrected interface is closer than the "
+                   f"corrected surface model {where}.")
+    return out
 
 
 def block(data: dict) -> str:
@@ -204,11 +232,17 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--write", action="store_true", help="measure, then write the docs")
     ap.add_argument("--write-only", action="store_true", help="the docs from the stored JSON")
+    ap.add_argument("--demo-only", action="store_true",
+                    help="rerun only the demo (its printout and picture), keep the stored rows")
     ap.add_argument("--sizes", type=int, nargs="+", default=list(SIZES))
     ap.add_argument("--threads", type=int, default=None)
     args = ap.parse_args(argv)
     if args.write_only:
         data = json.loads(JSON.read_text())
+    elif args.demo_only:
+        data = json.loads(JSON.read_text())
+        data["demo"] = measure_demo(args.threads)
+        JSON.write_text(json.dumps(data, indent=1, default=float) + "\n")
     else:
         data = measure(tuple(args.sizes), args.threads)
         JSON.write_text(json.dumps(data, indent=1, default=float) + "\n")

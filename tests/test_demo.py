@@ -200,6 +200,14 @@ def test_bad_input_is_one_line(capsys, argv, expect):
     assert len(err) == 1 and err[0].startswith("nlfem: error: ") and expect in err[0]
 
 
+def test_output_folder_that_is_a_file(capsys, tmp_path):
+    f = tmp_path / "taken"
+    f.write_text("")
+    assert cli.main(["demo", "-q", "--size", "small", "-o", str(f)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"output folder {f} is a file" in err[0]
+
+
 def test_bad_arguments():
     with pytest.raises(SystemExit):
         cli.build_parser().parse_args(["demo", "--size", "huge"])
