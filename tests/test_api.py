@@ -70,9 +70,12 @@ def test_old_interface_keywords_warn_and_match():
         K_old = nlfem.assemble(basis, model, interface=plane, variant="corrected")
     K_new = nlfem.assemble(basis, model, interface=nlfem.Interface(plane, "corrected"))
     assert abs(K_old - K_new).max() == 0.0
-    # a bare geometry is the plain model (Γ described, not modelled)
+    # a bare geometry is the plain model (Γ described, not modelled), and says so
     K_plain = nlfem.assemble(basis, model)
-    assert abs(nlfem.assemble(basis, model, interface=plane) - K_plain).max() == 0.0
+    with pytest.warns(UserWarning, match=r"plain LPS model.*nlfem\.Interface\(geometry\) for "
+                                         r"the corrected"):
+        K_bare = nlfem.assemble(basis, model, interface=plane)
+    assert abs(K_bare - K_plain).max() == 0.0
     assert abs(K_new - K_plain).max() > 1e-3 * abs(K_plain).max()
 
 
@@ -140,6 +143,38 @@ def test_a_registered_surface_model_gets_the_assembled_matrix(small):
     finally:
         from nlfem.core import assembly
         assembly._SURFACE_FORMS.pop("test-halve", None)
+
+
+def test_registries_refuse_to_overwrite(small):
+    """A name registered already (built in or not) is refused unless ``replace=True``."""
+    from nlfem.core import assembly
+    from nlfem.core.assembly import register_region, register_variant
+    basis, model = small
+    with pytest.raises(ValueError, match="surface model 'symmetric' is registered already; pass "
+                                         "replace=True"):
+        register_surface("symmetric", lambda *a, **k: None)
+    with pytest.raises(ValueError, match="interface variant 'corrected' is registered already"):
+        register_variant("corrected", lambda *a, **k: None)
+    with pytest.raises(ValueError, match="a region handler is registered already"):
+        register_region(lambda *a, **k: None)
+    register_region(assembly._REGION_HANDLER[0])            # the same handler again: fine
+
+    def double(basis_, model_, surface, *, K, quadrature, options):
+        return sp.csr_matrix(2.0 * K)
+
+    def triple(basis_, model_, surface, *, K, quadrature, options):
+        return sp.csr_matrix(3.0 * K)
+
+    register_surface("test-twice", double)
+    try:
+        with pytest.raises(ValueError, match="'test-twice' is registered already"):
+            register_surface("test-twice", triple)
+        register_surface("test-twice", triple, replace=True)
+        K = nlfem.assemble(basis, model, options=nlfem.Options(threads=1))
+        K3 = nlfem.assemble(basis, model, surface="test-twice", options=nlfem.Options(threads=1))
+        assert abs(K3 - 3.0 * K).max() <= 1e-15 * abs(K).max()
+    finally:
+        assembly._SURFACE_FORMS.pop("test-twice", None)
 
 
 @pytest.mark.slow

@@ -84,7 +84,8 @@ _SURFACE_FORMS: dict = {}
 _SURFACE_WEIGHTS: dict = {}
 
 
-def register_variant(name: str, form, reuses_matrix: bool = False, system=None) -> None:
+def register_variant(name: str, form, reuses_matrix: bool = False, system=None,
+                     replace: bool = False) -> None:
     """Let ``assemble(..., interface=Interface(geometry, name))`` add ``form(basis, model,
     geometry, variant=name, halfwidth=band_halfwidth, quadrature=Quadrature)`` (a sparse
     matrix) to the LPS form.  ``reuses_matrix``: the form also takes ``K=`` (the LPS matrix
@@ -93,7 +94,9 @@ def register_variant(name: str, form, reuses_matrix: bool = False, system=None) 
     variant=name, halfwidth=band_halfwidth, quadrature=Quadrature, overwrite_k=bool)``
     returning ``K + form``
     itself (rows ``local_rows`` from ``K_local``: the splice coupling), built without the
-    separate matrix; :func:`add_models` and the splice use it when given."""
+    separate matrix; :func:`add_models` and the splice use it when given.  A name that is
+    registered already is refused unless ``replace=True``."""
+    _refuse_overwrite("interface variant", name, _VARIANT_FORMS, replace)
     _VARIANT_FORMS[str(name)] = form
     if reuses_matrix:
         _REUSES_MATRIX.add(str(name))
@@ -105,7 +108,7 @@ def register_variant(name: str, form, reuses_matrix: bool = False, system=None) 
         _VARIANT_SYSTEMS.pop(str(name), None)
 
 
-def register_surface(name: str, form, ray_weights=None) -> None:
+def register_surface(name: str, form, ray_weights=None, replace: bool = False) -> None:
     """Let ``assemble(..., surface=name)`` (or ``Surface(name, ...)``) call ``form(basis, model,
     surface, K=K, quadrature=Quadrature, options=Options)``; it returns the final CSR matrix
     built from the LPS matrix ``K`` (assembled once, by :func:`assemble`).  With an
@@ -122,14 +125,23 @@ def register_surface(name: str, form, ray_weights=None) -> None:
     None, quadrature=Quadrature)`` returning a :class:`nlfem.core.rayweights.PairWeights`
     (or None): the factors the model puts on the ray weights of the cut balls.
     :func:`assemble` then sets them in its one ray pass and calls ``form(...,
-    weighted=True)`` with that matrix, so that the form does not weight the rays again."""
+    weighted=True)`` with that matrix, so that the form does not weight the rays again.
+    A name that is registered already is refused unless ``replace=True``."""
     if str(name) == "none":
         raise ValueError("surface 'none' is the plain model and cannot be registered")
+    _refuse_overwrite("surface model", name, _SURFACE_FORMS, replace)
     _SURFACE_FORMS[str(name)] = form
     if ray_weights is not None:
         _SURFACE_WEIGHTS[str(name)] = ray_weights
     else:
         _SURFACE_WEIGHTS.pop(str(name), None)
+
+
+def _refuse_overwrite(kind: str, name, table: dict, replace: bool) -> None:
+    """ValueError when ``name`` is in ``table`` with another object and ``replace`` is False."""
+    if not replace and str(name) in table:
+        raise ValueError(f"{kind} {str(name)!r} is registered already; pass replace=True to "
+                         "replace it")
 
 
 def surfaces() -> tuple:
@@ -148,9 +160,14 @@ def surface_form(name: str):
 _REGION_HANDLER: list = [None]
 
 
-def register_region(handler) -> None:
+def register_region(handler, replace: bool = False) -> None:
     """Let ``assemble(..., region=R)`` call ``handler(basis, model, R, quadrature=Quadrature,
-    interface=Interface | None, surface=Surface | None, options=Options)``."""
+    interface=Interface | None, surface=Surface | None, options=Options)``.  There is one
+    handler; a second one is refused unless ``replace=True`` (or it is the same one)."""
+    if _REGION_HANDLER[0] is not None and _REGION_HANDLER[0] is not handler and not replace:
+        raise ValueError("a region handler is registered already "
+                         f"({getattr(_REGION_HANDLER[0], '__qualname__', _REGION_HANDLER[0])}); "
+                         "pass replace=True to replace it")
     _REGION_HANDLER[0] = handler
 
 

@@ -16,6 +16,7 @@ variant forms understand, :mod:`nlfem.interface.geometry`).
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -149,9 +150,15 @@ class Options:
 
 
 def as_interface(interface) -> Interface | None:
-    """``None``, an :class:`Interface`, or a bare geometry (→ ``Interface(geometry, "plain")``)."""
+    """``None``, an :class:`Interface`, or a bare geometry (→ ``Interface(geometry, "plain")``,
+    with a warning: ``Interface(geometry)`` alone means the corrected variant)."""
     if interface is None or isinstance(interface, Interface):
         return interface
+    warnings.warn(f"interface={type(interface).__name__}(...) without nlfem.Interface is the "
+                  "plain LPS model (the interface is described, no interface form is added); "
+                  "write interface=nlfem.Interface(geometry, 'plain') for that, or "
+                  "nlfem.Interface(geometry) for the corrected interface model", UserWarning,
+                  stacklevel=4)
     return Interface(interface, "plain")
 
 
