@@ -26,10 +26,10 @@ def test_patch_test_rates_from_two_small_sizes():
     """Cubic manufactured solution, jittered meshes, L² error on the body.  Fixed δ = 1/4 on
     3 and 4 body cells: rate 2.08 (slow: 4 and 8 cells, ≥ 1.8); δ = h on 4 and 6 cells:
     rate 2.04 (slow: δ = 2h, 3h on 4–8 cells, ≥ 1.5)."""
-    e = [_patch(n, 0.25 * n, jitter=0.2)["err"] for n in (3, 4)]
-    assert _rate(e, (3, 4)) >= 1.8
-    e = [_patch(n, 1.0, jitter=0.2)["err"] for n in (4, 6)]
-    assert _rate(e, (4, 6)) >= 1.5
+    e = {n: _patch(n, 0.25 * n, jitter=0.2)["err"] for n in (3, 4)}      # n = 4: δ = 1/4 = h
+    e[6] = _patch(6, 1.0, jitter=0.2)["err"]
+    assert _rate((e[3], e[4]), (3, 4)) >= 1.8
+    assert _rate((e[4], e[6]), (4, 6)) >= 1.5
 
 
 def test_p2_below_p1_at_equal_dofs():

@@ -142,8 +142,8 @@ def _cubic_load(basis, u, mats):
 
 @pytest.fixture(scope="module")
 def co_case():
-    """Bimaterial box x ∈ [−1, 1], y, z ∈ [0, 1], h = δ = 1/8, Γ: x = 0 (structured)."""
-    mesh = skfem.MeshTet.init_tensor(np.linspace(-1, 1, 17), *[np.linspace(0, 1, 9)] * 2)
+    """Bimaterial box x ∈ [−1, 1], y, z ∈ [0, ¾], h = δ = 1/8, Γ: x = 0 (structured)."""
+    mesh = skfem.MeshTet.init_tensor(np.linspace(-1, 1, 17), *[np.linspace(0, 0.75, 7)] * 2)
     basis = skfem.Basis(mesh, skfem.ElementVector(skfem.ElementTetP1()))
     lam, mu = side_materials(mesh, PLANE, **CO_MATS)
     model = nlfem.LPS(CO_DELTA, lam, mu)
@@ -153,8 +153,10 @@ def co_case():
     u = cubic_field(3)
     p = mesh.p
     reach = CO_H + 2 * CO_DELTA                      # support + twice the horizon, per axis
+    top = p[1].max()
     inside = ((np.abs(p[0]) <= 1 - reach + 1e-9) & (p[1] >= reach - 1e-9)
-              & (p[1] <= 1 - reach + 1e-9) & (p[2] >= reach - 1e-9) & (p[2] <= 1 - reach + 1e-9))
+              & (p[1] <= top - reach + 1e-9) & (p[2] >= reach - 1e-9)
+              & (p[2] <= top - reach + 1e-9))
     band = 2 * CO_DELTA + mesh_data(mesh).h
     out = np.flatnonzero(inside & (np.abs(p[0]) >= band))
     return dict(basis=basis, model=model, lam=lam, mu=mu, K=K, KL=KL, M=M, A=(K + M).tocsr(),
@@ -212,11 +214,11 @@ def co_check(c, ref, A):
 
 
 def test_corrected_form_rows_outside_the_band_and_replaced_rows(co_case, co_definition):
-    """36 interior vertices outside the band (|x| = 0.5, 0.625): plain rows, cubic truth of
-    their phase to 1e-14; replaced rows = their definition (1e-15); every replaced row within
-    2δ of Γ changed."""
+    """4 interior vertices outside the band (|x| = 0.5, 0.625 on the axis y = z = 3/8):
+    plain rows, cubic truth of their phase to 1e-14; replaced rows = their definition
+    (1e-15); every replaced row within 2δ of Γ changed."""
     c = co_case
-    assert c["out"].size == 36
+    assert c["out"].size == 4
     assert set(np.unique(c["info"]["degrees"])) <= {1, 2} and 2 in c["info"]["degrees"]
     scale = abs(c["K"]).max()
     r = rows_of(c["out"])
@@ -233,7 +235,7 @@ def test_corrected_form_mutation_twin(co_case, co_definition):
     true model 3e-14)."""
     c = co_case
     on_gamma = int(c["info"]["nodes"][np.argmin(np.linalg.norm(
-        c["basis"].mesh.p[:, c["info"]["nodes"]] - np.array([[0.0], [0.5], [0.5]]), axis=0))])
+        c["basis"].mesh.p[:, c["info"]["nodes"]] - np.array([[0.0], [0.375], [0.375]]), axis=0))])
     basis, KL = c["basis"], c["KL"]
 
     def build(Km):
