@@ -606,6 +606,10 @@ def write_page():
                   "dilatation form. \"dilatation rate\": the dilatation form's additions divided "
                   "by the pass-2 time it adds (λ = 1.5 less λ = μ). " + WRITES, "",
                   profile_table(pr["rows"]), ""]
+        import flop_bound
+        if os.path.exists(flop_bound.JSON):
+            with open(flop_bound.JSON) as fh:
+                parts += flop_bound.section(json.load(fh))
     else:
         parts += ["See `benchmarks/profile_assembly.py` (phase timings of one assembly: horizon "
                   "search, pattern, ray pass, y–y scatter, CSR finish) for the profile behind "
