@@ -153,18 +153,12 @@ SMALL = {
 }
 
 
-def _skip_if_unavailable(err: str):
-    if "strategy" in err and "indicator" in err:
-        pytest.skip(f"quadrature strategy not available yet: {err.strip()}")
-
-
 @pytest.mark.parametrize("name", sorted(SMALL))
 def test_run_example_scene(capsys, tmp_path, name):
     if name == "step5_sphere":
         pytest.importorskip("gmsh")
     sets = [a for s in SMALL[name] for a in ("--set", s)]
     rc, out, err = call(capsys, "run", "-q", EXAMPLES / f"{name}.toml", "-o", tmp_path, *sets)
-    _skip_if_unavailable(err)
     assert rc == 0, err
     vtu = tmp_path / f"{name}.vtu"
     summary = json.loads((tmp_path / f"{name}.json").read_text())

@@ -128,12 +128,7 @@ def test_example_scenes_parse():
     files = sorted(EXAMPLES.glob("*.toml"))
     assert len(files) >= 5
     for f in files:
-        try:
-            s = load_scene(f)
-        except SceneError as err:   # the cheap strategy may not be in this build yet
-            if "quadrature.strategy" in str(err) and "indicator" in str(err):
-                continue
-            raise
+        s = load_scene(f)
         assert s.output.name == f.stem
         d = scene_to_dict(s)
         assert d["mesh"]["element"] in ("P1", "P2")
