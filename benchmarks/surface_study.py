@@ -675,6 +675,7 @@ def cost_one(ns):
     for surf in MODELS.values():                        # JIT warm-up of the surface kernels
         if surf is not None:
             surface_form(surf.variant)(sb, sm, surf, K=Ks)
+            nlfem.assemble(sb, sm, surface=surf)
     rows = []
     for n in ns:
         mesh = box_mesh((1.0, 1.0, 1.0), 1.0 / n)
@@ -691,7 +692,9 @@ def cost_one(ns):
         for name, surf in MODELS.items():
             if surf is None:
                 continue
-            t = best_of(lambda: surface_form(surf.variant)(basis, model, surf, K=K))
+            # the whole assembly with the surface model: one ray pass (the mirrored weights
+            # are set in it) and the model's own work (fits, row corrections)
+            t = best_of(lambda: nlfem.assemble(basis, model, surface=surf))
             row["t_" + name] = t.wall
             row["nnz_" + name] = int(t.value.nnz)
         rows.append(row)
@@ -830,9 +833,9 @@ def tables(res) -> str:
         names = [k for k, v in MODELS.items() if v is not None]
         from timing import fmt_spread, runs_of
 
-        def pct(r, k):       # the form's time relative to the plain assembly, per process
-            vals = [100 * x for x in runs_of(r, "x_" + k)] if "x_" + k in r else \
-                [100 * r["t_" + k] / r["t_plain"]]
+        def pct(r, k):       # what the model adds to the plain assembly, per process
+            vals = [100 * (x - 1) for x in runs_of(r, "x_" + k)] if "x_" + k in r else \
+                [100 * (r["t_" + k] / r["t_plain"] - 1)]
             return "+" + fmt_spread(vals, "{:.0f}", " %")
 
         names = [k for k, v in MODELS.items() if v is not None]
@@ -843,10 +846,13 @@ def tables(res) -> str:
                "Wall-clock seconds in one process on 2 shared cores (indicative only: other "
                "jobs shared the CPU), best of 2 after a JIT warm-up")
         out += ["### Cost (free cube, δ = 2h)", "",
-                how + ": the plain assembly and each surface model's form on top of it "
-                "(`+%`: relative to the plain assembly, per process); `mirrored`: the "
-                "mirrored-weight pass alone (full / shear only); `band`: share of elements "
-                "with a cut ball, `rows`: share of replaced rows.", "",
+                how + ": the plain assembly and the whole assembly with each surface model "
+                "(`nlfem.assemble(basis, model, surface=...)`: one ray pass that sets the "
+                "mirrored weights, then the model's own work; `+%`: what it adds to the plain "
+                "assembly, per process); `mirrored`: the separate mirrored-weight pass "
+                "(`nlfem.surface.weights.mirrored_matrix`, full / shear only), which 0.2 ran on "
+                "top of the plain assembly; `band`: share of elements with a cut ball, `rows`: "
+                "share of replaced rows.", "",
                 "| cells | dofs | plain | band | rows | mirrored (full / shear) | "
                 + " | ".join(names) + " |", "|---|---|---|---|---|---|" + "---|" * len(names)]
         for r in res["cost"]:
