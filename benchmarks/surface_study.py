@@ -653,7 +653,53 @@ def cost_part(ns, processes=None):
         rows.append(row)
         print({k: row[k] for k in ("n", "dofs", "t_plain", "t_corrected", "t_symmetric")},
               flush=True)
+    runs = timing.fresh_runs(__file__, dict(composite_h=COMPOSITE_COST_H),
+                             processes or timing.PROCESSES, flag="--one-cost")
+    keys = tuple(COMPOSITE_COST)
+    row = timing.combine(runs, keys, tuple(("x_" + k[2:], k, "t_plain") for k in keys[1:]))
+    row["composite"] = True
+    rows.append(row)
+    print({k: row[k] for k in ("h", "dofs") + keys}, flush=True)
     return rows
+
+
+#: the times of the composite cost row: the plain assembly, and the corrected interface with
+#: each surface model (the composite specimen of the composite part, one size)
+COMPOSITE_COST = {"t_plain": (None, None), "t_iface": ("corrected", None),
+                  "t_iface_symmetric": ("corrected", "symmetric"),
+                  "t_iface_corrected": ("corrected", "corrected")}
+COMPOSITE_COST_H = 0.08
+
+
+def composite_cost_one(h, ratio=1.5):
+    """The composite specimen (inclusion, free lateral faces) at ``h``: the whole assembly of
+    plain LPS and of the corrected interface alone and with each surface model, in this
+    process (``--one-cost``; after a JIT warm-up on the smallest composite)."""
+    import sys
+
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+    from timing import best_of, jit_warmup
+    from nlfem.interface.geometry import FacetInterface
+
+    jit_warmup()
+
+    def case(hh):
+        delta = ratio * hh
+        mesh = composite_mesh(hh, 2 * delta)
+        lam, mu = composite_materials(mesh, True)
+        return vector_basis(mesh), nlfem.LPS(delta, lam, mu), FacetInterface(mesh)
+
+    b0, m0, g0 = case(0.25)
+    for variant, surf in COMPOSITE_COST.values():           # warm-up of every kernel used
+        nlfem.assemble(b0, m0, interface=None if variant is None else
+                       nlfem.Interface(g0, variant), surface=surf)
+    basis, model, gamma = case(h)
+    row = dict(h=h, delta=ratio * h, dofs=int(basis.N))
+    for key, (variant, surf) in COMPOSITE_COST.items():
+        iface = None if variant is None else nlfem.Interface(gamma, variant)
+        row[key] = best_of(lambda: nlfem.assemble(basis, model, interface=iface,
+                                                  surface=surf)).wall
+    return row
 
 
 def cost_one(ns):
@@ -855,7 +901,9 @@ def tables(res) -> str:
                 "share of replaced rows.", "",
                 "| cells | dofs | plain | band | rows | mirrored (full / shear) | "
                 + " | ".join(names) + " |", "|---|---|---|---|---|---|" + "---|" * len(names)]
-        for r in res["cost"]:
+        cube_rows = [r for r in res["cost"] if not r.get("composite")]
+        comp = [r for r in res["cost"] if r.get("composite")]
+        for r in cube_rows:
             cells = " | ".join(f"{fmt_spread(runs_of(r, 't_' + k), '{:.1f}')} ({pct(r, k)})"
                                for k in names)
             out.append(f"| {r['n']}³ | {r['dofs']} | {fmt_spread(runs_of(r, 't_plain'), '{:.1f}')} | "
@@ -863,6 +911,18 @@ def tables(res) -> str:
                        f"{fmt_spread(runs_of(r, 't_mirrored'), '{:.1f}')} / "
                        f"{fmt_spread(runs_of(r, 't_mirrored_shear'), '{:.1f}')} | {cells} |")
         out.append("")
+        for r in comp:
+            ks = list(COMPOSITE_COST)[1:]
+            out += [f"Composite specimen (the inclusion of the composite part, h = {r['h']:g}, "
+                    f"δ = {r['delta']:g}, {r['dofs']} dofs, E 10/1, lateral faces free), same "
+                    "timing: the whole assembly of plain LPS, of the corrected interface alone "
+                    "and with each surface model (× the plain assembly, per process).", "",
+                    "| plain [s] | corrected interface | + surface \"symmetric\" | "
+                    "+ surface \"corrected\" |", "|---|---|---|---|",
+                    f"| {fmt_spread(runs_of(r, 't_plain'), '{:.1f}')} | " + " | ".join(
+                        f"{fmt_spread(runs_of(r, k), '{:.1f}')} s "
+                        f"({fmt_spread(runs_of(r, 'x_' + k[2:]), '{:.2f}', '×')})" for k in ks)
+                    + " |", ""]
     return "\n".join(out)
 
 
@@ -888,7 +948,10 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.one_cost is not None:                       # one fresh process of the cost part
         spec = json.loads(args.one_cost)
-        print(json.dumps(cost_one([spec["n"]])[0]), flush=True)
+        if "composite_h" in spec:
+            print(json.dumps(composite_cost_one(spec["composite_h"])), flush=True)
+        else:
+            print(json.dumps(cost_one([spec["n"]])[0]), flush=True)
         return
     res = json.loads(JSON.read_text()) if JSON.exists() else {}
     q = args.quick
