@@ -26,7 +26,7 @@ HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE / "mpi_scripts"))
 
 from mutations import assert_twin, mutations  # noqa: E402
-from pin_case import DELTA, LAM, MU, pin_build  # noqa: E402
+from pin_case import DELTA, LAM, MU, pin_build, sym_iface_build  # noqa: E402
 
 MISSING = [m for m in ("mpi4py", "petsc4py") if importlib.util.find_spec(m) is None]
 MPIEXEC = shutil.which("mpiexec")
@@ -56,6 +56,9 @@ def gathered(tmp_path_factory):
     u = cubic_field(1)
     F = body_force(basis, lambda x: -u.navier(LAM, MU)(x))
     free = np.setdiff1d(np.arange(N), layer_dofs(basis, 2 * DELTA))
+    b2 = sym_iface_build()[0]
+    mats["sym_iface"] = sp.csr_matrix((data["sym_iface_data"], data["sym_iface_indices"],
+                                       data["sym_iface_indptr"]), shape=(b2.N, b2.N))
     return dict(mats=mats, uI=interpolate(basis, u), F=F, free=free)
 
 
@@ -72,3 +75,19 @@ def test_gathered_matrix_is_exact_for_cubic_fields_and_its_twin(gathered):
     g = int(c["free"][np.argmax(np.abs(c["F"][c["free"]]))] // 3)
     assert_twin(lambda A: residual(c, A), K,
                 mutations(K, drop=[g], extra={"lambda <-> mu": c["mats"]["swapped"]}), tol=1e-11)
+
+
+def test_symmetric_surface_with_the_corrected_interface_on_two_ranks(gathered):
+    """surface 'symmetric' + interface 'corrected' (issue 29 §4): the matrix gathered from 2
+    ranks is the serial one to 1e-12 (its rows are checked serially in
+    tests/test_untested_paths.py); non-symmetric (the interface rows)."""
+    import nlfem
+
+    basis, model, kw = sym_iface_build()
+    Ks = nlfem.assemble(basis, model, options=nlfem.Options(threads=1), **kw)
+    Kd = gathered["mats"]["sym_iface"]
+    scale = abs(Ks).max()
+    assert abs(Kd - Ks).max() <= 1e-12 * scale
+    K0 = nlfem.assemble(basis, model, options=nlfem.Options(threads=1))
+    assert abs(Ks - K0).max() >= 1e-3 * scale                  # both models changed rows
+    assert abs(Ks - Ks.T).max() >= 1e-3 * scale                # the interface rows are not symmetric
