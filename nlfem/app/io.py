@@ -10,6 +10,8 @@ error or Ctrl-C, so a result file on disk is always whole.
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import math
 import os
@@ -93,13 +95,11 @@ def _meshio_read(path: Path):
     ``.msh``) and a failure is a ``ValueError``.
     """
     import meshio
-    from meshio import _helpers
 
-    try:
-        formats = list(_helpers._filetypes_from_path(path))
-        readers = _helpers.reader_map
-    except (AttributeError, KeyError, meshio.ReadError):
-        formats, readers = [], {}
+    suffixes = [s.lower() for s in Path(path).suffixes]
+    ext = "".join(suffixes[-2:]) if "".join(suffixes[-2:]) in meshio.extension_to_filetypes \
+        else (suffixes[-1] if suffixes else "")
+    formats = list(meshio.extension_to_filetypes.get(ext, []))
     if not formats:
         try:
             return meshio.read(path)
@@ -111,10 +111,10 @@ def _meshio_read(path: Path):
         formats = ["gmsh"] + [f for f in formats if f != "gmsh"]
     problems = []
     for fmt in formats:
-        if fmt not in readers:
-            continue
         try:
-            return readers[fmt](str(path))
+            with contextlib.redirect_stdout(io.StringIO()), \
+                    contextlib.redirect_stderr(io.StringIO()):      # meshio's own messages
+                return meshio.read(str(path), file_format=fmt)
         except SystemExit:
             problems.append(f"not {fmt}")
         except Exception as err:  # meshio raises many kinds for corrupt files
