@@ -14,6 +14,8 @@ Two independent truths, each with its mutation twin (tests/mutations.py):
   surface effect itself (about half the local energy at δ = 2h): local FE misses it by a
   factor ≈ 2, so this truth does tell the nonlocal form from the local one.
 """
+import functools
+
 import numpy as np
 import pytest
 
@@ -64,6 +66,7 @@ def test_cubic_rows_mutation_twin(cubic_case):
 
 
 # ----------------------------------------------------------------- truncated-ball energy
+@functools.lru_cache(maxsize=None)
 def truncated_ball_moments(delta, n_out=10, n_theta=64, n_phi=128):
     """``(T, VV)`` of the unit cube (δ ≤ 1/2): ``T_ijkl = ∫_Ω ∫ ℓ³ e_i e_j e_k e_l de dx`` and
     ``VV_ijkl = ∫_Ω V_ij V_kl dx``, ``V_ij(x) = ∫ ℓ³ e_i e_j de``, ``ℓ(x, e)`` the ray length
