@@ -153,10 +153,26 @@ class Numbers:
         return r and f"{(r['t_plain'] + r['t_forms']) / r['t_local']:.0f}× (demo)"
 
     def surface_cost(self, variant, n=16) -> str | None:
+        """What the surface model adds to the plain assembly on the free cube.  The cost
+        part of surface_study.py times either the form on top of the plain matrix (x = form
+        / plain) or, once it has the composite row, the whole assembly (x = whole / plain)."""
         s = self.d["surface"]
-        r = s and _one(s["cost"], n=n)
-        return r and (f"+{_range([100 * x for x in r[f'x_{variant}_runs']])} % "
-                      f"(free cube {n}³, δ = 2h)")
+        cost = (s or {}).get("cost") or []
+        r = _one([c for c in cost if not c.get("composite")], n=n)
+        runs = r and r.get(f"x_{variant}_runs")
+        if not runs:
+            return None
+        whole = any(c.get("composite") for c in cost)
+        return (f"+{_range([100 * (x - 1) if whole else 100 * x for x in runs])} % "
+                f"(free cube {n}³, δ = 2h)")
+
+    def composite_cost(self, key) -> str | None:
+        """The whole assembly of the corrected interface (with a surface model) on the
+        composite specimen, × the plain assembly (surface_study.py's composite cost row)."""
+        s = self.d["surface"]
+        rows = [c for c in ((s or {}).get("cost") or []) if c.get("composite")]
+        runs = rows and rows[0].get(f"x_{key}_runs")
+        return runs and (f"{_range(runs, '{:.2f}')}× (composite, h = {rows[0]['h']:g})")
 
     def interface_cost(self) -> str | None:
         w = self.d["work"]
@@ -263,7 +279,8 @@ def rows(data: dict) -> list:
                             ("sphere", x.sphere("corrected")),
                             ("composite, alone", x.composite("corrected interface")),
                             (demo_n, x.demo("interface"))]),
-             cost_plain=x.interface_cost() or x.plus_demo("interface") or NOT_MEASURED,
+             cost_plain=" · ".join(c for c in (x.interface_cost(), x.composite_cost("iface"))
+                                   if c) or x.plus_demo("interface") or NOT_MEASURED,
              cost_local=x.demo_vs_local("interface") or NOT_MEASURED,
              matrix=_matrix(x.symmetric("interface")),
              when="material interfaces away from free faces (needs 2δ below Γ's curvature "
@@ -300,7 +317,8 @@ def rows(data: dict) -> list:
                    "symmetric model's energy at the free faces",
              error=_errors([(f"demo n = {n}", x.demo("recommended", n)) for n in (6, 12, 18)],
                            missing=("composite", "cantilever", "plate")),
-             cost_plain=x.plus_demo("recommended") or NOT_MEASURED,
+             cost_plain=" · ".join(c for c in (x.composite_cost("iface_symmetric"),
+                                               x.plus_demo("recommended")) if c) or NOT_MEASURED,
              cost_local=x.demo_vs_local("recommended") or NOT_MEASURED,
              matrix=_matrix(x.symmetric("recommended")),
              when="composites with free faces (inclusions, layers): the default of "
@@ -310,7 +328,8 @@ def rows(data: dict) -> list:
              exact="the corrected interface's fields near Γ, affine fields at free faces",
              error=_errors([("composite", x.composite("corrected interface + surface")),
                             (demo_n, x.demo("corrected"))]),
-             cost_plain=x.plus_demo("corrected") or NOT_MEASURED,
+             cost_plain=" · ".join(c for c in (x.composite_cost("iface_corrected"),
+                                               x.plus_demo("corrected")) if c) or NOT_MEASURED,
              cost_local=x.demo_vs_local("corrected") or NOT_MEASURED,
              matrix=_matrix(x.symmetric("corrected")),
              when="the patch test must hold at the free faces too; otherwise the "
