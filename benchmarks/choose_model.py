@@ -392,7 +392,7 @@ def block(data: dict) -> str:
         "the [interface models against δ](interfaces.md#measured-corrected-vs-plain-vs-published) "
         "and the [coupling's speed against error](coupling.md). Read from "
         f"{_sources(data)}.")
-    return f"{BEGIN}\n{GENERATED}\n{table(data)}\n\n{caption}\n{END}\n"
+    return f"{BEGIN}\n{GENERATED}\n{table(data)}\n\n{caption}\n{END}\n\n"
 
 
 def _rate(data, method) -> str:
@@ -419,7 +419,7 @@ def short(data: dict) -> str:
         "* **Large bodies**: `region=` (local FE away from the region) — "
         + (lambda s: f"{s['dofs']:,} dofs in {s['total']:.0f} s" if s else NOT_MEASURED)(
             x.scale()) + ".",
-        SHORT_END, ""])
+        SHORT_END, "", ""])
 
 
 def write_docs(data: dict) -> None:
