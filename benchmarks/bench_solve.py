@@ -317,7 +317,7 @@ def render(results, fitted, ex):
     L.append("Produced by `python benchmarks/bench_solve.py --write` (this page is generated; "
              "rerun it to update).  Unit cube, `MeshTet.init_tensor` with N cells per side, "
              "P1, δ = 2h, λ = 1.5, μ = 1, cubic manufactured solution; `layer`: u prescribed "
-             "on the 2δ layer (the issue's configuration), `face`: u prescribed on the face "
+             "on the 2δ layer (as in the scale table of [performance](performance.md)), `face`: u prescribed on the face "
              "x = 0 only (free surfaces elsewhere).  Every case runs in a fresh process.  "
              "Times are **CPU seconds** of that process (`time.process_time`): the machine "
              "(2 cores) was shared with other jobs during the run (load average "
@@ -451,7 +451,7 @@ def render(results, fitted, ex):
              f"out), SETUP_SECONDS_PER_DOF = {g3(fitted['SETUP_SECONDS_PER_DOF'])}, iterations "
              f"at most {fitted['CG_ITERATIONS']} (cg/local: "
              + ", ".join(f"{k} {n:,} free: {i}" for k, n, i in fitted["iterations"]) + ").\n")
-    P = [f"**Extrapolation (not measured)** to the issue's case, {ex['N']}³ cells, δ = 2h, "
+    P = [f"**Extrapolation (not measured)** to the scale table's case ([performance](performance.md)), {ex['N']}³ cells, δ = 2h, "
          f"2δ layer: {ex['free']:,} free dofs, nnz(A) ≈ {ex['nnz_A']:.3g} (free-node pairs "
          f"within 2δ + 1.5h counted on the 32³ grid, scaled by the ratio measured at "
          f"{results[-1]['N']}³).  AMG-CG/local: {ex['iterations']} iterations (the larger "
