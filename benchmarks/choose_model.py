@@ -146,11 +146,11 @@ class Numbers:
     # ---- costs
     def plus_demo(self, model, n=DEMO_N) -> str | None:
         r = self.demo_row(model, n)
-        return r and f"+{100 * r['t_forms'] / r['t_plain']:.0f} % (demo)"
+        return r and f"+{100 * r['t_forms'] / r['t_plain']:.0f} % (demo, indicative)"
 
     def demo_vs_local(self, model, n=DEMO_N) -> str | None:
         r = self.demo_row(model, n)
-        return r and f"{(r['t_plain'] + r['t_forms']) / r['t_local']:.0f}× (demo)"
+        return r and f"{(r['t_plain'] + r['t_forms']) / r['t_local']:.0f}× (demo, indicative)"
 
     def surface_cost(self, variant, n=16) -> str | None:
         """What the surface model adds to the plain assembly on the free cube.  The cost
