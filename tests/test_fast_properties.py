@@ -104,20 +104,19 @@ def test_fictitious_interface_does_not_spoil_the_surface_model():
     """Equal materials on both sides of Γ (x = 1) of a free bar 2 × 1 × 1 held on xmin and
     bent by an end traction, h = 0.2, δ = 1.5 h: the surface-corrected model alone is within
     10 % of local P1 at the tip (1.10); with ``interface=Interface(Γ, "corrected")`` added it
-    is 1.43× (the interface alone 2.36×, plain 1.66×).  See the xfail below."""
+    was 1.43× in 0.2 (the interface alone 2.36×, plain 1.66×); see the test below."""
     r = _bar_with_fictitious_interface()
     assert abs(r["surface"] - 1) < 0.15
     assert r["plain"] > 1.3
 
 
-@pytest.mark.xfail(strict=True, reason="library: the corrected interface rows near free faces are "
-                   "built on the plain truncated K (the unstable literal formula of "
-                   "docs/surfaces.md); composing with surface= does not mirror them")
-def test_fictitious_interface_composed_with_the_surface_model_stays_accurate():
-    """Issue 29 finding: interface 'corrected' + surface 'corrected' with equal materials
-    should be about as accurate as the surface model alone; measured 1.43× local at the
-    tip against 1.10× (h = 1/8, 0.5 thick: 0.26× against 1.14×)."""
-    r = _bar_with_fictitious_interface()
+@pytest.mark.parametrize("h, width", [(0.2, 1.0), (1 / 8, 0.5)])
+def test_fictitious_interface_composed_with_the_surface_model_stays_accurate(h, width):
+    """Interface 'corrected' + surface 'corrected' with equal materials is about as accurate
+    as the surface model alone: the interface rows are built on the mirrored rows K_s (one
+    ray pass).  When they were built on the plain truncated K (0.2) this measured 1.43×
+    local at the tip against 1.10× (h = 1/8, 0.5 thick: 0.26× against 1.14×)."""
+    r = _bar_with_fictitious_interface(h, width)
     assert abs(r["both"] - 1) <= abs(r["surface"] - 1) + 0.1
 
 

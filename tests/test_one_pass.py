@@ -109,14 +109,24 @@ def bimaterial_bar():
 
 
 @pytest.mark.parametrize("variant", ["symmetric", "corrected"])
-def test_one_pass_keeps_the_interface_rows_plain(variant):
-    """The rows the corrected interface model rebuilds are formed from the plain LPS rows."""
+def test_one_pass_builds_the_interface_rows_on_K_s(variant):
+    """The rows the corrected interface model rebuilds are formed from the weighted rows
+    ``K_s`` (every row takes the mirrored weights, then the interface, then the surface
+    model): the composition built by hand from the two-pass ``K_s`` (the mirrored kernel)."""
+    from nlfem.core.assembly import add_models
+    from nlfem.surface.weights import mirrored_matrix
     basis, model, iface = bimaterial_bar()
     A = nlfem.assemble(basis, model, interface=iface, surface=variant, options=OPTS)
-    Ki = nlfem.assemble(basis, model, interface=iface, options=OPTS)
+    K = nlfem.assemble(basis, model, options=OPTS)
+    Ks = (K + mirrored_matrix(basis, model, threads=2)).tocsr()
+    Ki = add_models(basis, model, Ks, Quadrature(), iface, None, OPTS)
     form = symmetric_form if variant == "symmetric" else corrected_form
-    B = form(basis, model, variant, K=Ki, interface=iface, options=OPTS)
+    B = form(basis, model, variant, K=Ki, interface=iface, options=OPTS, weighted=True)
     assert rel(A, B) <= 1e-12
+    # not the composition on the plain rows (0.2): the interface rows differ
+    old = form(basis, model, variant, K=add_models(basis, model, K, Quadrature(), iface, None,
+                                                   OPTS), interface=iface, options=OPTS)
+    assert rel(A, old) >= 1e-3
 
 
 def test_one_pass_region(c7):

@@ -160,8 +160,10 @@ def _bimaterial_bar():
 
 
 def test_symmetric_surface_with_the_corrected_interface():
-    """The corrected interface rows (|d| < 2δ + h) are the interface model's rows, every other
-    row is the symmetric surface model's row of the plain matrix; rigid motions in the
+    """The corrected interface rows (|d| < 2δ + h) are the interface model's rows built on the
+    mirrored rows K_s (one ray pass: every row takes the surface model's weights, then the
+    interface model rebuilds its rows from them), every other row is the symmetric surface
+    model's row of the plain matrix; rigid motions in the
     kernel; the exact piecewise-linear bimaterial solution (with its traction on the free
     lateral faces) satisfies the interface rows to round-off, not the symmetric rows (the
     symmetric model does not pass the patch test, docs/surfaces.md)."""
@@ -176,11 +178,13 @@ def test_symmetric_surface_with_the_corrected_interface():
     K = nlfem.assemble(basis, model)
     Ki = (K + corrected_matrix(basis, model, plane, K=K)).tocsr()   # = assemble(interface=)
     Ks = symmetric_form(basis, model, "symmetric", K=K)             # = assemble(surface=)
+    Kis = (Ks + corrected_matrix(basis, model, plane, K=Ks)).tocsr()  # the interface on K_s
     scale = abs(Ki).max()
     g = corrected_nodes(basis.mesh, plane, model.horizon)
     other = np.setdiff1d(np.arange(basis.N // 3), g)
     assert g.size and other.size
-    assert abs(A[rows_of(g)] - Ki[rows_of(g)]).max() <= 1e-12 * scale
+    assert abs(A[rows_of(g)] - Kis[rows_of(g)]).max() <= 1e-12 * scale
+    assert abs(A[rows_of(g)] - Ki[rows_of(g)]).max() >= 1e-3 * scale   # not on the plain rows
     assert abs(A[rows_of(other)] - Ks[rows_of(other)]).max() <= 1e-12 * scale
     assert abs(A - Ki).max() >= 1e-3 * scale and abs(A - Ks).max() >= 1e-3 * scale
     assert np.abs(A @ rigid_modes(basis)).max() <= 1e-12 * scale

@@ -44,8 +44,7 @@ from . import kernels as _kernels
 from .model import LPS, ball_volume, coefficient_at_points, coefficient_at_vertices, \
     coefficient_per_element, validate_on_mesh
 from .options import Interface, Options, Surface, as_interface, as_options, as_surface
-from .mesh import (barycentric_maps, check_mesh, element_volumes, face_neighbours, longest_edge,
-                   outer_elements_for)
+from .mesh import barycentric_maps, check_mesh, element_volumes, face_neighbours, longest_edge
 from .quadrature import gauss_legendre_01, outer_rule, sphere_rule
 from .rayweights import PAIR_RULES, PairWeights
 from .threads import chunks, default_threads, run_partitioned, run_threads
@@ -1007,7 +1006,7 @@ def lps_matrix(basis, model: LPS, quadrature: Quadrature, elements=None,
     (the splice coupling's nonlocal rows).  Each kept row is the row of the matrix
     without ``rows`` (for the same ``elements``).  ``weights``: pair factors on the ray
     weights (:class:`nlfem.core.rayweights.PairWeights`, ray quadrature only), set in
-    the same pass; its ``plain_rows`` are formed again without them.
+    the same pass.
     """
     opts = as_options(options)
     nthreads = opts.threads or default_threads()
@@ -1023,47 +1022,8 @@ def lps_matrix(basis, model: LPS, quadrature: Quadrature, elements=None,
             raise ValueError("ray weights need the ray quadrature (strategy='rays')")
         return _assemble_indicator(basis, model, quadrature, elements, nthreads, opts.progress,
                                    opts.chunk, rows)
-    K = _assemble_rays(basis, model, quadrature, elements, nthreads, opts.progress, opts.chunk,
-                       opts.group_size, rows, weights)
-    if weights is not None and weights.plain_rows.size:
-        plain = weights.plain_rows if rows is None else np.intersect1d(weights.plain_rows, rows)
-        if plain.size:
-            _replace_rows(K, _plain_rows(basis, model, quadrature, elements, opts, plain), plain)
-    return K
-
-
-def _plain_rows(basis, model, quadrature, elements, options, rows):
-    """Rows ``rows`` of the plain LPS matrix, from the outer elements that reach them."""
-    edofs = scalar_dofs(basis)
-    is_row = np.zeros(basis.N // 3, dtype=bool)
-    is_row[rows] = True
-    X = outer_points(basis.mesh, quadrature.resolved(element_degree(basis))[0])[0]
-    reach = outer_elements_for(basis.mesh, is_row[edofs].any(axis=1), model.horizon, X)
-    if elements is not None:
-        reach = np.intersect1d(reach, outer_elements(basis.mesh, elements))
-    return lps_matrix(basis, model, quadrature, reach, options, rows=rows)
-
-
-def _replace_rows(K, K_rows, rows):
-    """Rows ``rows`` (scalar dofs, all three components) of CSR ``K`` := those of ``K_rows``,
-    in place; ``K_rows``' pattern on those rows lies in ``K``'s; entries left zero are dropped."""
-    r3 = (3 * np.asarray(rows, np.int64)[:, None] + np.arange(3)).ravel()
-    lo, hi = K.indptr[r3].astype(np.int64), K.indptr[r3 + 1].astype(np.int64)
-    cnt = hi - lo
-    pos = np.repeat(lo - np.concatenate([[0], np.cumsum(cnt)[:-1]]), cnt) + np.arange(cnt.sum())
-    K.data[pos] = 0.0
-    n = np.int64(K.shape[1])
-    krow = np.repeat(r3, cnt)
-    keys = krow * n + K.indices[pos]
-    S = sp.csr_matrix(K_rows)
-    S.sum_duplicates()
-    srow = np.repeat(np.arange(S.shape[0], dtype=np.int64), np.diff(S.indptr))
-    skeys = srow * n + S.indices
-    at = np.searchsorted(keys, skeys)
-    if np.any(at >= keys.size) or np.any(keys[np.minimum(at, keys.size - 1)] != skeys):
-        raise RuntimeError("internal error: plain rows outside the pattern of the weighted matrix")
-    K.data[pos[at]] = S.data
-    K.eliminate_zeros()
+    return _assemble_rays(basis, model, quadrature, elements, nthreads, opts.progress,
+                          opts.chunk, opts.group_size, rows, weights)
 
 
 def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interface | None = None,

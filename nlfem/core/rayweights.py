@@ -23,7 +23,7 @@ positive semi-definite, with the rigid motions in its kernel.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -49,23 +49,17 @@ class PairWeights:
         ``"odd"`` (default), ``"even"`` or ``"double"`` (module docstring).
     shear, dilatation
         Which form takes the factors (both by default).
-    plain_rows
-        Scalar dofs whose rows must keep the plain weights (e.g. the rows another model
-        rebuilds from the plain LPS rows); they are formed again, unweighted, from the
-        outer elements that reach them.
     """
 
     elements: np.ndarray
     rule: str = "odd"
     shear: bool = True
     dilatation: bool = True
-    plain_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     def __post_init__(self):
         if self.rule not in PAIR_RULES:
             raise ValueError(f"unknown pair rule {self.rule!r}; allowed: {', '.join(PAIR_RULES)}")
         object.__setattr__(self, "elements", np.unique(np.asarray(self.elements, np.int64)))
-        object.__setattr__(self, "plain_rows", np.unique(np.asarray(self.plain_rows, np.int64)))
 
     def mask(self, nelems: int) -> np.ndarray:
         """``(nelems,)`` int64, 1 where an element's points take the factors (kernel input)."""

@@ -60,8 +60,10 @@ import numpy as np
 import scipy.sparse as sp
 import skfem
 
+import dataclasses
+
 from ..core.assembly import element_degree, legacy_arguments, lps_matrix, scalar_dofs, \
-    variant_form, warn_legacy
+    surface_weights, variant_form, warn_legacy
 from ..core.model import LPS
 from ..core.options import as_surface
 from ..core.quadrature import outer_rule
@@ -311,16 +313,24 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
                                 mcomm)
     # 1. the nonlocal contributions of my outer elements (the rows of N with a region)
     hl, pieces, local_nnz = None, [], 0
+    # the surface model's ray weights, set in the same pass (band of the whole mesh: the
+    # submesh's cut through the partition is no free surface; the halo holds every ray)
+    weights = agreed(mcomm, lambda: surface_weights(basis, model, surf, iface, quad))
+    sub_weights = None
     if outer.size:
         hl = halo(mesh, outer, delta)
         sub_basis = skfem.Basis(hl.submesh, basis.elem)
         gdof = dof_map(sub_basis, basis, hl.elements)
         sub_model = LPS(delta, _restrict(model.lam, hl.elements), _restrict(model.mu, hl.elements))
+        if weights is not None:
+            in_band = weights.mask(mesh.t.shape[1])[hl.elements] != 0
+            sub_weights = dataclasses.replace(weights, elements=np.flatnonzero(in_band))
     t1, c1 = time.perf_counter(), time.process_time()
     if outer.size:
         # with a region only the rows of N are formed (lps_matrix rows=: submesh scalar dofs)
         sub_rows = None if is_n is None else np.flatnonzero(is_n[gdof[0::3] // 3])
-        Ks = lps_matrix(sub_basis, sub_model, quad, hl.owned_local, ropts, rows=sub_rows).tocsr()
+        Ks = lps_matrix(sub_basis, sub_model, quad, hl.owned_local, ropts, rows=sub_rows,
+                        weights=sub_weights).tocsr()
         keep = None if is_n is None else np.flatnonzero(is_n[gdof // 3])
         pieces.append(_piece(Ks, perm[gdof], pint) if keep is None else
                       _rows_piece(Ks, gdof, gdof, perm, pint, keep))
@@ -371,7 +381,7 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
     if surf is not None:
         own = np.flatnonzero(mine if is_n is None else mine & is_n)
         nsurf = _surface_rows(PETSc, comm, mcomm, A, basis, model, surf, sform, s_optional,
-                              iface, quad, lay, rank, own, ropts)
+                              iface, quad, lay, rank, own, ropts, weights is not None)
     t7 = time.perf_counter()
     nnz_rows = int(A.getInfo(PETSc.Mat.InfoType.LOCAL)["nz_used"])
     stats = {"rank": rank, "ranks": size, "owned_elements": int(own_el.size),
@@ -505,7 +515,7 @@ def _local_rows(basis, model, nodes) -> sp.csr_matrix:
 
 
 def _surface_rows(PETSc, comm, mcomm, A, basis, model, surf, form, optional, iface, quad,
-                  lay, rank, own, opts) -> int:
+                  lay, rank, own, opts, weighted=False) -> int:
     """Apply the surface model to my rows ``own`` (scalar dofs) of ``A`` (collective).
 
     The rows the form reads (those within ``surf.width`` of the free boundary) are read
@@ -513,7 +523,9 @@ def _surface_rows(PETSc, comm, mcomm, A, basis, model, surf, form, optional, ifa
     it takes them, ``K_local=`` their local stiffness and ``elements=`` the band elements
     with an outer point within δ of the supports of ``own`` (so that these rows get
     every mirrored ray they have in the serial form); the change it makes to my rows
-    is added (``MatAXPY``).  Returns the number of rows (scalar dofs) it may rebuild.
+    is added (``MatAXPY``).  ``weighted``: ``A`` was assembled with the model's ray
+    weights (one pass), passed on to the form.  Returns the number of rows (scalar dofs)
+    it may rebuild.
     """
     N, ns = basis.N, basis.N // 3
     delta = model.horizon
@@ -523,9 +535,11 @@ def _surface_rows(PETSc, comm, mcomm, A, basis, model, surf, form, optional, ifa
     kw = dict(K=K, quadrature=quad, options=opts, rows=own)
     if iface is not None:
         kw["interface"] = iface
+    if weighted:
+        kw["weighted"] = True
     if own.size and "K_local" in optional:
         kw["K_local"] = _local_rows(basis, model, read)
-    if own.size and "elements" in optional:
+    if own.size and "elements" in optional and not weighted:
         support = np.zeros(ns, dtype=bool)
         support[own] = True
         support = support[scalar_dofs(basis)].any(axis=1)

@@ -283,14 +283,16 @@ def _replaced(basis, model, surface: Surface, interface, rows=None) -> tuple:
 def corrected_weights(basis, model, surface: Surface | str = "corrected", *, interface=None,
                       quadrature=None):
     """The mirrored ray weights ``K_s`` is built with, for the one ray pass of
-    :func:`nlfem.assemble` (None when ``weights="plain"`` or no row is replaced)."""
+    :func:`nlfem.assemble` (None when ``weights="plain"`` or no row is replaced).  Every
+    row takes them, the rows a corrected interface rebuilds too (as for
+    :func:`nlfem.surface.symmetric.symmetric_weights`)."""
     if isinstance(surface, str):
         surface = Surface(surface)
-    nodes, own = _replaced(basis, model, surface, interface)
+    nodes, _ = _replaced(basis, model, surface, interface)
     if nodes.size == 0:
         return None
     return pair_weights(basis, model, quadrature, surface.weights or DEFAULT_WEIGHTS,
-                        surface.facets, plain_rows=np.setdiff1d(np.arange(basis.N // 3), own))
+                        surface.facets)
 
 
 def corrected_form(basis, model, surface: Surface | str = "corrected", *, K, quadrature=None,

@@ -47,11 +47,11 @@ def _resolve(surface) -> tuple:
 def symmetric_weights(basis, model, surface: Surface | str = "symmetric", *, interface=None,
                       quadrature=None):
     """The mirrored ray weights of the symmetric model for the one ray pass of
-    :func:`nlfem.assemble` (:func:`nlfem.surface.weights.pair_weights`); the rows of a
-    corrected interface keep the plain weights."""
+    :func:`nlfem.assemble` (:func:`nlfem.surface.weights.pair_weights`).  Every row takes
+    them, the rows a corrected interface rebuilds too: that model is then built on
+    ``K_s`` (on the plain rows it inherits their free-surface error, docs/surfaces.md)."""
     surface, weights = _resolve(surface)
-    return pair_weights(basis, model, quadrature, weights, surface.facets,
-                        plain_rows=interface_rows(basis, model, interface))
+    return pair_weights(basis, model, quadrature, weights, surface.facets)
 
 
 def symmetric_form(basis, model, surface: Surface | str = "symmetric", *, K, quadrature=None,

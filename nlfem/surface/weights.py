@@ -86,12 +86,11 @@ def _coefficients(model, mesh, X):
 
 
 def pair_weights(basis, model, quadrature, weights: str = DEFAULT_WEIGHTS, facets=None,
-                 plain_rows=None, mode: int = MODE) -> PairWeights | None:
+                 mode: int = MODE) -> PairWeights | None:
     """The mirrored ray weights as :class:`~nlfem.core.rayweights.PairWeights` for the one ray
     pass of :func:`nlfem.assemble`: the band elements take the pair factors (``mode``) on the
     shear form (``weights="shear"``) or on both forms (``"full"``); None for ``"plain"``.
-    The result equals ``K +`` :func:`mirrored_matrix` to round-off.  ``plain_rows``: scalar dofs
-    whose rows keep the plain weights (the rows of a corrected interface).
+    The result equals ``K +`` :func:`mirrored_matrix` to round-off.
     """
     quad = quadrature or Quadrature()
     if weights not in WEIGHTS:
@@ -102,8 +101,7 @@ def pair_weights(basis, model, quadrature, weights: str = DEFAULT_WEIGHTS, facet
         raise ValueError("mirrored ray weights need the ray quadrature (strategy='rays')")
     antipodes(sphere_rule(*quad.resolved(element_degree(basis))[1])[0])
     return PairWeights(band_elements(basis.mesh, model.horizon, facets), _RULE_OF_MODE[mode],
-                       shear=True, dilatation=weights == "full",
-                       plain_rows=np.zeros(0, np.int64) if plain_rows is None else plain_rows)
+                       shear=True, dilatation=weights == "full")
 
 
 def blocks_to_csr(bptr, bind, out, N) -> sp.csr_matrix:
