@@ -43,8 +43,10 @@ SOURCES = {
     "speed": "results/assembly_speed.json",
 }
 NOT_MEASURED = "not measured"
-#: the demo's size the table quotes (the largest the study ran)
+#: the demo's size the table quotes errors at (the largest the study ran) and the sizes
+#: whose times it quotes as a range (one process on a shared machine: indicative)
 DEMO_N = 18
+DEMO_COST_NS = (12, 18)
 
 
 def load(sources: dict | None = None) -> dict:
@@ -144,13 +146,20 @@ class Numbers:
         return work_precision.rate(w["rows"], method)
 
     # ---- costs
-    def plus_demo(self, model, n=DEMO_N) -> str | None:
-        r = self.demo_row(model, n)
-        return r and f"+{100 * r['t_forms'] / r['t_plain']:.0f} % (demo, indicative)"
+    def _demo_rows(self, model):
+        d = self.d["demo"]
+        return [r for n in DEMO_COST_NS for r in ([_one(d["rows"], n=n, model=model)] if d else [])
+                if r is not None]
 
-    def demo_vs_local(self, model, n=DEMO_N) -> str | None:
-        r = self.demo_row(model, n)
-        return r and f"{(r['t_plain'] + r['t_forms']) / r['t_local']:.0f}× (demo, indicative)"
+    def plus_demo(self, model) -> str | None:
+        rows = self._demo_rows(model)
+        return rows and (f"+{_range([100 * r['t_forms'] / r['t_plain'] for r in rows])} % "
+                         f"(demo n = {', '.join(str(r['n']) for r in rows)}; indicative)")
+
+    def demo_vs_local(self, model) -> str | None:
+        rows = self._demo_rows(model)
+        return rows and (f"{_range([(r['t_plain'] + r['t_forms']) / r['t_local'] for r in rows])}× "
+                         f"(demo n = {', '.join(str(r['n']) for r in rows)}; indicative)")
 
     def surface_cost(self, variant, n=16) -> str | None:
         """What the surface model adds to the plain assembly on the free cube.  The cost
@@ -256,7 +265,9 @@ def rows(data: dict) -> list:
                             ("bimaterial bar", x.bimaterial("plain")),
                             ("sphere", x.sphere("plain")),
                             (demo_n, x.demo("plain"))]),
-             cost_plain="1×", cost_local=x.plain_vs_local() or NOT_MEASURED,
+             cost_plain="1×",
+             cost_local=" · ".join(c for c in (x.plain_vs_local(), x.demo_vs_local("plain"))
+                                   if c) or NOT_MEASURED,
              matrix=_matrix(x.symmetric("plain")),
              when="homogeneous bodies whose boundary is held by a volume constraint "
                   "(no free face, no interface)"),
