@@ -86,7 +86,7 @@ METHODS = {
     "rays 4×8 (default)": (1, {}, {2: 2, 3: 2, 4: 2, 5: 1}),
     "rays 3×6": (1, {"directions": (3, 6)}, {2: 2, 3: 2, 4: 2}),
     "rays 6×12": (1, {"directions": (6, 12)}, {2: 2, 3: 2, 4: 1}),
-    "indicator": (1, {"strategy": "indicator"}, {2: 2, 3: 2, 4: 1}),
+    "indicator": (1, {"strategy": "indicator"}, {2: 2, 2.5: 2, 3: 1}),      # δ/h = 4: > 10 GiB
     "P2 (default rule)": (2, {}, {1: 2, 1.5: 2, 2: 1}),
     "local P1 FE": (1, None, {2: 2, 3: 2, 4: 2, 5: 2, 6: 2, 8: 2, 12: 1}),
 }
