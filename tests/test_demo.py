@@ -122,6 +122,32 @@ def test_local_field_is_a_direct_scikit_fem_solve(medium):
     assert np.linalg.norm(ul - u) <= 1e-9 * np.linalg.norm(u)
 
 
+@pytest.mark.parametrize("name", ["recommended", "corrected", "symmetric", "interface"])
+def test_demo_matrices_are_what_assemble_returns(name):
+    """The demo builds each model from the plain matrix without assembling twice; the
+    result is the matrix of a direct ``nlfem.assemble(basis, model, interface=, surface=)``."""
+    import nlfem
+
+    with pytest.warns(UserWarning, match="curvature radius") if demo.MODELS[name][1] \
+            else _no_warning():
+        sp = demo.specimen(6)
+        K = nlfem.core.assembly.assemble(sp.basis, sp.model)
+        cache = {}
+        A, symmetric = demo.nonlocal_matrix(sp, name, K, cache=cache)
+        _, variant, surface = demo.MODELS[name]
+        B = nlfem.assemble(sp.basis, sp.model,
+                           interface=None if variant is None else nlfem.Interface(sp.gamma, variant),
+                           surface=surface)
+    assert abs(A - B).max() <= 1e-12 * abs(B).max()
+    assert symmetric == (abs(B - B.T).max() <= 1e-12 * abs(B).max())
+
+
+def _no_warning():
+    import contextlib
+
+    return contextlib.nullcontext()
+
+
 def test_files(medium):
     res, out = medium
     png, vtu, js = (out / f"nlfem-demo.{s}" for s in ("png", "vtu", "json"))

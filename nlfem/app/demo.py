@@ -214,10 +214,17 @@ def specimen(n: int = 12, delta_over_h: float = DELTA_OVER_H) -> Specimen:
 
 
 def nonlocal_matrix(sp: Specimen, name: str, K_plain=None, progress: bool = False,
-                    threads: int | None = None):
+                    threads: int | None = None, cache: dict | None = None):
     """The matrix of ``name`` (``"plain"`` or a key of :data:`MODELS`) and whether it is
-    symmetric.  With ``K_plain`` (the plain LPS matrix of ``sp``) the model's forms are
-    added to it (:func:`nlfem.core.assembly.add_models`: nothing is assembled twice)."""
+    symmetric: the matrix ``nlfem.assemble(basis, model, interface=, surface=)`` returns.
+
+    With ``K_plain`` (the plain LPS matrix of ``sp``) nothing is assembled twice: a model
+    with a surface model starts from the rows with mirrored ray weights, ``K_s`` (the
+    symmetric surface model's matrix, made from ``K_plain`` by the mirrored-weight pass over
+    the elements whose ball is cut; kept in ``cache["mirrored"]`` for the next model), and
+    :func:`nlfem.core.assembly.add_models` adds the interface variant and the surface model
+    on it, as ``nlfem.assemble`` does after its one weighted ray pass.
+    """
     from ..core.assembly import Quadrature, add_models, assemble
     from ..core.options import Interface, Options, Surface
 
@@ -232,7 +239,16 @@ def nonlocal_matrix(sp: Specimen, name: str, K_plain=None, progress: bool = Fals
     _, variant, surface = MODELS[name]
     iface = None if variant is None else Interface(sp.gamma, variant)
     surf = None if surface is None else Surface(surface)
-    A = add_models(sp.basis, sp.model, K_plain, Quadrature(), iface, surf, options=options)
+    quad = Quadrature()
+    K = K_plain
+    if surf is not None:
+        cache = {} if cache is None else cache
+        if "mirrored" not in cache:
+            cache["mirrored"] = add_models(sp.basis, sp.model, K_plain, quad, None,
+                                           Surface("symmetric"), options=options)
+        K = cache["mirrored"]
+    A = add_models(sp.basis, sp.model, K, quad, iface, surf, options=options,
+                   weighted=surf is not None)
     return A, iface is None and surface in (None, "symmetric")
 
 
