@@ -45,7 +45,7 @@ from .model import LPS, ball_volume, coefficient_at_points, coefficient_at_verti
     coefficient_per_element, validate_on_mesh
 from .options import Interface, Options, Surface, as_interface, as_options, as_surface
 from .mesh import barycentric_maps, check_mesh, element_volumes, face_neighbours, longest_edge
-from .quadrature import gauss_legendre_01, outer_rule, sphere_rule
+from .quadrature import direction_rule, gauss_legendre_01, lebedev_rule, outer_rule
 from .rayweights import PAIR_RULES, PairWeights
 from .threads import chunks, default_threads, run_partitioned, run_threads
 
@@ -235,7 +235,9 @@ class Quadrature:
         Degree of the outer tetrahedron rule (default: 2 for P1, 4 for P2).
     directions
         ``(n_theta, n_phi)`` of the spherical product rule (default: (4, 8), 32 rays,
-        exact for spherical polynomials of degree 7, for P1; (8, 16) for P2).
+        exact for spherical polynomials of degree 7, for P1; (8, 16) for P2), or
+        ``("lebedev", degree)``: a Lebedev rule of that (odd) degree (26 rays for
+        degree 7, 86 for 15).
         The defaults are the cheapest rules whose quadrature error is negligible
         against the discretisation error (measured in ``docs/performance.md`` and
         ``docs/patch_test.md``).
@@ -270,9 +272,14 @@ class Quadrature:
                              f"allowed: {', '.join(STRATEGIES)}")
         if self.directions is not None:
             d = tuple(self.directions)
-            if len(d) != 2 or any(int(v) != v or v < 1 for v in d):
-                raise ValueError(f"directions must be (n_theta, n_phi) positive integers, got {d!r}")
-            object.__setattr__(self, "directions", (int(d[0]), int(d[1])))
+            if len(d) == 2 and d[0] == "lebedev":
+                lebedev_rule(d[1])                     # an unknown degree fails here
+                object.__setattr__(self, "directions", ("lebedev", int(d[1])))
+            else:
+                if len(d) != 2 or any(isinstance(v, str) or int(v) != v or v < 1 for v in d):
+                    raise ValueError(f"directions must be (n_theta, n_phi) positive integers or "
+                                     f"('lebedev', degree), got {d!r}")
+                object.__setattr__(self, "directions", (int(d[0]), int(d[1])))
         if self.outer_order is not None and (int(self.outer_order) != self.outer_order
                                              or self.outer_order < 1):
             raise ValueError(f"outer_order must be an integer >= 1, got {self.outer_order!r}")
@@ -802,7 +809,7 @@ def setup(basis, delta: float, quadrature: Quadrature | None = None, elements=No
     X, Wq, lamq = points if points is not None else outer_points(mesh, order)
     edofs = scalar_dofs(basis)
     nsdofs = basis.N // 3
-    dirs, dw = sphere_rule(*qdirs)
+    dirs, dw = direction_rule(qdirs)
     dirs, dw = np.ascontiguousarray(dirs), np.ascontiguousarray(dw)
     gx, gw = gauss_legendre_01(ng)
     outer = outer_elements(mesh, elements)

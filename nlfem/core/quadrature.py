@@ -9,9 +9,10 @@ quadrature point x (the "rays" strategy, see :mod:`nlfem.core.assembly`):
 
 with ``R(e) = min(δ, distance to the mesh boundary along e)``.  The direction
 integral uses a product rule (Gauss–Legendre in ``cos ϑ``, uniform in ``φ``),
-the radial integral Gauss–Legendre points on every segment where the ray
-crosses a tetrahedron, so that the radial part is exact for polynomial fields
-on each element.
+or a Lebedev rule (octahedral symmetry; fewer points for the same degree:
+26 against 32 for degree 7, 86 against 128 for degree 15), the radial integral
+Gauss–Legendre points on every segment where the ray crosses a tetrahedron, so
+that the radial part is exact for polynomial fields on each element.
 """
 from __future__ import annotations
 
@@ -21,7 +22,8 @@ import numpy as np
 from skfem.quadrature import get_quadrature
 from skfem.refdom import RefTet
 
-__all__ = ["outer_rule", "sphere_rule", "gauss_legendre_01", "rotation_matrix"]
+__all__ = ["outer_rule", "sphere_rule", "lebedev_rule", "direction_rule", "gauss_legendre_01",
+           "rotation_matrix"]
 
 
 def outer_rule(order: int) -> tuple[np.ndarray, np.ndarray]:
@@ -98,3 +100,41 @@ def sphere_rule(n_theta: int = 4, n_phi: int = 8, rotate: bool = True) -> tuple[
         if int(v) != v or v < 1:
             raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
     return _sphere_rule_cached(int(n_theta), int(n_phi), bool(rotate))
+
+
+@lru_cache(maxsize=32)
+def _lebedev_cached(degree: int, rotate: bool):
+    from scipy.integrate import lebedev_rule as _rule
+    x, w = _rule(degree)
+    dirs = np.ascontiguousarray(x.T)
+    if rotate:
+        dirs = dirs @ rotation_matrix().T
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    w = np.asarray(w, float) * (4 * np.pi / np.sum(w))
+    dirs.setflags(write=False)
+    w.setflags(write=False)
+    return dirs, w
+
+
+def lebedev_rule(degree: int, rotate: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Lebedev rule on the unit sphere, exact for spherical polynomials of ``degree``
+    (odd, 3 … 131: scipy.integrate.lebedev_rule); antipodally symmetric.  Rotated by
+    :func:`rotation_matrix` like the product rule, so that no direction lies along a
+    structured mesh's axes or face diagonals.
+
+    Returns ``(dirs, w)``: unit vectors ``(n, 3)`` and weights summing to 4π.
+    """
+    if int(degree) != degree or degree < 3 or degree % 2 == 0:
+        raise ValueError(f"Lebedev degree must be an odd integer >= 3, got {degree!r}")
+    try:
+        return _lebedev_cached(int(degree), bool(rotate))
+    except ValueError as err:
+        raise ValueError(f"no Lebedev rule of degree {degree} ({err})") from None
+
+
+def direction_rule(spec) -> tuple[np.ndarray, np.ndarray]:
+    """The direction rule of ``Quadrature.directions``: ``(n_theta, n_phi)`` (the product rule,
+    :func:`sphere_rule`) or ``("lebedev", degree)`` (:func:`lebedev_rule`)."""
+    if spec[0] == "lebedev":
+        return lebedev_rule(spec[1])
+    return sphere_rule(*spec)

@@ -63,7 +63,7 @@ from ..core.assembly import (Quadrature, check_walks, element_degree, mesh_data,
                              register_variant, outer_points, reach, scalar_dofs)
 from ..core.model import (LPS, ball_volume, coefficient_at_points, coefficient_at_vertices,
                     coefficient_per_element)
-from ..core.quadrature import gauss_legendre_01, sphere_rule
+from ..core.quadrature import direction_rule, gauss_legendre_01
 from ..core.threads import default_threads
 
 __all__ = ["VARIANTS", "interface_matrix", "interface_load", "check_interface",
@@ -283,7 +283,7 @@ def interface_matrix(basis, model: LPS, interface, variant: str = "alali-gunzbur
         els_all = np.intersect1d(els_all, outer_elements(mesh, elements))
     edofs = scalar_dofs(basis)
     ns = N // 3
-    dirs, dw = sphere_rule(*qdirs)
+    dirs, dw = direction_rule(qdirs)
     dirs, dw = np.ascontiguousarray(dirs), np.ascontiguousarray(dw)
     gx, gw = gauss_legendre_01(ng)
     m = ball_volume(delta)

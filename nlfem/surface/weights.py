@@ -39,7 +39,7 @@ from ..core.assembly import Quadrature, block_pattern, element_degree, setup
 from ..core.rayweights import PairWeights
 from ..core.model import (ball_volume, coefficient_at_points, coefficient_at_vertices,
                           coefficient_per_element)
-from ..core.quadrature import sphere_rule
+from ..core.quadrature import direction_rule
 from ..core.threads import default_threads, run_partitioned
 from ..core import kernels as _core_kernels
 from . import _kernels
@@ -99,7 +99,7 @@ def pair_weights(basis, model, quadrature, weights: str = DEFAULT_WEIGHTS, facet
         return None
     if quad.strategy != "rays":
         raise ValueError("mirrored ray weights need the ray quadrature (strategy='rays')")
-    antipodes(sphere_rule(*quad.resolved(element_degree(basis))[1])[0])
+    antipodes(direction_rule(quad.resolved(element_degree(basis))[1])[0])
     return PairWeights(band_elements(basis.mesh, model.horizon, facets), _RULE_OF_MODE[mode],
                        shear=True, dilatation=weights == "full")
 
