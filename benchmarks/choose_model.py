@@ -343,8 +343,8 @@ def rows(data: dict) -> list:
                                                x.plus_demo("corrected")) if c) or NOT_MEASURED,
              cost_local=x.demo_vs_local("corrected") or NOT_MEASURED,
              matrix=_matrix(x.symmetric("corrected")),
-             when="the patch test must hold at the free faces too; otherwise the "
-                  "symmetric surface is closer"),
+             when="the patch test must hold at the free faces too; in bending (cantilever, "
+                  "plate) the symmetric surface model is the closer one"),
         dict(model="region coupling",
              call="`region=nlfem.near(Γ, 2δ)` (or any region)",
              exact="affine fields for any region shape (both models are): no ghost forces",

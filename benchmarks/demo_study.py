@@ -211,10 +211,14 @@ def findings(data: dict) -> list:
         sym_first = [k for k in rec if rec[k] < co[k]]
         where = ("in every region" if len(sym_first) == len(rec) else
                  "in no region" if not sym_first else "only " + ", ".join(sym_first))
-        out.append(f"* n = {n}: the recommended model is {pl['body'] / rec['body']:.1f}× closer "
-                   f"to local FE than plain LPS in the cube "
-                   f"({'and closer in every region' if len(closer) == len(rec) else 'not in every region'}); "
-                   f"the symmetric surface model under the corrected interface is closer than the "
+        ratio = pl["body"] / rec["body"]
+        head = (f"{ratio:.1f}× closer to local FE than plain LPS in the cube" if ratio > 1 else
+                f"farther from local FE than plain LPS in the cube ({_pct(rec['body'])} against "
+                f"{_pct(pl['body'])})")
+        every = ("closer in every region" if len(closer) == len(rec) else
+                 "closer in no region" if not closer else "closer only " + ", ".join(closer))
+        out.append(f"* n = {n}: the recommended model is {head} ({every}); the symmetric "
+                   f"surface model under the corrected interface is closer to local FE than the "
                    f"corrected surface model {where}.")
     return out
 

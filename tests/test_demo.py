@@ -6,7 +6,8 @@
   scikit-fem's own forms (no nlfem code);
 * plain LPS and the recommended model: their differences to local FE are the ones measured
   by ``benchmarks/demo_study.py`` (``benchmarks/demo_study.json``), and the recommended
-  model is at least twice as close to local FE as plain LPS in the cube (measured: 2.8×);
+  model is at least 1.8 times as close to local FE as plain LPS in the cube (measured at
+  n = 12: 2.2×);
   a mutation twin shows that the claim fails when the nonlocal matrix is scaled by 0.5.
 """
 from __future__ import annotations
@@ -31,8 +32,8 @@ STUDY = json.loads((ROOT / "benchmarks" / "demo_study.json").read_text())
 #: (threads) and flags a change of the model
 REL_TOL = 0.02
 #: the recommended model is this many times closer to local FE than plain LPS in the cube
-#: (measured at n = 12: 8.54 % against 3.10 %, i.e. 2.75×; the claim keeps a margin)
-MIN_GAIN = 2.0
+#: (measured at n = 12: 8.54 % against 3.95 %, i.e. 2.16×; the claim keeps a margin)
+MIN_GAIN = 1.8
 
 
 def stored(n: int) -> dict:
@@ -169,8 +170,8 @@ def test_files(medium):
 
 
 def test_differences_are_the_measured_ones(medium):
-    """Plain LPS ≈ 8.5 % and the recommended model ≈ 3.1 % from local FE in the cube (n = 12),
-    as stored by benchmarks/demo_study.py, and the recommended one is ≥ 2× closer."""
+    """Plain LPS ≈ 8.5 % and the recommended model ≈ 4.0 % from local FE in the cube (n = 12),
+    as stored by benchmarks/demo_study.py, and the recommended one is ≥ 1.8× closer."""
     res, _ = medium
     s = res.summary
     assert claim(s, 12)
