@@ -511,7 +511,6 @@ def composite_part(hs, h_ref=None, ratio=1.5):
     """Tutorial 5's inclusion, traction on z = 1, slab z < 0 held at zero, lateral faces
     free: the models of :data:`COMPOSITE_MODELS` against local P1 (same mesh, same
     materials) and local P2 (``h_ref``), in the cube and in the band |d| < 2δ."""
-    from nlfem.core.assembly import Quadrature, add_models
     from nlfem.interface.geometry import FacetInterface
 
     t0 = time.perf_counter()
@@ -549,7 +548,10 @@ def composite_part(hs, h_ref=None, ratio=1.5):
             t1 = time.perf_counter()
             model, K = plain[inc]
             iface = None if variant == "plain" else nlfem.Interface(gamma, variant)
-            A = add_models(basis, model, K, Quadrature(), iface, surf)
+            # the matrix nlfem.assemble returns (one ray pass with the surface model's
+            # weights, then the interface rows rebuilt from them, then the surface model)
+            A = K if iface is None and surf is None else \
+                nlfem.assemble(basis, model, interface=iface, surface=surf)
             u = solve_model(A, F, D, basis, model, symmetric=iface is None and surf is None)
             ref_q = at_points(ref_basis, u_ref[inc], basis, cube)
             rows.append(dict(common, model=name,
