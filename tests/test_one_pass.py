@@ -123,6 +123,8 @@ def test_one_pass_builds_the_interface_rows_on_K_s(variant):
     form = symmetric_form if variant == "symmetric" else corrected_form
     B = form(basis, model, variant, K=Ki, interface=iface, options=OPTS, weighted=True)
     assert rel(A, B) <= 1e-12
+    # add_models on the plain matrix builds the same model (it assembles K_s itself)
+    assert rel(add_models(basis, model, K, Quadrature(), iface, Surface(variant), OPTS), A) <= 1e-12
     # not the composition on the plain rows (0.2): the interface rows differ
     old = form(basis, model, variant, K=add_models(basis, model, K, Quadrature(), iface, None,
                                                    OPTS), interface=iface, options=OPTS)

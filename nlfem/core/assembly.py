@@ -1042,8 +1042,17 @@ def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interfac
     reuses it), then the surface model (:func:`register_surface`), which rebuilds the
     rows near the free boundary from the result.  ``overwrite``: ``K`` is handed over
     (a variant that builds ``K + form`` itself may reuse its memory).  ``weighted``: ``K``
-    was assembled with the surface model's ray weights (:func:`surface_weights`).
+    was assembled with the surface model's ray weights (:func:`surface_weights`).  A plain
+    ``K`` with an interface variant and a surface model that sets ray weights is assembled
+    again with them (the interface rows are built on the weighted rows, as in
+    :func:`assemble`), so that every caller gets the same model.
     """
+    if surface is not None and not weighted and interface is not None \
+            and interface.variant != "plain" and K.shape == (basis.N, basis.N):
+        weights = surface_weights(basis, model, surface, interface, quadrature)
+        if weights is not None:
+            K = lps_matrix(basis, model, quadrature, options=options, weights=weights)
+            weighted = True
     if interface is not None:
         combined = interface_system(basis, model, interface, quadrature, K, K_local,
                                     overwrite=overwrite)
