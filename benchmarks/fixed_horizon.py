@@ -86,6 +86,8 @@ METHODS = {
     "rays 4×8 (default)": (1, {}, {2: 2, 3: 2, 4: 2, 5: 1}),
     "rays 3×6": (1, {"directions": (3, 6)}, {2: 2, 3: 2, 4: 2}),
     "rays 6×12": (1, {"directions": (6, 12)}, {2: 2, 3: 2, 4: 1}),
+    "Lebedev 7 (26 rays)": (1, {"directions": ("lebedev", 7)}, {2: 2, 3: 2, 4: 2}),
+    "Lebedev 5 (14 rays)": (1, {"directions": ("lebedev", 5)}, {2: 2, 3: 2, 4: 2}),
     "indicator": (1, {"strategy": "indicator"}, {2: 2, 2.5: 2, 3: 1}),      # δ/h = 4: > 10 GiB
     "P2 (default rule)": (2, {}, {1: 2, 1.5: 2, 2: 1}),
     "local P1 FE": (1, None, {2: 2, 3: 2, 4: 2, 5: 2, 6: 2, 8: 2, 12: 1}),
@@ -274,7 +276,29 @@ class Problem:
 
 
 def _peak_mib() -> float:
+    """This process's resident-set high-water mark (``VmHWM``: starts afresh at ``exec``,
+    unlike ``ru_maxrss``, which a child started by ``subprocess`` inherits from its parent)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def code_fingerprint() -> str:
+    """A hash of the nlfem sources this process imports (every row must show the same)."""
+    import hashlib
+
+    import nlfem
+    root = Path(nlfem.__file__).resolve().parent
+    h = hashlib.sha1()
+    for p in sorted(root.rglob("*.py")):
+        h.update(str(p.relative_to(root)).encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:12]
 
 
 def quadrature(kw: dict):
@@ -304,23 +328,23 @@ def one(spec: dict) -> dict:
         out["outer"] = int(prob.outer(quad).size)
 
     def call():
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         K = assemble()
         ta = time.perf_counter() - t
         uh, info = prob.solve(K)
-        return ta, time.perf_counter() - t - ta, K, uh, info
+        return ta, time.perf_counter() - t - ta, K, uh, info, time.process_time() - c
 
     for _ in range(warm):
         call()                                      # discarded (first-call costs)
     best, walls = None, []
     for _ in range(calls):
         res = call()
-        walls.append([res[0], res[1]])
+        walls.append([res[0], res[1], res[5]])
         if best is None or res[0] + res[1] < best[0] + best[1]:
             best = res
         res = None
-    t_asm, t_solve, K, uh, info = best
-    out.update(t_asm=t_asm, t_solve=t_solve, t_total=t_asm + t_solve, calls=walls,
+    t_asm, t_solve, K, uh, info, cpu = best
+    out.update(t_asm=t_asm, t_solve=t_solve, t_total=t_asm + t_solve, t_cpu=cpu, calls=walls,
                nnz=int(K.nnz), solver=info.get("method"),
                iterations=int(info.get("iterations", 0)), **prob.errors(uh))
     if spec.get("process", 0) == 0:                 # floors, untimed, first process only
@@ -329,6 +353,7 @@ def one(spec: dict) -> dict:
         out["err_check_order"] = prob.errors(uh, CHECK_ORDER)["err"]
     out["peak_mib"] = _peak_mib()
     out["load_average"] = os.getloadavg()[0]
+    out["code"] = code_fingerprint()
     return out
 
 
@@ -358,7 +383,7 @@ def run_all(methods=None, quick=False, save=None, rows=None):
         except RuntimeError as exc:
             print(f"{name} δ/h = {ratio:g} failed: {str(exc)[-600:]}", file=sys.stderr, flush=True)
             continue
-        row = timing.combine(runs, keys=("t_asm", "t_solve", "t_total"), ratios=())
+        row = timing.combine(runs, keys=("t_asm", "t_solve", "t_total", "t_cpu"), ratios=())
         row["seconds"] = time.perf_counter() - t0
         for k in ("err", "nodal"):                  # the answer must not depend on the run
             spread_ = max(abs(r[k] - runs[0][k]) for r in runs)
@@ -407,14 +432,21 @@ def time_to_reach(rows, name, target):
 TARGETS = (0.15, 0.1, 0.05, 0.03, 0.02, 0.01)
 
 
+def fastest(rows) -> dict:
+    """target → the method that reaches it first (None: none does)."""
+    names = [n for n in METHODS if any(r["method"] == n for r in rows)]
+    out = {}
+    for t in TARGETS:
+        ok = {n: v for n in names if (v := time_to_reach(rows, n, t)[0]) is not None}
+        out[t] = min(ok, key=ok.get) if ok else None
+    return out
+
+
 def reach_table(rows) -> str:
     names = [n for n in METHODS if any(r["method"] == n for r in rows)]
     L = ["| method | " + " | ".join(f"error {t:g}" for t in TARGETS) + " |",
          "|---|" + "---|" * len(TARGETS)]
-    best = {}
-    for t in TARGETS:
-        ok = {n: v for n in names if (v := time_to_reach(rows, n, t)[0]) is not None}
-        best[t] = min(ok, key=ok.get) if ok else None
+    best = fastest(rows)
     for n in names:
         cells = []
         for t in TARGETS:
@@ -427,7 +459,9 @@ def reach_table(rows) -> str:
 def _fmt_t(row, key):
     """The spread of a time over the processes, 3 decimals below 1 s."""
     import timing
-    vals = timing.runs_of(row, key)
+    vals = [v for v in timing.runs_of(row, key) if v is not None]
+    if not vals:
+        return "–"
     return timing.fmt_spread(vals, "{:.3f}" if max(vals) < 1 else "{:.2f}")
 
 
@@ -437,9 +471,9 @@ def _fmt_rate(q):
 
 def table(rows) -> str:
     L = ["| method | δ/h | h | tets (body) | free dofs | outer elements | nnz(K) | assembly [s] "
-         "| solve [s] | assembly + solve [s] | L² error (rel.) | rate | max nodal error (rel.) "
-         "| load floor | peak RSS [MiB] | processes × calls |",
-         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+         "| solve [s] | assembly + solve [s] | CPU [s] | L² error (rel.) | rate "
+         "| max nodal error (rel.) | load floor | peak RSS [MiB] | processes × calls |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for n in METHODS:
         for r, q in zip(ordered(rows, n), rates(rows, n)):
             calls = LOCAL_CALLS if n == LOCAL else CALLS
@@ -448,6 +482,7 @@ def table(rows) -> str:
             L.append(f"| {n} | {r['ratio']:g} | {r['h']:.4g} | {r['tets']:,} ({r['body_tets']:,}) "
                      f"| {r['free']:,} | {outer} | {r['nnz']:,} "
                      f"| {_fmt_t(r, 't_asm')} | {_fmt_t(r, 't_solve')} | {_fmt_t(r, 't_total')} "
+                     f"| {_fmt_t(r, 't_cpu')} "
                      f"| {r['err']:.4e} | {_fmt_rate(q)} | {r['nodal']:.3e} | {floor} "
                      f"| {r['peak_mib']:.0f} | {r['processes']} × {calls} |")
     return "\n".join(L)
@@ -563,12 +598,20 @@ def block(data: dict) -> str:
             "`nlfem.solve.solve(method=\"auto\")`. " + timing.caption(processes=2)
             + " Rows too slow for that run in one process (last column); local FE: the best of "
             f"{LOCAL_CALLS} after one discarded call.")
+    codes = sorted({r.get("code") for r in rows if r.get("code")})
+    how += (" CPU: the process CPU time (both threads) of the same best call, less sensitive "
+            "than wall time to other load on the machine.")
+    if codes:
+        how += (f" Every row ran the same nlfem sources (fingerprint `{codes[0]}`)." if len(codes) == 1
+                else f" The rows ran {len(codes)} versions of the nlfem sources ({', '.join(codes)}).")
     L = [BEGIN, f"<!-- generated by benchmarks/fixed_horizon.py; edit the script, not this block -->",
          f"*{data['machine']}, {data['date']}, `{data['command']}` ({study_seconds(data) / 60:.0f} min in all{la}).*",
          "", how, "", "![error to the nonlocal solution against time](img/fixed_horizon.png)", "",
          "Time to reach a relative L² error (log–log interpolation between a method's sizes; "
          "\"≤\": its coarsest size already does better; bold: the fastest; \"–\": no size reached "
-         "it):", "", reach_table(rows), "", _gap_sentence(rows), "",
+         "it):", "", reach_table(rows), "",
+         "Fastest to each error: " + "; ".join(f"{t:g}: {n}" for t, n in fastest(rows).items()
+                                               if n) + ".", "", _gap_sentence(rows), "",
          "Observed rates in h (between successive sizes): " + "; ".join(rate_lines(rows)) + ".",
          "", table(rows), END]
     return "\n".join(L) + "\n"
