@@ -347,7 +347,7 @@ def one(spec: dict) -> dict:
     out.update(t_asm=t_asm, t_solve=t_solve, t_total=t_asm + t_solve, t_cpu=cpu, calls=walls,
                nnz=int(K.nnz), solver=info.get("method"),
                iterations=int(info.get("iterations", 0)), **prob.errors(uh))
-    if spec.get("process", 0) == 0:                 # floors, untimed, first process only
+    if spec.get("run", 0) == 0:                     # floors, untimed, first process only
         u12, _ = prob.solve(K, prob.load(CHECK_ORDER))
         out["load_floor"] = prob.norm(uh - u12)       # ‖u_h(F₈) − u_h(F₁₂)‖ / ‖u‖
         out["err_check_order"] = prob.errors(uh, CHECK_ORDER)["err"]
@@ -360,7 +360,8 @@ def one(spec: dict) -> dict:
 
 # --------------------------------------------------------------------------- the study
 def plan(methods=None, quick=False):
-    """``[(method, δ/h, processes)]`` in the order they run."""
+    """``[(method, δ/h, processes)]`` in the order they run: by size (P2 at δ/h with the
+    dofs of P1 at 2 δ/h), the methods of one size next to each other in time."""
     out = []
     for name in methods or METHODS:
         sizes = METHODS[name][2]
@@ -368,34 +369,50 @@ def plan(methods=None, quick=False):
             if quick and ratio != min(sizes):
                 continue
             out.append((name, float(ratio), 1 if quick else int(procs)))
-    return out
+    order = list(METHODS)
+    return sorted(out, key=lambda t: (t[1] * METHODS[t[0]][0], order.index(t[0])))
 
 
 def run_all(methods=None, quick=False, save=None, rows=None):
-    """Every (method, δ/h) of the plan in its own fresh processes; the combined rows."""
+    """Every (method, δ/h) of the plan in fresh processes; the combined rows.
+
+    The processes of a row run in passes over the whole plan (pass 0: every row once, pass 1:
+    the rows with 2 processes again), so that a change of the machine's load between two
+    rows shows in each row's spread instead of in the comparison of two methods."""
     import timing
+    todo = plan(methods, quick)
     rows = list(rows or [])
-    for name, ratio, procs in plan(methods, quick):
-        t0 = time.perf_counter()
-        try:
-            runs = timing.fresh_runs(str(Path(__file__)), dict(method=name, ratio=ratio),
-                                     processes=procs, flag="--one")
-        except RuntimeError as exc:
-            print(f"{name} δ/h = {ratio:g} failed: {str(exc)[-600:]}", file=sys.stderr, flush=True)
-            continue
-        row = timing.combine(runs, keys=("t_asm", "t_solve", "t_total", "t_cpu"), ratios=())
-        row["seconds"] = time.perf_counter() - t0
-        for k in ("err", "nodal"):                  # the answer must not depend on the run
-            spread_ = max(abs(r[k] - runs[0][k]) for r in runs)
-            row[k + "_spread"] = spread_
-        rows = [r for r in rows if not (r["method"] == name and r["ratio"] == ratio)] + [row]
-        print(f"{name:20s} δ/h={ratio:<4g} free={row['free']:>6d} err={row['err']:.4e} "
-              f"nodal={row['nodal']:.3e} asm={_fmt_t(row, 't_asm')} s "
-              f"solve={_fmt_t(row, 't_solve')} s "
-              f"floor={row.get('load_floor', float('nan')):.1e} peak={row['peak_mib']:.0f} MiB "
-              f"({row['seconds']:.0f} s)", flush=True)
-        if save:
-            save(rows)
+    got = {(n, r): [] for n, r, _ in todo}
+    secs = {key: 0.0 for key in got}
+    for k in range(max((p for *_, p in todo), default=0)):
+        for name, ratio, procs in todo:
+            if k >= procs:
+                continue
+            t0 = time.perf_counter()
+            try:
+                run = timing.fresh_runs(str(Path(__file__)),
+                                        dict(method=name, ratio=ratio, run=k), processes=1,
+                                        flag="--one")[0]
+            except RuntimeError as exc:
+                print(f"{name} δ/h = {ratio:g} (pass {k}) failed: {str(exc)[-600:]}",
+                      file=sys.stderr, flush=True)
+                continue
+            run["process"] = k
+            secs[name, ratio] += time.perf_counter() - t0
+            runs = got[name, ratio] = got[name, ratio] + [run]
+            row = timing.combine(runs, keys=("t_asm", "t_solve", "t_total", "t_cpu"), ratios=())
+            row["seconds"] = secs[name, ratio]
+            for key in ("err", "nodal"):            # the answer must not depend on the run
+                row[key + "_spread"] = max(abs(r[key] - runs[0][key]) for r in runs)
+            rows = [r for r in rows if not (r["method"] == name and r["ratio"] == ratio)] + [row]
+            print(f"pass {k}: {name:20s} δ/h={ratio:<4g} free={row['free']:>6d} "
+                  f"err={row['err']:.4e} nodal={row['nodal']:.3e} asm={_fmt_t(row, 't_asm')} s "
+                  f"solve={_fmt_t(row, 't_solve')} s cpu={_fmt_t(row, 't_cpu')} s "
+                  f"floor={row.get('load_floor', float('nan')):.1e} peak={row['peak_mib']:.0f} MiB "
+                  f"load {run['load_average_start']:.1f} ({time.perf_counter() - t0:.0f} s)",
+                  flush=True)
+            if save:
+                save(rows)
     return rows
 
 
@@ -597,7 +614,9 @@ def block(data: dict) -> str:
             "(`outer_elements_for` + `lps_matrix`; local: `local_stiffness`) + "
             "`nlfem.solve.solve(method=\"auto\")`. " + timing.caption(processes=2)
             + " Rows too slow for that run in one process (last column); local FE: the best of "
-            f"{LOCAL_CALLS} after one discarded call.")
+            f"{LOCAL_CALLS} after one discarded call. The processes run in passes over the "
+            "whole plan (every row once, then the rows with 2 processes again), so a change of "
+            "the machine's load shows in a row's spread rather than between two methods.")
     codes = sorted({r.get("code") for r in rows if r.get("code")})
     how += (" CPU: the process CPU time (both threads) of the same best call, less sensitive "
             "than wall time to other load on the machine.")
