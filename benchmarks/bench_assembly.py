@@ -614,6 +614,11 @@ def write_page():
         parts += ["See `benchmarks/profile_assembly.py` (phase timings of one assembly: horizon "
                   "search, pattern, ray pass, y–y scatter, CSR finish) for the profile behind "
                   "these numbers.", ""]
+    import fixed_horizon
+    if os.path.exists(fixed_horizon.JSON):
+        with open(fixed_horizon.JSON) as fh:
+            parts += [f"## {fixed_horizon.HEADING}", "",
+                      fixed_horizon.block(json.load(fh)).rstrip("\n"), ""]
     with open(os.path.join(SETTINGS["docs"], "performance.md"), "w") as fh:
         fh.write("\n".join(parts))
 

@@ -114,6 +114,11 @@ def _distributed(tmp_path):
     return {(DOCS / "distributed.md", None, None): (tmp_path / "distributed.md").read_text()}
 
 
+def _fixed_horizon():
+    m = bench("fixed_horizon")
+    return {(m.DOC, m.BEGIN, m.END): m.block(json.loads(m.JSON.read_text())).rstrip("\n")}
+
+
 #: name → renderer (``tmp_path`` → ``{(page, begin, end): block}``; begin None: whole page)
 RENDERERS = {
     "choose_model": lambda tmp: _choose(),
@@ -123,6 +128,7 @@ RENDERERS = {
     "surface_study": lambda tmp: _surface_study(),
     "corrected_study": lambda tmp: _corrected_study(),
     "inclusions_mesh": lambda tmp: _inclusions_mesh(),
+    "fixed_horizon": lambda tmp: _fixed_horizon(),
     "bench_assembly": _performance,
     "bench_distributed": _distributed,
 }
