@@ -31,15 +31,18 @@ one and the quadrature barely matters.  Here the exact answer is nonlocal:
   (``nlfem.core.mesh.outer_elements_for``, as the splice coupling does); 2 threads;
 * **error**: relative L² error ``‖u_h − u‖ / ‖u‖`` on the body elements (degree-8 rule),
   and the largest nodal error on the free dofs relative to ``max |u|``;
-* **methods**: the ray rule with the default, fewer and more directions, the indicator rule,
-  P2 with its default rule, and local P1 FE (scikit-fem elasticity on the body, same ``b``,
-  u on ∂B): the answer of the other model, whose error to the nonlocal solution shows how
-  far local elasticity is from it;
+* **methods**: the ray rule with the default (4×8 product rule), fewer (3×6) and more (6×12)
+  directions, the Lebedev rules of degree 7 and 5 (26 and 14 rays), the indicator rule, P2
+  with its default rule, and local P1 FE (scikit-fem elasticity on the body, same ``b``, u on
+  ∂B): the answer of the other model, whose error to the nonlocal solution shows how far
+  local elasticity is from it;
 * **time**: assembly (``outer_elements_for`` + ``lps_matrix``) + solve
   (``nlfem.solve.solve``, ``method="auto"``), by the rule of ``benchmarks/timing.py``: every
-  (method, size) in fresh processes (:data:`METHODS` says how many), the JIT warmed up on a
-  tiny mesh first, then the best of 2 (assembly + solve) calls; local FE warm (one call
-  discarded, best of 3).  Tables show the spread over the processes.
+  (method, size) in fresh processes (:data:`METHODS` says how many; they run in passes over
+  the whole plan, sizes grouped), the JIT warmed up on a tiny mesh first, then the best of 2
+  (assembly + solve) calls; local FE warm (one call discarded, best of 3).  Tables show the
+  spread over the processes, and the CPU time of the best call (less sensitive to other load
+  on a shared machine).  The full study takes about 21 min on 2 shared cores.
 
     python benchmarks/fixed_horizon.py                 # run the study, print, write the JSON
     python benchmarks/fixed_horizon.py --write         # and the docs block and figure
@@ -348,8 +351,8 @@ def one(spec: dict) -> dict:
                nnz=int(K.nnz), solver=info.get("method"),
                iterations=int(info.get("iterations", 0)), **prob.errors(uh))
     if spec.get("run", 0) == 0:                     # floors, untimed, first process only
-        u12, _ = prob.solve(K, prob.load(CHECK_ORDER))
-        out["load_floor"] = prob.norm(uh - u12)       # ‖u_h(F₈) − u_h(F₁₂)‖ / ‖u‖
+        u9, _ = prob.solve(K, prob.load(CHECK_ORDER))
+        out["load_floor"] = prob.norm(uh - u9)        # ‖u_h(F₈) − u_h(F₉)‖ / ‖u‖
         out["err_check_order"] = prob.errors(uh, CHECK_ORDER)["err"]
     out["peak_mib"] = _peak_mib()
     out["load_average"] = os.getloadavg()[0]
@@ -519,40 +522,50 @@ def rate_lines(rows) -> list:
 
 
 def figure(rows, path=FIGURE):
+    """Error against wall time (the work–precision diagram), against CPU time, and against h."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.ticker import NullFormatter
 
     import timing
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11.5, 4.6))
+    fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(15, 4.8))
     for n in METHODS:
         rr = ordered(rows, n)
         if not rr:
             continue
         ls, mk = ("--", "s") if n == LOCAL else ("-", "o")
-        t = np.array([r["t_total"] for r in rr])
-        hi = np.array([timing.spread(timing.runs_of(r, "t_total"))[1] for r in rr])
         e = np.array([r["err"] for r in rr])
         label = "local P1 FE (the other model's answer)" if n == LOCAL else n
-        line = a1.errorbar(t, e, xerr=[np.zeros_like(t), hi - t], fmt=mk + ls, ms=4,
-                           capsize=2, label=label)
-        a2.loglog([r["h"] for r in rr], e, mk + ls, ms=4, color=line[0].get_color(), label=label)
-    a1.set_xscale("log")
-    a1.set_yscale("log")
-    a1.set_xlabel("assembly + solve [s] (best; bar: spread over processes)")
-    a2.set_xlabel("h  (δ = 0.5 fixed)")
-    for a in (a1, a2):
+        color = None
+        for ax, key in ((a1, "t_total"), (a2, "t_cpu")):
+            if any(r.get(key) is None for r in rr):
+                continue
+            t = np.array([r[key] for r in rr])
+            hi = np.array([timing.spread(timing.runs_of(r, key))[1] for r in rr])
+            line = ax.errorbar(t, e, xerr=[np.zeros_like(t), hi - t], fmt=mk + ls, ms=4,
+                               capsize=2, label=label, color=color)
+            color = line[0].get_color()
+        a3.loglog([r["h"] for r in rr], e, mk + ls, ms=4, color=color, label=label)
+    for ax in (a1, a2):
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+    a1.set_xlabel("assembly + solve, wall [s] (best; bar: spread over processes)")
+    a2.set_xlabel("assembly + solve, CPU of both threads [s]")
+    a3.set_xlabel("h  (δ = 0.5 fixed)")
+    for a in (a1, a2, a3):
         a.set_ylabel("relative L² error to the nonlocal solution (body)")
         a.grid(True, which="both", alpha=0.3)
         a.xaxis.set_minor_formatter(NullFormatter())
-    a2.invert_xaxis()
+    a3.set_xticks([0.5, 0.25, 0.125, 0.0625])
+    a3.set_xticklabels(["0.5", "0.25", "0.125", "0.0625"])
+    a3.invert_xaxis()
     a1.legend(fontsize=7)
-    fig.suptitle("Fixed horizon δ = 0.5, exact nonlocal solution (two plane waves, wavelength 2.5δ)",
-                 fontsize=9)
+    fig.suptitle("Fixed horizon δ = 0.5, exact nonlocal solution (two plane waves, wavelength "
+                 "2.5δ, λ = 4, μ = 1)", fontsize=9)
     fig.tight_layout()
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
@@ -581,6 +594,8 @@ def block(data: dict) -> str:
     chk = data.get("symbol_check") or {}
     loads = [r.get("load_average_start") for r in rows if r.get("load_average_start") is not None]
     floors = [r["load_floor"] for r in rows if r.get("load_floor") is not None]
+    worst = max((r["load_floor"] / r["err"] for r in rows if r.get("load_floor") is not None),
+                default=0.0)
     la = "" if not loads else f"; load average {min(loads):.1f}–{max(loads):.1f} at the rows' starts"
     how = (f"Body B = [0, 2δ]³, δ = {DELTA:g} fixed, λ = {LAM:g}, μ = {MU:g}; u = two plane waves "
            f"a_j sin(k_j·x + φ_j) of wavelength {WAVELENGTH / DELTA:g}δ (directions off the mesh "
@@ -604,11 +619,14 @@ def block(data: dict) -> str:
             "(`lps_matrix(..., rows=free, elements=outer_elements_for(...))`, 2 threads). Load: "
             f"F_i = ∫_B b·φ_i with scikit-fem's degree-{LOAD_ORDER} tetrahedron rule; \"load "
             f"floor\": ‖u_h(F_{LOAD_ORDER}) − u_h(F_{CHECK_ORDER})‖/‖u‖ (degree {CHECK_ORDER}), "
-            + (f"{min(floors):.0e}–{max(floors):.0e}, far below every error reported. " if floors else "")
+            + (f"{min(floors):.0e}–{max(floors):.0e}, at most {worst:.0e} of its row's error. "
+               if floors else "")
             + "Error: relative L² error on the body elements, max nodal error on the free dofs "
             "relative to max |u|; rate: log(e_i/e_{i+1})/log(h_i/h_{i+1}) against the previous "
-            "size. Methods: the P1 ray rule with the default 4×8 directions, fewer (3×6) and "
-            "more (6×12), the indicator rule, P2 with its default rule (outer degree 4, 8×16 "
+            "size. Methods: the P1 ray rule with the default 4×8 product rule of directions (32 "
+            "rays, exact to degree 7), fewer (3×6: 18 rays, degree 5) and more (6×12), the "
+            "Lebedev rules of the same degrees (`directions=(\"lebedev\", 7)`: 26 rays; 5: 14 "
+            "rays), the indicator rule, P2 with its default rule (outer degree 4, 8×16 "
             "directions; δ/h = 1, 1.5, 2 give P2 the dofs of P1 at δ/h = 2, 3, 4), and local P1 "
             "FE (`local_stiffness` on the body mesh, u on ∂B, the same b). Time: assembly "
             "(`outer_elements_for` + `lps_matrix`; local: `local_stiffness`) + "
