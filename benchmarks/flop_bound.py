@@ -220,13 +220,20 @@ def table(rows) -> str:
     return "\n".join(L)
 
 
+def _markdown(text: str) -> str:
+    """The module docstring's reST roles and literals as markdown code spans."""
+    import re
+    text = re.sub(r":(?:func|data|mod):`~?([^`]+)`", r"`\1`", text)
+    return text.replace("``", "`").replace("\n", " ").strip()
+
+
 def section(res) -> list:
     """Lines for docs/performance.md (called by bench_assembly.py's page writer)."""
     return ["### The arithmetic bound of the ray rule", "",
             f"`python benchmarks/flop_bound.py --write` ({res['date']}, {res['machine']}). " +
-            __doc__.split("What it counts.")[1].split("\n\n")[0].replace("\n", " ").strip(), "",
+            _markdown(__doc__.split("What it counts.")[1].split("\n\n")[0]), "",
             table(res["rows"]), "",
-            "The peak is " + __doc__.split("The peak: ")[1].replace("\n", " ").strip(), ""]
+            "The peak is " + _markdown(__doc__.split("The peak: ")[1]), ""]
 
 
 def main(argv=None):
