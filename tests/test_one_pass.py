@@ -64,6 +64,7 @@ def affine_field(basis, G):
     return u
 
 
+@pytest.mark.boundscheck          # the pair-weight path of the ray kernel, with bounds checks in CI
 @pytest.mark.parametrize("surface", [
     Surface("symmetric"), Surface("symmetric", weights="shear"),
     Surface("corrected"), Surface("corrected", weights="shear")])
