@@ -42,22 +42,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import timing  # noqa: E402
+from performance_page import (CASES, DOCS, HERE, RESULTS, SETTINGS, _s, fmt,  # noqa: E402
+                              load, profile_table, write_page)
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-RESULTS = os.path.join(HERE, "results")
-DOCS = os.path.join(HERE, "..", "docs")
 LAM, MU = 1.5, 1.0
-
-CASES = {
-    # name: (strategy, outer_order, directions)
-    "rays o2 4x8 (default)": ("rays", 2, (4, 8)),
-    "rays o1 4x8": ("rays", 1, (4, 8)),
-    "rays o2 2x8": ("rays", 2, (2, 8)),
-    "rays o2 6x12": ("rays", 2, (6, 12)),
-    "indicator o2": ("indicator", 2, (4, 8)),
-    # the element-mean dilatation (Quadrature(dilatation="element")) with groups of 48
-    "rays o2 4x8, θ element mean, groups 48": ("rays", 2, (4, 8), "element", 48),
-}
 
 
 def mesh(N, jitter=0.0, seed=0):
@@ -75,8 +63,9 @@ def mesh(N, jitter=0.0, seed=0):
 
 def patch_problem(basis, delta):
     """(u exact, f, D, x) of the cubic patch test, or None when the layer leaves nothing free."""
+    from nlfem.fe import interpolate
+    from nlfem.loads import body_force, layer_dofs
     from nlfem.manufactured import cubic_field
-    from nlfem.solve import body_force, interpolate, layer_dofs
     u = cubic_field(1)
     Nu = u.navier(LAM, MU)
     try:
@@ -97,7 +86,8 @@ def free_elements(basis, D):
 
 def patch_error(basis, K, delta, model=None, method="auto"):
     """(L² error on the free elements, solve info) of the patch test; (None, None) if empty."""
-    from nlfem.solve import l2_error, solve
+    from nlfem.norms import l2_error
+    from nlfem.solve import solve
     pp = patch_problem(basis, delta)
     if pp is None:
         return None, None
@@ -171,7 +161,8 @@ def one_scale(N, threads, process=0, ratio=2.0, calls=timing.NONLOCAL_CALLS):
     patch-test error, at δ = ``ratio`` h."""
     import nlfem
     from nlfem.app.io import cost_estimate
-    from nlfem.solve import l2_error, solve
+    from nlfem.norms import l2_error
+    from nlfem.solve import solve
     timing.jit_warmup(1, None, threads)
     basis = _basis(N)
     t_local = timing.warm_local(basis, LAM, MU).wall
@@ -238,10 +229,6 @@ def run_one(spec):
             "profile": one_profile}[kind](**spec)
 
 
-#: fresh processes per row (``--processes``) and where the results go (``--results``)
-SETTINGS = dict(processes=timing.PROCESSES, results=RESULTS, docs=DOCS)
-
-
 def fresh(spec, keys=("t_local", "t_asm")):
     """The row of ``spec`` measured in SETTINGS["processes"] fresh processes, combined."""
     runs = timing.fresh_runs(__file__, spec, SETTINGS["processes"])
@@ -260,21 +247,6 @@ def save(section, rows):
     with open(tmp, "w") as fh:
         json.dump(dict(meta=meta, rows=rows), fh, indent=1)
     os.replace(tmp, path)
-
-
-def load(section):
-    path = os.path.join(SETTINGS["results"], f"assembly_{section}.json")
-    if not os.path.exists(path):
-        return None
-    with open(path) as fh:
-        return json.load(fh)
-
-
-def _s(row, key, fmt="{:.2f}", suffix=""):
-    vals = timing.runs_of(row, key)
-    if key == "x_local" and all(v is None for v in vals) and row.get("t_local"):
-        vals = [row["t_asm"] / row["t_local"]]           # results from before the fair rule
-    return timing.fmt_spread(vals, fmt, suffix)
 
 
 def section_speed(quick, sizes=None, resume=False):
@@ -401,226 +373,6 @@ def section_accuracy(n=6, ratio=2.0):
     r = _patch(n, ratio, jitter=0.2)
     rows.append(dict(strategy="local P1 (scikit-fem)", err=r["local"]))
     save("accuracy", rows)
-
-
-def fmt(v, f="{:.3e}"):
-    return "–" if v is None else f.format(v)
-
-
-def _wpn(r):
-    v = r.get("writes_per_nnz")
-    return "–" if v is None else f"{v:.0f}"
-
-
-def speed_table(rows):
-    lines = ["| strategy | N | δ/h | threads | λ = μ | tets | nnz(K) | writes / nnz | "
-             "local asm [s] | nonlocal asm [s] | ratio | dilatation [10⁸ add/s] | "
-             "peak RSS [MiB] | patch L² (structured) | patch L² (jittered) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        rate = [None if v is None else v / 1e8 for v in timing.runs_of(r, "dil_rate")]
-        lines.append(f"| {r['name']} | {r['N']} | {r['ratio']:g} | {r['threads']} | "
-                     f"{'yes' if r['lam_eq_mu'] else 'no'} | {r['nelems']} | {r['nnz']:,} | "
-                     f"{_wpn(r)} | {_s(r, 't_local')} | {_s(r, 't_asm')} | "
-                     f"{_s(r, 'x_local', '{:.1f}', '×')} | {timing.fmt_spread(rate, '{:.2f}')} | "
-                     f"{r['peak_mib']:.0f} | {fmt(r.get('err_struct'))} | "
-                     f"{fmt(r.get('err_jitter'))} |")
-    return "\n".join(lines)
-
-
-def scale_table(rows):
-    lines = ["| cells | δ/h | tets | dofs | free dofs | nnz(K) | writes / nnz | CSR [MiB] | "
-             "asm [s] | ratio to local | assemble peak increase [MiB] (predicted) | "
-             "process peak [MiB] | solve | iterations | solve [s] | patch L² | processes × calls |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        inc = r["peak_asm_mib"] - r["rss_before_mib"]
-        pred = r.get("predicted_peak_mib")
-        solver = r["method"] + (f" ({r['preconditioner']})" if r.get("preconditioner") else "")
-        lines.append(f"| {r['N']}³ | {r.get('ratio', 2.0):g} | {r['nelems']:,} | {r['ndofs']:,} | "
-                     f"{r['free']:,} | "
-                     f"{r['nnz']:,} | {_wpn(r)} | {r['csr_mib']:.0f} | {_s(r, 't_asm', '{:.1f}')} | "
-                     f"{_s(r, 'x_local', '{:.1f}', '×')} | {inc:.0f} ({fmt(pred, '{:.0f}')}) | "
-                     f"{r['peak_mib']:.0f} | {solver} | {r['iterations']} | "
-                     f"{_s(r, 't_solve', '{:.1f}')} | {fmt(r['err'])} | "
-                     f"{r.get('processes', 1)} × {r.get('calls', timing.NONLOCAL_CALLS)} |")
-    return "\n".join(lines)
-
-
-def p2_table(rows):
-    lines = ["| cells | tets | dofs | nnz(K) | writes / nnz | local P2 asm [s] | "
-             "nonlocal P2 asm [s] | ratio | peak RSS [MiB] |", "|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['N']}³ | {r['nelems']} | {r['ndofs']:,} | {r['nnz']:,} | {_wpn(r)} | "
-                     f"{_s(r, 't_local')} | {_s(r, 't_asm')} | {_s(r, 'x_local', '{:.1f}', '×')} | "
-                     f"{r['peak_mib']:.0f} |")
-    return "\n".join(lines)
-
-
-def profile_table(rows):
-    """The phases of profile_assembly.py, one column pair (λ ≠ μ, λ = μ) per case."""
-    import profile_assembly as pa
-    head = "| phase |" + "".join(f" {r['N']}³, δ = {r['ratio']:g}h, λ = 1.5 [s] | "
-                                 f"{r['N']}³, δ = {r['ratio']:g}h, λ = μ [s] |" for r in rows)
-    lines = [head, "|---|" + "---|---|" * len(rows)]
-
-    def cells(key, fmt_="{:.2f}", scale=1.0):
-        out = ""
-        for r in rows:
-            for lam in ("dil", "shear"):
-                v = [None if x is None else x * scale for x in timing.runs_of(r[lam], key)]
-                out += f" {timing.fmt_spread(v, fmt_)} |"
-        return out
-
-    for k, label in pa.PHASES:
-        lines.append(f"| {label} |" + cells(k))
-    lines.append("| total |" + cells("total"))
-    lines.append("| ratio to warm local |" + cells("x_local", "{:.1f}"))
-    lines.append("| nnz(K) |" + "".join(f" {r['dil']['nnz']:,} | {r['shear']['nnz']:,} |"
-                                       for r in rows))
-    lines.append("| additions into K |" + "".join(f" {r['dil']['writes']:.3g} | "
-                                                 f"{r['shear']['writes']:.3g} |" for r in rows))
-    lines.append("| writes per nonzero |" + "".join(f" {r['dil']['writes_per_nnz']:.0f} | "
-                                                   f"{r['shear']['writes_per_nnz']:.0f} |"
-                                                   for r in rows))
-    lines.append("| dilatation rate [10⁸ add/s] |" + "".join(
-        f" {timing.fmt_spread([None if v is None else v / 1e8 for v in timing.runs_of(r, 'dil_rate')])}"
-        " | – |" for r in rows))
-    return "\n".join(lines)
-
-
-def accuracy_table(rows):
-    lines = ["| strategy | outer order | directions | L² error (body) | max nodal error (free dofs) |",
-             "|---|---|---|---|---|"]
-    for r in rows:
-        if "dirs" in r:
-            lines.append(f"| {r['strategy']} | {r['order']} | {r['dirs'][0]}×{r['dirs'][1]} | "
-                         f"{r['err']:.4e} | {r['nodal']:.3e} |")
-        else:
-            lines.append(f"| {r['strategy']} | – | – | {r['err']:.4e} | – |")
-    return "\n".join(lines)
-
-
-def plot(rows, path):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    for name in CASES:
-        for ratio, mk in ((2.0, "o"), (3.0, "s")):
-            rr = [r for r in rows if r["name"] == name and r["ratio"] == ratio
-                  and r.get("err_jitter") is not None and r["threads"] == 2]
-            if rr:
-                ax.loglog([r["t_asm"] for r in rr], [r["err_jitter"] for r in rr], mk + "-",
-                          label=f"{name}, δ={ratio:g}h")
-    ax.set_xlabel("assembly time [s]")
-    ax.set_ylabel("patch-test L² error (jittered mesh, free elements)")
-    ax.grid(True, which="both", alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-
-
-def _meta(res):
-    m = res["meta"]
-    return f"*{m['machine']}, {m['date']}, load average {m['load']:.1f} when the section started.*"
-
-
-def _how(res):
-    """The timing rule of a section (from its meta; old results: one process, cold local)."""
-    m = res["meta"]
-    if "processes" not in m:
-        return ("Measured before issue 18 with one process per row and the first (cold) local "
-                "assembly: the ratios are too low; rerun the section.")
-    return timing.caption(m["processes"], m["local_calls"], m["nonlocal_calls"])
-
-
-WRITES = ("\"writes / nnz\": the scattered additions into K that the assembly makes "
-          "(`nlfem.core.assembly.write_counts`: per outer element 18 · nloc · r for the shear "
-          "rows and their mirrors, r the size of its reach set; per element 9 · nloc² for the "
-          "y–y blocks; per dilatation group of `DEFAULT_GROUP_SIZE` neighbouring elements 9 "
-          "for every pair of dofs that one of its elements reaches both of) divided by nnz(K).")
-
-
-def write_page():
-    parts = ["# Speed, memory and scale of the assembly", "",
-             "Generated by `python benchmarks/bench_assembly.py --write` from the results of its "
-             "sections (`speed`, `scale`, `p2`, `profile`, `accuracy`; each reruns on its own, "
-             "see the script's docstring) and of `python benchmarks/work_precision.py --write` "
-             "(the work–precision diagram). Every timed row runs in fresh processes next to "
-             "scikit-fem's local elasticity assembly on the same mesh, timed by the one rule of "
-             "`benchmarks/timing.py` (stated above each table). Unit cube, "
-             "`MeshTet.init_tensor`, N cells per side (6 N³ tetrahedra), λ = 1.5, μ = 1, P1 "
-             "unless stated; the patch test: cubic manufactured solution, b = −N u, u "
-             "prescribed on every dof whose basis function reaches into the 2δ layer at the "
-             "boundary, L² error on the elements whose vertices are all free (\"–\": none are).",
-             ""]
-    sp_ = load("speed")
-    if sp_:
-        parts += ["## Speed against local assembly", "", _meta(sp_), "", _how(sp_), "",
-                  WRITES + " \"dilatation\": the dilatation form's additions divided by the "
-                  "time it adds to the assembly (best λ = 1.5 call less best λ = μ call, same "
-                  "process; default rule, 2 threads only). Peak RSS and the patch errors: "
-                  "the first process.", "", speed_table(sp_["rows"]),
-                  "", "![error against time](img/performance.png)", ""]
-        os.makedirs(os.path.join(SETTINGS["docs"], "img"), exist_ok=True)
-        plot(sp_["rows"], os.path.join(SETTINGS["docs"], "img", "performance.png"))
-    sc = load("scale")
-    if sc:
-        parts += ["## Scale: assemble and solve", "", _meta(sc), "", _how(sc), "",
-                  "δ = 2h unless the δ/h column says 3, 2 threads; the two largest rows (40³ at "
-                  "δ = 2h, 32³ at δ = 3h) run in one process with one assembly call, the others "
-                  "as the rule above (last column). \"assemble peak increase\" is the resident-set high-water "
-                  "mark of `assemble` above the process before it, with the prediction of "
-                  "`nlfem.app.io.cost_estimate` (`nlfem info`) in brackets; \"process peak\" "
-                  "includes Python, the libraries, the mesh, the basis and the solve (both from "
-                  "the first process). The solve is `nlfem.solve.solve(method=\"auto\")`, timed "
-                  "once per process. " + WRITES, "", scale_table(sc["rows"]), ""]
-    p2 = load("p2")
-    if p2:
-        parts += ["## P2", "", _meta(p2), "", _how(p2), "",
-                  "δ = 2h, the P2 default rule (outer degree 4, 8×16 rays, 3 radial points), "
-                  "2 threads. " + WRITES, "", p2_table(p2["rows"]), ""]
-    ac = load("accuracy")
-    if ac:
-        parts += ["## Quadrature sensitivity (which rule is accurate)", "", _meta(ac), "",
-                  "Padded patch test (body: unit cube with 6 cells per side, a 2δ constraint "
-                  "layer outside it, δ = 2h, interior vertices jittered by 0.2 h). A rule whose "
-                  "numbers do not move when it is refined carries no visible quadrature error.",
-                  "", accuracy_table(ac["rows"]), ""]
-    import work_precision
-    if os.path.exists(work_precision.JSON):
-        with open(work_precision.JSON) as fh:
-            parts += work_precision.section(json.load(fh))
-    parts += ["## Where the time goes", ""]
-    pr = load("profile")
-    if pr:
-        parts += [_meta(pr), "", _how(pr).replace("Every row runs", "Every case runs"), "",
-                  "`python benchmarks/profile_assembly.py N δ/h threads` wraps the functions "
-                  "that implement the phases of one assembly and times them (wall clock, the "
-                  "phases of the fastest of the 2 calls): pass 1 (the horizon search), the block "
-                  "pattern, pass 2 (the ray kernels on the threads: ray walks, shear and "
-                  "dilatation accumulation and their additions into K), the merge of the "
-                  "workers' private rows, the y–y scatter and the CSR finish; λ = μ has no "
-                  "dilatation form. \"dilatation rate\": the dilatation form's additions divided "
-                  "by the pass-2 time it adds (λ = 1.5 less λ = μ). " + WRITES, "",
-                  profile_table(pr["rows"]), ""]
-        import flop_bound
-        if os.path.exists(flop_bound.JSON):
-            with open(flop_bound.JSON) as fh:
-                parts += flop_bound.section(json.load(fh))
-    else:
-        parts += ["See `benchmarks/profile_assembly.py` (phase timings of one assembly: horizon "
-                  "search, pattern, ray pass, y–y scatter, CSR finish) for the profile behind "
-                  "these numbers.", ""]
-    import fixed_horizon
-    if os.path.exists(fixed_horizon.JSON):
-        with open(fixed_horizon.JSON) as fh:
-            parts += [f"## {fixed_horizon.HEADING}", "",
-                      fixed_horizon.block(json.load(fh)).rstrip("\n"), ""]
-    with open(os.path.join(SETTINGS["docs"], "performance.md"), "w") as fh:
-        fh.write("\n".join(parts))
 
 
 SECTIONS = ("speed", "scale", "p2", "profile", "accuracy")

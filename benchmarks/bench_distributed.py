@@ -48,7 +48,7 @@ def problem(n, nu=None):
     import skfem
 
     import nlfem
-    from nlfem.solve import body_force, layer_dofs
+    from nlfem.loads import body_force, layer_dofs
 
     g = np.linspace(0.0, 1.0, n + 1)
     mesh = skfem.MeshTet.init_tensor(g, g, g)
@@ -183,8 +183,9 @@ def composite_serial(spec, out):
     import numpy as np
 
     import nlfem
+    from nlfem.core.dofs import scalar_dofs
+    from nlfem.core.quadrature import outer_points
     from nlfem.coupling import outer_elements_for, plan
-    from nlfem.core.assembly import outer_points, scalar_dofs
     from nlfem.distributed.assembly import peak_memory_mib
     from nlfem.distributed.partition import layout, rcb_partition
     from nlfem.interface.corrected import corrected_nodes
@@ -433,7 +434,7 @@ affected by load.
    with `ADD_VALUES`; PETSc sends the rows other ranks own at assembly. Each row is
    preallocated with the sum of the ranks' counts for it (exact where one rank touches the
    row, an upper bound on the rows two ranks share; the final assembly compacts the storage);
-4. the forms of the interface variants (every registered variant, `nlfem.core.assembly.variants()`:
+4. the forms of the interface variants (every registered variant, `nlfem.core.registry.variants()`:
    `plain` has none, `alali-gunzburger`, `corrected`) are assembled rank by rank, none on the
    whole mesh: a form that is a sum over outer points
    (`alali-gunzburger`, `interface_matrix(elements=)`) on each rank's own elements; a form that

@@ -86,9 +86,12 @@ def single(N, face_max=16, colamd_at=12):
     import scipy.sparse.linalg as spla
     import skfem
     import nlfem
+    from nlfem.fe import interpolate, local_stiffness
+    from nlfem.loads import body_force, layer_dofs
     from nlfem.manufactured import cubic_field
-    from nlfem.solve import (body_force, factorization_estimate, interpolate, layer_dofs,
-                             local_stiffness, matrix_free_operator, solve)
+    from nlfem.matrix_free import matrix_free_operator
+    from nlfem.solve import solve
+    from nlfem.solvers import factorization_estimate
 
     h = 1.0 / N
     delta = 2 * h
@@ -185,7 +188,7 @@ def peak(N, what):
     """Peak resident MiB of a process that only assembles K or only builds the factors."""
     import skfem
     import nlfem
-    from nlfem.solve import matrix_free_operator
+    from nlfem.matrix_free import matrix_free_operator
     basis = skfem.Basis(mesh(N), skfem.ElementVector(skfem.ElementTetP1()))
     model = nlfem.LPS(2.0 / N, LAM, MU)
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
@@ -245,7 +248,7 @@ def free_pairs(N, reach_h):
     """Free nodes of the 2δ-layer configuration at N cells and their pairs within a reach."""
     import skfem
     from scipy.spatial import cKDTree
-    from nlfem.solve import layer_dofs
+    from nlfem.loads import layer_dofs
     basis = skfem.Basis(mesh(N), skfem.ElementVector(skfem.ElementTetP1()))
     D = layer_dofs(basis, 4.0 / N)
     fnodes = np.setdiff1d(np.arange(basis.N), D)[0::3] // 3
@@ -257,7 +260,7 @@ def free_pairs(N, reach_h):
 
 
 def extrapolate(results, N=32):
-    from nlfem.solve import COST_MODEL, factorization_estimate
+    from nlfem.solvers import COST_MODEL, factorization_estimate
     big = max((r for r in results if "layer" in r["configs"]), key=lambda r: r["N"])
     c = big["configs"]["layer"]
     nfree_big, pairs_big = free_pairs(big["N"], 5.5)
@@ -440,7 +443,7 @@ def render(results, fitted, ex):
 
     def g3(v):
         return "–" if v is None else f"{v:.3g}"
-    L.append("`solve(method=\"auto\")` uses `nlfem.solve.COST_MODEL`: "
+    L.append("`solve(method=\"auto\")` uses `nlfem.solvers.COST_MODEL`: "
              f"FILL_C = {m['FILL_C']}, LU_SECONDS = {m['LU_SECONDS']:.3g}, CG_SECONDS_PER_NNZ = "
              f"{m['CG_SECONDS_PER_NNZ']:.3g}, CG_ITERATIONS = {m['CG_ITERATIONS']}, "
              f"SETUP_SECONDS_PER_DOF = {m['SETUP_SECONDS_PER_DOF']:.3g}.  Refitted from the runs "

@@ -141,9 +141,9 @@ class Numbers:
         w = self.d["work"]
         if w is None:
             return None
-        import work_precision
+        import performance_page
 
-        return work_precision.rate(w["rows"], method)
+        return performance_page.rate(w["rows"], method)
 
     # ---- costs
     def _demo_rows(self, model):
@@ -246,7 +246,7 @@ def rows(data: dict) -> list:
     demo_n = f"demo n = {DEMO_N}"
     out = [
         dict(model="local P1 FE (the reference)",
-             call="`nlfem.solve.local_stiffness(basis, λ, μ)`",
+             call="`nlfem.fe.local_stiffness(basis, λ, μ)`",
              exact="the local model; its own discretisation error only",
              error=_errors([("cantilever", x.cantilever("local P1")),
                             ("plate", x.plate("local P1")),

@@ -9,7 +9,7 @@ surfaces) is used in the shells ``dist(x, Γ) < δ`` (``nlfem.coupling.near``: t
 there; width 2δ), local P1 FE
 elsewhere (the splice coupling); δ = 2 h_f.  The face x = 0 is clamped (u = 0 on its
 dofs, local rows), the face x = 1 carries the traction t = (0.1, 0, 0)
-(``nlfem.solve.traction_load``), the other faces are free.  Solved with AMG-preconditioned
+(``nlfem.loads.traction_load``), the other faces are free.  Solved with AMG-preconditioned
 GMRES (the spliced matrix is not symmetric), the preconditioner one V-cycle of smoothed
 aggregation on the local elasticity matrix (``preconditioner=K_loc``, the one assembled).
 
@@ -77,8 +77,10 @@ def one(hf: float, full: bool = False, threads: int | None = None, nu_matrix: fl
     import nlfem
     from nlfem.app import meshes
     from nlfem.coupling import near, plan, splice_matrix
+    from nlfem.fe import local_stiffness
     from nlfem.interface import FacetInterface
-    from nlfem.solve import local_stiffness, solve, traction_load
+    from nlfem.loads import traction_load
+    from nlfem.solve import solve
 
     out = {"h_fine": hf, "nu_matrix": nu_matrix, "nu_inclusions": NU, "phases": {}}
     delta = 2.0 * hf

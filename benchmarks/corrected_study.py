@@ -36,9 +36,12 @@ import numpy as np
 import skfem
 
 import nlfem
+from nlfem.fe import interpolate, local_stiffness
 from nlfem.interface import interface_matrix, side_materials
 from nlfem.interface.corrected import corrected_matrix
-from nlfem.solve import body_force, interpolate, l2_error, layer_dofs, local_stiffness, solve
+from nlfem.loads import body_force, layer_dofs
+from nlfem.norms import l2_error
+from nlfem.solve import solve
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 START, END = "<!-- corrected:start -->", "<!-- corrected:end -->"

@@ -34,9 +34,11 @@ sys.path.insert(0, HERE)
 import nlfem  # noqa: E402
 import timing  # noqa: E402  (benchmarks/timing.py)
 import nlfem.coupling as C  # noqa: E402
+from nlfem.fe import interpolate, local_stiffness
+from nlfem.loads import body_force, layer_dofs
 from nlfem.manufactured import cubic_field  # noqa: E402
-from nlfem.solve import (body_force, interpolate, l2_error, layer_dofs, local_stiffness,  # noqa: E402
-                         solve)
+from nlfem.norms import l2_error
+from nlfem.solve import solve
 
 G = np.array([[0.3, -0.2, 0.5], [0.1, 0.4, -0.3], [0.2, 0.6, -0.1]])
 
@@ -81,7 +83,7 @@ def timed_parts(basis, model, region):
 # ---------------------------------------------------------------------- 1. patch test
 REGIONS = {"ball, radius 0.2": lambda x: ((x - 0.5) ** 2).sum(axis=0) < 0.2 ** 2,
            "slab 0.4 < x₀ < 0.6": lambda x: np.abs(x[0] - 0.5) < 0.1,
-           "corner box [½, 1.2]³": C.box([0.5, 0.5, 0.5], [1.2, 1.2, 1.2])}
+           "corner box [½, 1.2]³": C.box_region([0.5, 0.5, 0.5], [1.2, 1.2, 1.2])}
 
 
 def patch_rows():

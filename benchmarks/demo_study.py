@@ -74,7 +74,7 @@ def measure_size(n: int, threads=None) -> list:
     from nlfem.app import demo
     from nlfem.core.assembly import assemble
     from nlfem.core.options import Options
-    from nlfem.solve import local_stiffness
+    from nlfem.fe import local_stiffness
 
     t = time.perf_counter()
     sp = demo.specimen(n)

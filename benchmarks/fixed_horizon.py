@@ -200,7 +200,8 @@ class Problem:
     def __init__(self, ratio: float, degree: int = 1, local: bool = False,
                  load_order: int = LOAD_ORDER):
         import skfem
-        from nlfem.solve import body_force, interpolate
+        from nlfem.fe import interpolate
+        from nlfem.loads import body_force
         self.ratio, self.degree = float(ratio), int(degree)
         self.h = DELTA / ratio
         m = mesh(ratio, body_only=local)
@@ -227,13 +228,14 @@ class Problem:
 
     def load(self, order: int) -> np.ndarray:
         """``F_i = ∫_B b·φ_i``, a degree-``order`` rule (zero on the collar's own dofs)."""
-        from nlfem.solve import body_force
+        from nlfem.loads import body_force
         return body_force(self.body_basis(order), self.b)
 
     def outer(self, quad) -> np.ndarray:
         """The outer elements whose rays reach the free rows (within δ of their supports)."""
-        from nlfem.core.assembly import element_degree, outer_points, scalar_dofs
+        from nlfem.core.dofs import element_degree, scalar_dofs
         from nlfem.core.mesh import outer_elements_for
+        from nlfem.core.quadrature import outer_points
         is_row = np.zeros(self.basis.N // 3, dtype=bool)
         is_row[self.free] = True
         support = is_row[scalar_dofs(self.basis)].any(axis=1)
@@ -248,9 +250,9 @@ class Problem:
                           nlfem.Options(threads=threads), rows=self.free)
 
     def local_matrix(self, lam: float = LAM, mu: float = MU):
-        """Local elasticity (``nlfem.solve.local_stiffness``: scikit-fem's form, closed form
+        """Local elasticity (``nlfem.fe.local_stiffness``: scikit-fem's form, closed form
         for P1) on this mesh (the body for ``local=True``)."""
-        from nlfem.solve import local_stiffness
+        from nlfem.fe import local_stiffness
         return local_stiffness(self.basis, lam, mu)
 
     def solve(self, K, F=None):

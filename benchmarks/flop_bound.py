@@ -57,8 +57,9 @@ FLOPS = {
 
 def counts(basis, delta, quadrature=None):
     """Rays, segments and ray points of the assembly's ray pass, and the reach-set sum."""
-    from nlfem.core.assembly import Quadrature, setup
     from nlfem.core import kernels
+    from nlfem.core.assembly import setup
+    from nlfem.core.quadrature import Quadrature
     su = setup(basis, delta, quadrature or Quadrature())
     r = su.rays()
     nseg = _segments(r.A, r.nbr, r.X, r.dirs, r.delta, r.maxseg, kernels.walk_ray)

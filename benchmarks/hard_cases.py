@@ -12,7 +12,7 @@ and the L² error against an exact solution (relative to ``‖u‖``) next to lo
 Unless a case says otherwise: the cubic manufactured solution ``u`` of
 :func:`nlfem.manufactured.cubic_field`, body force ``b = −N u`` (Navier operator),
 ``u`` prescribed on every dof whose basis function reaches within ``2δ`` of the mesh
-boundary (:func:`nlfem.solve.layer_dofs`), and errors on the elements all of whose
+boundary (:func:`nlfem.loads.layer_dofs`), and errors on the elements all of whose
 dofs are free.
 
     python benchmarks/hard_cases.py            # print the tables
@@ -38,9 +38,11 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "tests"))
 
 import nlfem  # noqa: E402
+from nlfem.fe import interpolate, local_stiffness, rigid_modes
+from nlfem.loads import body_force, layer_dofs
 from nlfem.manufactured import cubic_field  # noqa: E402
-from nlfem.solve import (body_force, interpolate, l2_error, layer_dofs, local_stiffness,  # noqa: E402
-                         rigid_modes, solve)
+from nlfem.norms import l2_error
+from nlfem.solve import solve
 
 from core_helpers import box_mesh, vector_basis  # noqa: E402
 

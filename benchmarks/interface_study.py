@@ -23,9 +23,12 @@ import numpy as np
 import skfem
 
 import nlfem
+from nlfem.fe import interpolate
 from nlfem.interface import band_elements, interface_load, interface_matrix, side_materials
+from nlfem.loads import layer_dofs
 from nlfem.manufactured import cubic_field
-from nlfem.solve import interpolate, l2_error, layer_dofs, linf_error, solve
+from nlfem.norms import l2_error, linf_error
+from nlfem.solve import solve
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 IMG = ROOT / "docs" / "img"

@@ -34,7 +34,10 @@ def case(n, ratio, jitter=0.0):
     """Returns (h, δ, relative L² difference, free dofs) for one mesh."""
     import skfem
     import nlfem
-    from nlfem.solve import body_force, l2_error, layer_dofs, local_stiffness, solve
+    from nlfem.fe import local_stiffness
+    from nlfem.loads import body_force, layer_dofs
+    from nlfem.norms import l2_error
+    from nlfem.solve import solve
 
     h = 1.0 / n
     delta = ratio * h

@@ -6,7 +6,7 @@ at the centre, each in fresh processes (the rule of ``benchmarks/timing.py``):
 * ``t_full``: the fully nonlocal ``nlfem.assemble(basis, model)``, best of 2;
 * ``t_coupled``: ``nlfem.assemble(basis, model, region=ball)`` (plan, the nonlocal rows of
   the outer elements, the local stiffness and the splice), best of 2;
-* ``t_local``: the warm scikit-fem local assembly (``nlfem.solve.local_stiffness``,
+* ``t_local``: the warm scikit-fem local assembly (``nlfem.fe.local_stiffness``,
   minimum of 3 after a discarded call);
 * the assembled share ``s`` = outer elements / elements (``nlfem.coupling.plan``) and the
   target ``1.3 · s · t_full + t_local``;
@@ -47,7 +47,7 @@ def one(N: int, r: float, what: str, process: int = 0) -> dict:
     import skfem
     import nlfem
     from nlfem.coupling import plan
-    from nlfem.solve import local_stiffness
+    from nlfem.fe import local_stiffness
 
     timing.jit_warmup(1, nlfem.Quadrature(), 2)
     mesh = skfem.MeshTet.init_tensor(*[np.linspace(0, 1, N + 1)] * 3)

@@ -29,8 +29,8 @@ def main(argv=None):
     from nlfem.app import meshes
     from nlfem.app.io import read_mesh
     from nlfem.app.scene import parse_scene
-    from nlfem.solve import l2_error
     from nlfem.app.study import make_basis, run
+    from nlfem.norms import l2_error
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--h", type=float, nargs="+", default=[0.15, 0.1])

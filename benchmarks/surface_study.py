@@ -56,7 +56,8 @@ import nlfem.app.meshes
 import nlfem.loads
 import nlfem.surface  # noqa: F401  (registers the surface models)
 from nlfem.core.options import Surface
-from nlfem.solve import interpolate, local_stiffness, solve
+from nlfem.fe import interpolate, local_stiffness
+from nlfem.solve import solve
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 JSON = pathlib.Path(__file__).with_suffix(".json")
@@ -237,7 +238,7 @@ def matrix(basis, model, surface, K=None):
         return nlfem.assemble(basis, model, surface=surface)
     if surface is None:
         return K
-    from nlfem.core.assembly import surface_form
+    from nlfem.core.registry import surface_form
 
     return surface_form(surface.variant)(basis, model, surface, K=K)
 
@@ -711,8 +712,8 @@ def cost_one(ns):
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
     from timing import best_of, jit_warmup
 
-    from nlfem.core.assembly import surface_form
-    from nlfem.surface.band import band_elements, surface_dofs
+    from nlfem.core.registry import surface_form
+    from nlfem.surface.band import surface_band_elements, surface_dofs
     from nlfem.surface.weights import mirrored_matrix
 
     jit_warmup()
@@ -732,7 +733,8 @@ def cost_one(ns):
         tk = best_of(lambda: nlfem.assemble(basis, model))
         K = tk.value
         row = dict(n=n, dofs=int(basis.N), nnz=int(K.nnz), t_plain=tk.wall,
-                   band_elements=float(band_elements(mesh, model.horizon).size / mesh.t.shape[1]),
+                   band_elements=float(surface_band_elements(mesh, model.horizon).size
+                                       / mesh.t.shape[1]),
                    rows=float(surface_dofs(basis, model.horizon).size / (basis.N // 3)))
         tm = best_of(lambda: mirrored_matrix(basis, model))
         row["t_mirrored"] = tm.wall

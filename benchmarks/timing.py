@@ -79,13 +79,13 @@ def measure(fn, calls: int, warmup: int = 0) -> Timed:
 
 def local_assembler(lam, mu):
     """``basis -> K`` of classical elasticity: scikit-fem's ``linear_elasticity`` for constant
-    λ, μ, :func:`nlfem.solve.local_stiffness` (same form, coefficient fields) otherwise."""
+    λ, μ, :func:`nlfem.fe.local_stiffness` (same form, coefficient fields) otherwise."""
     if isinstance(lam, (int, float)) and isinstance(mu, (int, float)):
         import skfem
         from skfem.models.elasticity import linear_elasticity
         form = linear_elasticity(float(lam), float(mu))
         return lambda basis: skfem.asm(form, basis)
-    from nlfem.solve import local_stiffness
+    from nlfem.fe import local_stiffness
     return lambda basis: local_stiffness(basis, lam, mu)
 
 

@@ -38,20 +38,13 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-JSON = os.path.join(HERE, "work_precision.json")
+# the methods, the JSON and the page's section are shared with bench_assembly.py's page
+from performance_page import (JSON, METHODS, TARGETS, rate, reach_table,  # noqa: E402,F401
+                              reached_by, section, table, time_to_reach, write_page)
+
 FIGURE = os.path.join(HERE, "..", "docs", "img", "work_precision.png")
 
 RHO, HALF, E_IN, E_OUT, NU, RATIO = 0.25, 0.4, 10.0, 1.0, 0.3, 2.0
-
-#: name: (degree, nonlocal model or None, quadrature strategy, mesh sizes h)
-METHODS = {
-    "local P1": (1, None, None, (0.1, 0.08, 0.064, 0.05, 0.04, 0.032)),
-    "local P2": (2, None, None, (0.16, 0.12, 0.09, 0.07, 0.055)),
-    "nonlocal P1 plain": (1, "plain", "rays", (0.1, 0.08, 0.064, 0.05)),
-    "nonlocal P1 corrected": (1, "corrected", "rays", (0.1, 0.08, 0.064, 0.05)),
-    "nonlocal P1 indicator": (1, "plain", "indicator", (0.1, 0.08, 0.064)),
-    "nonlocal P2 plain": (2, "plain", "rays", (0.2, 0.16)),
-}
 
 
 def lame(E, nu):
@@ -68,8 +61,10 @@ def one(name, h, threads=2):
     import nlfem
     from corrected_study import radial_solution
     from nlfem.app import meshes
+    from nlfem.fe import interpolate, local_stiffness
     from nlfem.interface.geometry import FacetInterface
-    from nlfem.solve import interpolate, l2_error, local_stiffness, solve
+    from nlfem.norms import l2_error
+    from nlfem.solve import solve
 
     degree, variant, strategy, _ = METHODS[name]
     inside_m, outside_m = lame(E_IN, NU), lame(E_OUT, NU)
@@ -162,37 +157,6 @@ def run_all(quick=False, methods=None, save=None):
     return rows
 
 
-def _curve(rows, name):
-    rr = sorted((r for r in rows if r["method"] == name), key=lambda r: r["t_total"])
-    return np.array([r["t_total"] for r in rr]), np.array([r["err"] for r in rr])
-
-
-def time_to_reach(rows, name, target):
-    """Seconds the method needs for relative error ``target`` (log–log interpolation between
-    its sizes); None when no size of it reaches the target."""
-    rr = sorted((r for r in rows if r["method"] == name), key=lambda r: r["h"], reverse=True)
-    for a, b in zip(rr, rr[1:]):
-        if a["err"] >= target >= b["err"] and a["err"] > b["err"]:
-            s = np.log(target / a["err"]) / np.log(b["err"] / a["err"])
-            return float(np.exp(np.log(a["t_total"]) + s * np.log(b["t_total"] / a["t_total"])))
-    return None
-
-
-def reached_by(rows, name, target):
-    """``(seconds, text)``: the time to reach ``target`` and how it prints (``"≤ t"`` when the
-    coarsest size already does better, an upper bound); ``(None, "–")`` when no size does."""
-    rr = sorted((r for r in rows if r["method"] == name), key=lambda r: r["h"], reverse=True)
-    if not rr:
-        return None, "–"
-    if rr[0]["err"] <= target:
-        return rr[0]["t_total"], f"≤ {rr[0]['t_total']:.2f} s"
-    t = time_to_reach(rows, name, target)
-    return (None, "–") if t is None else (t, f"{t:.2f} s")
-
-
-TARGETS = (0.2, 0.1, 0.05, 0.02, 0.01, 0.005)
-
-
 def figure(rows, path):
     import matplotlib
     matplotlib.use("Agg")
@@ -219,89 +183,9 @@ def figure(rows, path):
     plt.close(fig)
 
 
-def table(rows):
-    L = ["| method | h | δ | tets | dofs | nnz(K) | assembly [s] | solve [s] (its) | total [s] "
-         "| peak RSS [MiB] | L² error |",
-         "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for name in METHODS:
-        for r in sorted((r for r in rows if r["method"] == name), key=lambda r: -r["h"]):
-            d = "–" if r["delta"] is None else f"{r['delta']:.3g}"
-            L.append(f"| {name} | {r['h']:g} | {d} | {r['tets']:,} | {r['dofs']:,} | "
-                     f"{r['nnz']:,} | {r['t_asm']:.2f} | {r['t_solve']:.2f} ({r['iterations']}) "
-                     f"| {r['t_total']:.2f} | {r['peak_mib']:.0f} | {r['err']:.3e} |")
-    return "\n".join(L)
-
-
-def rate(rows, name):
-    """The convergence rate in the element size: least-squares slope of log(error) against
-    log(n^(−1/3)), n the elements inside B (Gmsh's curvature rule refines near the sphere, so
-    the nominal h overstates the coarse sizes); None with fewer than 3 sizes (two nearby
-    meshes give a slope that is mostly noise)."""
-    rr = [r for r in rows if r["method"] == name]
-    if len(rr) < 3 or any("tets_body" not in r for r in rr):
-        return None
-    x = -np.log([r["tets_body"] for r in rr]) / 3.0
-    return float(np.polyfit(x, np.log([r["err"] for r in rr]), 1)[0])
-
-
-def reach_table(rows):
-    L = ["| method | rate in h | " + " | ".join(f"error {t:g}" for t in TARGETS) + " |",
-         "|---|---|" + "---|" * len(TARGETS)]
-    best = {}
-    for t in TARGETS:
-        vals = {n: reached_by(rows, n, t)[0] for n in METHODS}
-        ok = {n: v for n, v in vals.items() if v is not None}
-        best[t] = min(ok, key=ok.get) if ok else None
-    for name in METHODS:
-        cells = []
-        for t in TARGETS:
-            s = reached_by(rows, name, t)[1]
-            cells.append(f"**{s}**" if best[t] == name else s)
-        q = rate(rows, name)
-        L.append(f"| {name} | {'–' if q is None else f'{q:.2f}'} | " + " | ".join(cells) + " |")
-    return "\n".join(L), best
-
-
-def section(res) -> list:
-    """The docs/performance.md section (lines) from the saved results."""
-    rows = res["rows"]
-    rt, best = reach_table(rows)
-    said = []
-    for t in TARGETS:
-        if best[t]:
-            said.append(f"{t:g}: {best[t]}")
-    first = ("A sphere of radius ρ = 0.25 (E = 10) in a matrix (E = 1), ν = 0.3, in the body "
-             "B = [−0.4, 0.4]³, with the exact local solution (radial, hydrostatic far field "
-             "u → x; `corrected_study.radial_solution`) prescribed on ∂B for the local "
-             "methods (Gmsh mesh of B) and on a 2δ volume-constraint layer around B for the "
-             "nonlocal ones (Gmsh mesh of B padded by 2δ, every dof outside B prescribed). "
-             "Error: relative L² error against the exact solution on the elements inside B. "
-             "Time: assembly (for the corrected model including its interface geometry and "
-             "local matrix) plus `nlfem.solve.solve` (`method=\"auto\"`; AMG-GMRES for the "
-             "non-symmetric corrected matrix; tolerance 1e-8), 2 threads.")
-    return ["## Work against precision", "",
-            f"*{res['machine']}, {res['date']}, `{res['command']}`.*", "",
-            first + " δ = 2h for every nonlocal method; P1 nonlocal rules as in the speed "
-            "table (`rays`: the default, `indicator`: the crude rule), P2 the P2 default rule. "
-            "Assembly and solve are timed once per size, one fresh process per method (sizes "
-            "in increasing order, the smallest run twice and the second run kept); meshing is "
-            "not counted. Peak RSS: the process's high-water mark after the size.", "",
-            "![work against precision](img/work_precision.png)", "",
-            "Rate: the least-squares slope of log error against log n^(−1/3), n the elements "
-            "inside B (Gmsh refines near the sphere by curvature, so the nominal h overstates "
-            "the coarse sizes); \"–\" with fewer than 3 sizes (nonlocal P2: two, each "
-            "about 140 s and 8 GiB on this machine). "
-            "Time to reach a relative error (log–log interpolation between a method's sizes; "
-            "\"≤\": its coarsest size already does better; bold: the fastest; \"–\": no size "
-            "reached it):", "", rt, "",
-            "Fastest to each error: " + "; ".join(said) + ".", "",
-            table(rows), ""]
-
-
 def write_docs(res):
-    import bench_assembly
     figure(res["rows"], FIGURE)
-    bench_assembly.write_page()
+    write_page()
 
 
 def main(argv=None):

@@ -15,12 +15,14 @@ from pathlib import Path
 
 MODULES = ["nlfem",
            "nlfem.core.model", "nlfem.core.materials", "nlfem.core.quadrature", "nlfem.core.mesh",
-           "nlfem.core.threads", "nlfem.core.options", "nlfem.core.assembly", "nlfem.core.factors",
+           "nlfem.core.dofs", "nlfem.core.geometry", "nlfem.core.threads", "nlfem.core.options",
+           "nlfem.core.registry", "nlfem.core.assembly", "nlfem.core.factors",
+           "nlfem.fe", "nlfem.loads", "nlfem.norms", "nlfem.matrix_free",
            "nlfem.interface.geometry", "nlfem.interface.forms", "nlfem.interface.corrected",
            "nlfem.reconstruction", "nlfem.surface", "nlfem.surface.corrected",
            "nlfem.surface.symmetric", "nlfem.surface.weights", "nlfem.surface.band",
            "nlfem.pointwise.operators", "nlfem.pointwise.elasticity",
-           "nlfem.loads", "nlfem.solve", "nlfem.solvers", "nlfem.manufactured",
+           "nlfem.solve", "nlfem.solvers", "nlfem.manufactured",
            "nlfem.app.scene", "nlfem.app.meshes", "nlfem.app.io", "nlfem.app.problem",
            "nlfem.app.run", "nlfem.app.accuracy", "nlfem.app.convergence", "nlfem.app.progress",
            "nlfem.app.demo", "nlfem.app.cli"]

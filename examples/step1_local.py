@@ -5,7 +5,7 @@ The classical problem that every nonlocal result is compared against:
 the cubic manufactured solution of :data:`nlfem.app.scene.MANUFACTURED`, solved
 with P1 and P2 elements on meshes of ``n`` cells per side.  The script
 prints the L² errors and observed rates, and checks that
-:func:`nlfem.solve.local_stiffness` builds the same matrix as the
+:func:`nlfem.fe.local_stiffness` builds the same matrix as the
 hand-written scikit-fem form.
 
 Run ``python examples/step1_local.py`` (``--n 2 4 8`` by default; the direct
@@ -77,13 +77,13 @@ def main(ns=(2, 4, 8), verbose: bool = True) -> dict:
             print(f"{element}: " + ", ".join(f"n={n}: {e:.3e}" for n, e in zip(ns, errs))
                   + "   rates " + ", ".join(f"{r:.2f}" for r in rates))
     # the library's local stiffness is the same scikit-fem form
-    from nlfem.solve import local_stiffness
+    from nlfem.fe import local_stiffness
 
     basis, _, K = solve_local(ns[0], "P1")
     K2 = local_stiffness(basis, LAM, MU)
     out["local_stiffness_difference"] = float(abs(K - K2).max())
     if verbose:
-        print(f"max |K_hand - nlfem.solve.local_stiffness| = "
+        print(f"max |K_hand - nlfem.fe.local_stiffness| = "
               f"{out['local_stiffness_difference']:.2e}")
     return out
 

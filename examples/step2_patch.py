@@ -27,8 +27,11 @@ import numpy as np
 import nlfem
 from nlfem.app import meshes
 from nlfem.app.scene import MANUFACTURED
-from nlfem.solve import body_force, interpolate, l2_error, layer_dofs, local_stiffness, solve
 from nlfem.app.study import make_basis
+from nlfem.fe import interpolate, local_stiffness
+from nlfem.loads import body_force, layer_dofs
+from nlfem.norms import l2_error
+from nlfem.solve import solve
 
 LAM, MU = 1.0, 0.5
 

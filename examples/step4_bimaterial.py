@@ -25,8 +25,8 @@ import argparse
 import numpy as np
 
 from nlfem.app.scene import parse_scene
-from nlfem.solve import l2_error
 from nlfem.app.study import make_basis, run
+from nlfem.norms import l2_error
 
 #: model variants to compare
 VARIANTS = ("plain", "alali-gunzburger")

@@ -22,8 +22,8 @@ import numpy as np
 from nlfem.app import meshes
 from nlfem.app.io import read_mesh
 from nlfem.app.scene import parse_scene
-from nlfem.solve import l2_error
 from nlfem.app.study import make_basis, run
+from nlfem.norms import l2_error
 
 RADIUS = 0.25
 

@@ -24,7 +24,7 @@ from nlfem.app.io import read_mesh
 from nlfem.app.scene import parse_scene
 from nlfem.app.study import make_basis, run
 from nlfem.interface.geometry import FacetInterface
-from nlfem.solve import l2_error
+from nlfem.norms import l2_error
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from step5_sphere import RADIUS, SCENE  # noqa: E402  (step 5's scene and radius)

@@ -24,7 +24,7 @@ import numpy as np
 
 from nlfem.app.scene import parse_scene
 from nlfem.app.study import make_basis, run
-from nlfem.solve import l2_error
+from nlfem.norms import l2_error
 
 HERE = Path(os.path.dirname(os.path.abspath(__file__)))
 

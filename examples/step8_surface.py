@@ -25,7 +25,7 @@ from nlfem.app import meshes
 from nlfem.app.scene import parse_scene, read_scene_dict
 from nlfem.app.study import make_basis, run
 from nlfem.interface.geometry import FacetInterface
-from nlfem.solve import l2_error
+from nlfem.norms import l2_error
 
 HERE = Path(__file__).resolve().parent
 SCENE = read_scene_dict(HERE / "step8_surface.toml")

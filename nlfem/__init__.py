@@ -2,14 +2,18 @@
 
 Built on scikit-fem.  The main entry points are :class:`LPS` (the material
 model), :func:`assemble` (the sparse stiffness matrix of the LPS weak form),
-:mod:`nlfem.solve` (constraint layers, loads, solvers, local FE comparison),
+:mod:`nlfem.loads` (loads and constraint layers), :mod:`nlfem.solve` (condensation and
+the solver strategies of :mod:`nlfem.solvers`), :mod:`nlfem.fe` (the local FE comparison),
 :mod:`nlfem.core.factors` (the dilatation map and nonlocal gradient as sparse
 factors), :mod:`nlfem.pointwise` (strong-form operators at points) and
 :mod:`nlfem.interface` (material-interface geometry and models).
 
-Layout: ``nlfem.core`` (model, quadrature, mesh topology, kernels, assembly,
-factors), ``nlfem.interface``, ``nlfem.pointwise``, ``nlfem.solve``,
-``nlfem.manufactured`` and ``nlfem.app`` (scenes, studies, CLI, files).
+Layout, lowest layer first (``tests/test_layers.py``): ``nlfem.core`` (model, quadrature,
+mesh, geometry, kernels, registries, assembly, factors); ``nlfem.fe``, ``nlfem.loads``,
+``nlfem.norms``, ``nlfem.matrix_free``, ``nlfem.solvers``, ``nlfem.reconstruction``,
+``nlfem.manufactured``; ``nlfem.pointwise``; ``nlfem.interface``; ``nlfem.surface`` and
+``nlfem.coupling``; ``nlfem.distributed``; ``nlfem.solve``; ``nlfem.app`` (scenes, studies,
+CLI, files).
 The module paths of the earlier flat layout still work and warn (:mod:`nlfem._compat`):
 ``nlfem.geometry`` is now ``nlfem.interface.geometry``, ``nlfem.scene`` now ``nlfem.app.scene``, ...
 """
@@ -17,7 +21,8 @@ import importlib
 
 from . import _compat
 from .core.model import LPS, ball_volume, lame_from_young
-from .core.assembly import Quadrature, assemble
+from .core.assembly import assemble
+from .core.quadrature import Quadrature
 from .core.options import Interface, Options, Surface
 from .interface import FacetInterface, LevelSet, Plane, Sphere  # registers its variants
 from .interface import corrected as _corrected  # registers variant="corrected"
@@ -29,7 +34,8 @@ __all__ = ["LPS", "Plane", "Sphere", "LevelSet", "FacetInterface", "assemble", "
 __version__ = "0.2.0"
 
 _SUBMODULES = {"core", "interface", "pointwise", "coupling", "solve", "solvers", "loads",
-               "surface", "manufactured", "app", "distributed", "reconstruction"}
+               "surface", "manufactured", "app", "distributed", "reconstruction", "fe", "norms",
+               "matrix_free"}
 
 _compat.install()       # `import nlfem.geometry` and the other old paths: warn, then the new module
 

@@ -15,6 +15,10 @@ of reaching it warns once per call site, naming the new path:
 
 ``nlfem.interface`` and ``nlfem.pointwise`` became packages under their old
 names and need no alias.  The table is the one place to add a future move.
+
+Names renamed inside a module (release 0.3: one public name, one thing) keep their old
+spelling through the module's ``__getattr__``, made by :func:`renamed`, which warns and
+names the new spelling.
 """
 from __future__ import annotations
 
@@ -25,7 +29,7 @@ import os
 import sys
 import warnings
 
-__all__ = ["MOVED", "MovedModuleFinder", "install", "moved_module"]
+__all__ = ["MOVED", "MovedModuleFinder", "install", "moved_module", "renamed"]
 
 #: old module path → new module path (earlier releases had a flat layout)
 MOVED = {
@@ -112,3 +116,23 @@ def install() -> None:
     """Put one :class:`MovedModuleFinder` first on :data:`sys.meta_path` (idempotent)."""
     if not any(isinstance(f, MovedModuleFinder) for f in sys.meta_path):
         sys.meta_path.insert(0, MovedModuleFinder())
+
+
+def renamed(module: str, namespace: dict, names: dict):
+    """A module ``__getattr__`` for the old spellings of renamed names.
+
+    ``names`` maps each old name to the new one, both of module ``module`` (whose globals
+    are ``namespace``): reading the old name warns (``DeprecationWarning`` naming the new
+    spelling, attributed to the caller's line) and gives the new name's object; any other
+    missing name raises ``AttributeError`` as usual.
+    """
+    def __getattr__(name):
+        new = names.get(name)
+        if new is None:
+            raise AttributeError(f"module {module!r} has no attribute {name!r}")
+        warnings.warn(f"{module}.{name} is deprecated since nlfem 0.3 and will be removed in "
+                      f"0.4: it is now {module}.{new} (CHANGELOG.md)", DeprecationWarning,
+                      stacklevel=2)
+        return namespace[new]
+
+    return __getattr__

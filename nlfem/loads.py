@@ -1,4 +1,4 @@
-"""Surface loads and the boundary facets they act on.
+"""Boundary conditions: named boundary facets, loads and volume-constraint layers.
 
 * :func:`boundary_facets` – boundary facet indices (into ``mesh.facets``) from indices, a
   boolean mask, a callable on facet midpoints or boundary names (the bounding-box faces
@@ -7,7 +7,9 @@
 * :func:`boundary_names` – the names :func:`boundary_facets` accepts on a mesh;
 * :func:`traction_load` – the load vector ``F_i = ∫_{Γ_N} t · φ_i ds``;
 * :func:`pressure_load` – the same with ``t = −p n`` (``n`` the outward unit normal);
+* :func:`body_force` – the load vector ``F_i = ∫ b · φ_i dx``;
 * :func:`check_not_constrained` – refuses a traction that acts only on prescribed dofs;
+* :func:`layer_dofs` – the volume-constraint layer at the whole mesh boundary;
 * :func:`layer_dofs_on` – the volume-constraint layer next to given boundary facets.
 
 The surface integrals are scikit-fem ``FacetBasis`` forms on the element of the given
@@ -28,11 +30,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .core.geometry import boundary_distance, distance_to_facets
 from .core.mesh import element_volumes
-from .interface.geometry import distance_to_facets
 
 __all__ = ["BOX_FACES", "boundary_facets", "boundary_names", "traction_load", "pressure_load",
-           "check_not_constrained", "layer_dofs_on"]
+           "body_force", "check_not_constrained", "layer_dofs", "layer_dofs_on"]
 
 #: the faces of the bounding box that :func:`boundary_facets` knows by name
 BOX_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
@@ -374,6 +376,18 @@ def _surface_load(basis, where, data, ncomp, name, intorder, constrained, integr
     return f
 
 
+def body_force(basis, f) -> np.ndarray:
+    """Load vector ``F_i = ∫ b · φ_i dx`` for a vector callable ``b(x)`` (3, ...) -> (3, ...)."""
+    from skfem import LinearForm
+    from skfem.helpers import dot
+
+    @LinearForm
+    def load(v, w):
+        return dot(np.asarray(f(w.x)), v)
+
+    return load.assemble(basis)
+
+
 def _dof_set(D, n: int) -> np.ndarray:
     """Sorted unique dof indices from indices or a boolean mask of length ``n``."""
     D = np.asarray(D)
@@ -431,14 +445,35 @@ def check_not_constrained(basis, where, D, load=None, what: str | None = None) -
 
 
 # --------------------------------------------------------------------------- layers
+def layer_dofs(basis, width: float) -> np.ndarray:
+    """Dofs of the volume-constraint layer of width ``width`` at the mesh boundary.
+
+    Every dof whose basis function reaches into ``{x : dist(x, ∂Ω̂) < width}`` is
+    returned, i.e. all dofs of elements that have a vertex in that layer (for a
+    convex Ω̂ the distance to the boundary is concave, so an element meets the
+    layer iff one of its vertices does).  ``width = 0`` gives the boundary dofs.
+    """
+    mesh = basis.mesh
+    if not np.isfinite(width) or width < 0:
+        raise ValueError(f"layer width must be >= 0, got {width!r}")
+    if width == 0:
+        return basis.get_dofs().all()
+    d = boundary_distance(mesh, mesh.p)
+    if np.all(d < width):
+        raise ValueError(f"the constraint layer (width {width:g}) covers the whole mesh: "
+                         "no free dofs are left; enlarge the mesh or reduce delta")
+    elems = np.flatnonzero((d[mesh.t] < width).any(axis=0))
+    return np.unique(basis.element_dofs[:, elems].ravel())
+
+
 def layer_dofs_on(basis, where, width: float) -> np.ndarray:
     """Dofs of the volume-constraint layer of width ``width`` next to given boundary facets.
 
     With ``Γ = boundary_facets(basis.mesh, where)``, every dof whose basis function
     reaches into ``{x : dist(x, Γ) < width}`` is returned: all dofs of the elements that
     have a vertex closer than ``width`` to Γ (exact point–triangle distances,
-    :func:`nlfem.interface.geometry.distance_to_facets`) — the rule of
-    :func:`nlfem.solve.layer_dofs`, which is the case Γ = the whole boundary.
+    :func:`nlfem.core.geometry.distance_to_facets`) — the rule of
+    :func:`layer_dofs`, which is the case Γ = the whole boundary.
     ``width = 0`` gives the dofs on Γ (``basis.get_dofs(Γ)``, all components).
 
     Parameters

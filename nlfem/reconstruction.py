@@ -17,8 +17,8 @@ space of **continuous piecewise polynomials kinked at Γ** (per component,
     V_2 = V_1 \oplus \mathrm{span}\{\xi_i\xi_j/R^2\ (i \le j),\ d_+\xi_j/R^2\},
 
 5 (degree 1, "kinked affine") or 14 (degree 2, "kinked quadratic") scalar
-functions per component (:func:`basis_size`, :func:`basis_values`).  A fit is a
-coefficient array ``C`` of shape ``(3, nb)``: ``Πu(y) = C · basis_values(ξ, d_+, R)``.
+functions per component (:func:`kinked_basis_size`, :func:`kinked_basis`).  A fit is a
+coefficient array ``C`` of shape ``(3, nb)``: ``Πu(y) = C · kinked_basis(ξ, d_+, R)``.
 From ``C`` the module derives what the model needs at the foot point ``p`` of
 ``x`` on Γ: the one-sided gradient and the kink (:func:`gradient_maps`), the
 traction jump ``[σ(Πu)]n`` (:func:`traction_jump_matrix`) and the one-sided
@@ -32,9 +32,11 @@ Navier operator of a quadratic fit (:func:`navier_of_fit`).  Two fits:
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
-__all__ = ["KAPPA", "DEGREE", "basis_size", "basis_values", "gradient_maps", "fit_radius",
+__all__ = ["KAPPA", "DEGREE", "kinked_basis_size", "kinked_basis", "gradient_maps", "fit_radius",
            "traction_jump_matrix", "navier_of_fit", "point_fit", "weighted_fit"]
 
 #: coefficient of the band-regularised traction term of the pointwise operator: (κ/δ) 1_{|d|<2δ}
@@ -48,12 +50,12 @@ DEGREE = 2
 _PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 
 
-def basis_size(degree: int) -> int:
+def kinked_basis_size(degree: int) -> int:
     """Scalar functions of V per component: 5 (degree 1) or 14 (degree 2)."""
     return 5 if degree == 1 else 14
 
 
-def basis_values(xi, dp, R, degree: int) -> np.ndarray:
+def kinked_basis(xi, dp, R, degree: int) -> np.ndarray:
     r"""Scalar basis of V at offsets ``xi = y − x`` (3, N) with ``dp = d_+(y)``: (nb, N).
 
     Degree 1: ``1, ξ_j/R, d_+/R``.  Degree 2 adds ``ξ_iξ_j/R²`` (i ≤ j) and
@@ -73,7 +75,7 @@ def gradient_maps(xi_p, n, R, degree: int):
     ``xi_p = p − x`` is the offset of the closest point of Γ (where ``d_+ = 0``), so
     ``∇Πu(p⁺) = ∇Πu(p⁻) + a ⊗ n``.
     """
-    nb = basis_size(degree)
+    nb = kinked_basis_size(degree)
     Bg = np.zeros((3, nb))
     Ba = np.zeros(nb)
     Bg[:, 1:4] = np.eye(3) / R
@@ -152,7 +154,7 @@ def point_fit(xi, dp, R, degree: int, rcond: float = 1e-8):
     dp : array (J,)
         ``d_+(y_j)``.
     R : float
-        Fit radius (scales the basis, :func:`basis_values`).
+        Fit radius (scales the basis, :func:`kinked_basis`).
     degree : int
         Highest degree tried: the quadratic fit where the points determine it
         (smallest singular value ≥ ``rcond`` × the largest), else the kinked affine one.
@@ -161,7 +163,7 @@ def point_fit(xi, dp, R, degree: int, rcond: float = 1e-8):
 
     Returns
     -------
-    P : ndarray (basis_size(degree), J)
+    P : ndarray (kinked_basis_size(degree), J)
         The pseudo-inverse of the basis matrix of the degree used (rows beyond its
         size are zero); all zeros when not even the affine fit is determined.
     used : int
@@ -170,10 +172,10 @@ def point_fit(xi, dp, R, degree: int, rcond: float = 1e-8):
         ``(s_min, s_max)`` of the last basis matrix tried (for error messages).
     """
     J = np.asarray(xi).shape[1]
-    P = np.zeros((basis_size(degree), J))
+    P = np.zeros((kinked_basis_size(degree), J))
     s = np.zeros(1)
     for deg in range(degree, 0, -1):     # quadratic where determined, else kinked affine
-        F = basis_values(xi, dp, R, deg).T
+        F = kinked_basis(xi, dp, R, deg).T
         U, s, Vt = np.linalg.svd(F, full_matrices=False)
         if s[-1] >= rcond * s[0]:
             P[:F.shape[1]] = (Vt.T / s) @ U.T           # pseudo-inverse
@@ -184,7 +186,7 @@ def point_fit(xi, dp, R, degree: int, rcond: float = 1e-8):
 def weighted_fit(xi, dp, w, values, R, degree: int) -> np.ndarray:
     r"""Weighted least-squares projection onto V: the coefficients ``C`` (3, nb).
 
-    Minimises ``Σ_q w_q |values_q − C · basis_values(ξ_q, d_+(y_q), R)|²`` (a
+    Minimises ``Σ_q w_q |values_q − C · kinked_basis(ξ_q, d_+(y_q), R)|²`` (a
     quadrature rule of the fit ball: the continuous projection over the ball).
 
     Parameters
@@ -202,6 +204,22 @@ def weighted_fit(xi, dp, w, values, R, degree: int) -> np.ndarray:
     degree : int
         1 or 2.
     """
-    F = basis_values(xi, dp, R, degree)                                 # (nb, Q)
+    F = kinked_basis(xi, dp, R, degree)                                 # (nb, Q)
     Fw = F * np.asarray(w, dtype=float)
     return np.linalg.solve(Fw @ F.T, Fw @ np.asarray(values, dtype=float).T).T
+
+
+#: release 0.2's spellings (``basis_values`` and ``basis_size`` also named the P1/P2 shape
+#: functions of the kernels and the monomial count of :mod:`nlfem.surface.corrected`)
+_RENAMED = {"basis_values": "kinked_basis", "basis_size": "kinked_basis_size"}
+
+
+def __getattr__(name):
+    """The old spellings of :data:`_RENAMED`, with a DeprecationWarning naming the new one
+    (as :func:`nlfem._compat.renamed`, written out: this module imports nothing of nlfem)."""
+    new = _RENAMED.get(name)
+    if new is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    warnings.warn(f"{__name__}.{name} is deprecated since nlfem 0.3 and will be removed in 0.4: "
+                  f"it is now {__name__}.{new} (CHANGELOG.md)", DeprecationWarning, stacklevel=2)
+    return globals()[new]

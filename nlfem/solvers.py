@@ -39,7 +39,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-__all__ = ["Problem", "SolverOptions", "register", "unregister", "methods", "get", "run",
+from ._compat import renamed as _renamed
+
+__all__ = ["Problem", "SolverOptions", "register", "unregister", "methods", "get", "run_strategy",
            "build_preconditioner", "amg_preconditioner", "relative_residual",
            "direct", "cg", "gmres", "auto", "COST_MODEL", "factorization_estimate",
            "iterative_estimate", "available_memory"]
@@ -233,8 +235,8 @@ def relative_residual(A, b, u) -> float:
     return float(r / nb) if nb > 0 else float(np.linalg.norm(A @ u))
 
 
-def run(method: str, problem: Problem,
-        options: SolverOptions | None = None) -> tuple[np.ndarray, dict]:
+def run_strategy(method: str, problem: Problem,
+                 options: SolverOptions | None = None) -> tuple[np.ndarray, dict]:
     """Solve ``problem`` with the strategy ``method`` (a name or alias).
 
     Returns
@@ -536,3 +538,7 @@ def gmres(problem: Problem, options: SolverOptions):
         Not converged to ``options.tol`` in ``options.maxiter`` iterations.
     """
     return _krylov("gmres", problem, options)
+
+
+#: release 0.2's spellings (``run`` was also the name of :func:`nlfem.app.run.run`)
+__getattr__ = _renamed(__name__, globals(), {"run": "run_strategy"})

@@ -14,9 +14,10 @@ import scipy.sparse as sp
 
 import nlfem
 import nlfem.coupling as C
-from nlfem.core.assembly import register_surface, surfaces, variants
+from nlfem.core.registry import register_surface, surfaces, variants
+from nlfem.fe import interpolate, local_stiffness
+from nlfem.loads import layer_dofs
 from nlfem.pointwise.elasticity import bimaterial_gradient
-from nlfem.solve import interpolate, layer_dofs, local_stiffness
 
 from core_helpers import box_mesh, vector_basis
 from test_corrected import DELTA, GRADS, _residual, bar, pl_field
@@ -141,14 +142,14 @@ def test_a_registered_surface_model_gets_the_assembled_matrix(small):
                                              r"cannot be combined with region=$"):
             nlfem.assemble(basis, model, surface="test-halve", region=lambda x: x[0] < 0.3)
     finally:
-        from nlfem.core import assembly
-        assembly._SURFACE_FORMS.pop("test-halve", None)
+        from nlfem.core import registry
+        registry._SURFACE_FORMS.pop("test-halve", None)
 
 
 def test_registries_refuse_to_overwrite(small):
     """A name registered already (built in or not) is refused unless ``replace=True``."""
-    from nlfem.core import assembly
-    from nlfem.core.assembly import register_region, register_variant
+    from nlfem.core import registry
+    from nlfem.core.registry import register_region, register_variant
     basis, model = small
     with pytest.raises(ValueError, match="surface model 'symmetric' is registered already; pass "
                                          "replace=True"):
@@ -157,7 +158,7 @@ def test_registries_refuse_to_overwrite(small):
         register_variant("corrected", lambda *a, **k: None)
     with pytest.raises(ValueError, match="a region handler is registered already"):
         register_region(lambda *a, **k: None)
-    register_region(assembly._REGION_HANDLER[0])            # the same handler again: fine
+    register_region(registry._REGION_HANDLER[0])            # the same handler again: fine
 
     def double(basis_, model_, surface, *, K, quadrature, options):
         return sp.csr_matrix(2.0 * K)
@@ -174,7 +175,7 @@ def test_registries_refuse_to_overwrite(small):
         K3 = nlfem.assemble(basis, model, surface="test-twice", options=nlfem.Options(threads=1))
         assert abs(K3 - 3.0 * K).max() <= 1e-15 * abs(K).max()
     finally:
-        assembly._SURFACE_FORMS.pop("test-twice", None)
+        registry._SURFACE_FORMS.pop("test-twice", None)
 
 
 @pytest.mark.slow

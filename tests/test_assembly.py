@@ -5,9 +5,11 @@ import scipy.linalg as sla
 import skfem
 
 import nlfem
+from nlfem.fe import interpolate, local_stiffness, rigid_modes
+from nlfem.loads import body_force, layer_dofs
 from nlfem.manufactured import cubic_field
-from nlfem.solve import (body_force, interpolate, l2_error, layer_dofs, local_stiffness,
-                         rigid_modes, solve)
+from nlfem.norms import l2_error
+from nlfem.solve import solve
 
 from core_helpers import body_elements, box_mesh, vector_basis
 
@@ -319,7 +321,7 @@ def test_mesh_data_cache_follows_the_mesh():
     """``mesh_data`` is cached per mesh object; a mesh moved in place gets new data (the same
     matrix as a fresh copy of the moved mesh), an untouched one the cached object."""
     import skfem
-    from nlfem.core.assembly import mesh_data
+    from nlfem.core.mesh import mesh_data
     mesh = skfem.MeshTet.init_tensor(*[np.linspace(0, 1, 4)] * 3)
     assert mesh_data(mesh) is mesh_data(mesh)
     basis = skfem.Basis(mesh, skfem.ElementVector(skfem.ElementTetP1()))

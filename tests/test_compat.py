@@ -130,9 +130,13 @@ def test_current_paths_do_not_warn():
             "import nlfem.app.scene, nlfem.core.mesh, nlfem.pointwise.elasticity\n"
             "from nlfem.interface import outer_basis_matrix\n"
             "from nlfem.pointwise import SINGLE_LEVELS, DOUBLE_LEVELS, evaluate_corrected\n"
-            "from nlfem.interface.corrected import evaluate_corrected as e, KAPPA, basis_values\n"
+            "from nlfem.interface.corrected import evaluate_corrected as e, KAPPA, kinked_basis\n"
             "import nlfem.reconstruction as r\n"
-            "assert e is evaluate_corrected and KAPPA == r.KAPPA and basis_values is r.basis_values\n")
+            "assert e is evaluate_corrected and KAPPA == r.KAPPA and kinked_basis is r.kinked_basis\n"
+            "import nlfem.fe, nlfem.loads, nlfem.norms, nlfem.matrix_free, nlfem.core.geometry\n"
+            "import nlfem.core.registry, nlfem.core.dofs, nlfem.core.quadrature, nlfem.solve\n"
+            "from nlfem.solve import solve, layer_dofs, local_stiffness, l2_error\n"
+            "from nlfem.core.assembly import assemble, Quadrature, register_variant, mesh_data\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
 
@@ -263,3 +267,131 @@ def test_docs_show_old_paths_only_beside_the_new_ones():
                 if old is not None and MOVED[old] not in line:
                     stale.append(f"{f.relative_to(ROOT)}:{k}: {name} (now {MOVED[old]})")
     assert not stale, "docs teach a deprecated path:\n" + "\n".join(stale)
+
+
+# --------------------------------------------------------------------------- release 0.3
+#: release 0.2's ``__all__`` of the modules that were split by concept, and where each name
+#: lives now (written out here so that the table cannot drift); the old spelling still gives
+#: the very same object, silently: the name means the same thing
+MOVED_NAMES = {
+    "nlfem.solve": {
+        "layer_dofs": "nlfem.loads", "boundary_distance": "nlfem.core.geometry",
+        "body_force": "nlfem.loads", "local_stiffness": "nlfem.fe", "solve": "nlfem.solve",
+        "l2_error": "nlfem.norms", "linf_error": "nlfem.norms", "interpolate": "nlfem.fe",
+        "rigid_modes": "nlfem.fe", "MatrixFreeOperator": "nlfem.matrix_free",
+        "matrix_free_operator": "nlfem.matrix_free",
+        "factorization_estimate": "nlfem.solvers", "iterative_estimate": "nlfem.solvers",
+        "available_memory": "nlfem.solvers", "COST_MODEL": "nlfem.solvers",
+        "traction_load": "nlfem.loads", "pressure_load": "nlfem.loads",
+        "boundary_facets": "nlfem.loads", "boundary_names": "nlfem.loads",
+        "layer_dofs_on": "nlfem.loads", "check_not_constrained": "nlfem.loads"},
+    "nlfem.core.assembly": {
+        "assemble": "nlfem.core.assembly", "Setup": "nlfem.core.assembly",
+        "setup": "nlfem.core.assembly", "register_variant": "nlfem.core.registry",
+        "register_region": "nlfem.core.registry", "variants": "nlfem.core.registry",
+        "register_surface": "nlfem.core.registry", "surfaces": "nlfem.core.registry",
+        "interface_form": "nlfem.core.registry", "interface_system": "nlfem.core.registry",
+        "quadrature_of": "nlfem.core.quadrature", "legacy_arguments": "nlfem.core._legacy",
+        "lps_matrix": "nlfem.core.assembly", "add_models": "nlfem.core.assembly",
+        "warn_legacy": "nlfem.core._legacy", "Interface": "nlfem.core.options",
+        "Surface": "nlfem.core.options", "Options": "nlfem.core.options",
+        "outer_elements": "nlfem.core.mesh", "Quadrature": "nlfem.core.quadrature",
+        "outer_points": "nlfem.core.quadrature", "scalar_dofs": "nlfem.core.dofs",
+        "element_degree": "nlfem.core.dofs", "MeshData": "nlfem.core.mesh",
+        "mesh_data": "nlfem.core.mesh"},
+    "nlfem.interface.geometry": {
+        "Plane": "nlfem.interface.geometry", "LevelSet": "nlfem.interface.geometry",
+        "Sphere": "nlfem.interface.geometry", "FacetInterface": "nlfem.interface.geometry",
+        "TriangleSet": "nlfem.core.geometry", "distance_to_facets": "nlfem.core.geometry",
+        "point_triangle_distance": "nlfem.core.geometry"},
+}
+
+#: (module, release 0.2 name) -> new name: names that meant two things (issue 28)
+RENAMED = {
+    ("nlfem.reconstruction", "basis_values"): "kinked_basis",
+    ("nlfem.reconstruction", "basis_size"): "kinked_basis_size",
+    ("nlfem.interface.corrected", "basis_values"): "kinked_basis",
+    ("nlfem.interface.corrected", "basis_size"): "kinked_basis_size",
+    ("nlfem.surface.band", "boundary_distance"): "surface_distance",
+    ("nlfem.surface.band", "band_elements"): "surface_band_elements",
+    ("nlfem.app.accuracy", "band_elements"): "error_band_elements",
+    ("nlfem.app.study", "band_elements"): "error_band_elements",
+    ("nlfem.app.problem", "Problem"): "SceneProblem",
+    ("nlfem.app.study", "Problem"): "SceneProblem",
+    ("nlfem.coupling.regions", "box"): "box_region",
+    ("nlfem.coupling", "box"): "box_region",
+    ("nlfem.solvers", "run"): "run_strategy",
+}
+
+
+@pytest.mark.parametrize("old,name", sorted((m, n) for m, names in MOVED_NAMES.items()
+                                            for n in names))
+def test_names_of_split_modules_still_import(old, name):
+    """``from nlfem.solve import local_stiffness`` (and every other name of the 0.2 ``__all__``
+    of the split modules) gives the object of its new home, without a warning."""
+    home = importlib.import_module(MOVED_NAMES[old][name])
+    assert name in home.__all__ or home.__name__.rpartition(".")[2].startswith("_")
+    ns: dict = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        exec(f"from {old} import {name}", ns)
+        got = getattr(importlib.import_module(old), name)
+    assert ns[name] is getattr(home, name) and got is ns[name]
+
+
+def test_split_modules_list_their_own_names():
+    """The split modules' ``__all__`` is what they define now (the user API of the module)."""
+    import nlfem.core.assembly as A
+    import nlfem.solve as S
+    assert set(S.__all__) == {"solve", "PRECONDITIONERS", "CONDENSE_COPY_NNZ"}
+    assert "legacy_arguments" not in A.__all__ and "Quadrature" not in A.__all__
+    assert {"assemble", "lps_matrix", "add_models", "Setup", "setup"} <= set(A.__all__)
+
+
+@pytest.mark.parametrize("module,old", sorted(RENAMED))
+def test_renamed_names_warn_and_give_the_new_object(module, old):
+    new = RENAMED[module, old]
+    mod = importlib.import_module(module)
+    assert new in mod.__all__ and old not in mod.__all__
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        got = getattr(mod, old)
+    w = _one_warning(rec, f"{module}.{new}")
+    assert w.filename == __file__                   # attributed to the caller's line
+    assert got is getattr(mod, new)
+    ns: dict = {}
+    with pytest.warns(DeprecationWarning, match=re.escape(f"{module}.{new}")):
+        exec(f"from {module} import {old}", ns)
+    assert ns[old] is got
+
+
+def test_renamed_names_keep_their_old_behaviour():
+    """The old spelling is the new function: the same results (one example per rename)."""
+    import numpy as np
+    from nlfem import reconstruction as r
+    with pytest.warns(DeprecationWarning):
+        assert r.basis_size(2) == r.kinked_basis_size(2) == 14
+    xi = np.array([[0.1, -0.2], [0.3, 0.0], [0.0, 0.5]])
+    with pytest.warns(DeprecationWarning):
+        assert np.array_equal(r.basis_values(xi, np.array([0.0, 0.2]), 1.0, 2),
+                              r.kinked_basis(xi, np.array([0.0, 0.2]), 1.0, 2))
+    with pytest.raises(AttributeError, match="no attribute 'no_such_name'"):
+        r.no_such_name
+    import nlfem.coupling as C
+    with pytest.raises(AttributeError, match="no attribute 'no_such_name'"):
+        C.no_such_name
+
+
+def test_renamed_warning_shows_in_a_user_script(tmp_path):
+    script = tmp_path / "old_names.py"
+    script.write_text("import nlfem\n"
+                      "from nlfem.surface.band import band_elements\n"
+                      "r = nlfem.coupling.box((0, 0, 0), (1, 1, 1))\n"
+                      "print(type(r).__name__)\n")
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "Region"
+    for line, new in ((2, "nlfem.surface.band.surface_band_elements"),
+                      (3, "nlfem.coupling.box_region")):
+        assert f"{script}:{line}: DeprecationWarning" in r.stderr, r.stderr
+        assert new in r.stderr

@@ -13,9 +13,11 @@ from nlfem.core.materials import two_phase
 from nlfem.interface import side_materials
 from nlfem.interface.corrected import (KAPPA, check_band, corrected_matrix,
                                        traction_jump_matrix)
+from nlfem.fe import interpolate
+from nlfem.loads import layer_dofs
 from nlfem.pointwise import evaluate
 from nlfem.pointwise.elasticity import bimaterial_gradient
-from nlfem.solve import interpolate, layer_dofs, solve
+from nlfem.solve import solve
 
 
 def lame(E, nu):
@@ -108,7 +110,7 @@ def _dense_correction(basis, model, plane, K, KL, degree):
     """``M`` by its definition, dense: for each replaced vertex g, the fit ``P`` (point_fit
     over the vertices within R_g = fit_radius of x_g, found by brute force), the nodal
     values ``Π u = B P u_J`` of the fit at every vertex, and ``M[3g+k] = −(K − K_loc)[3g+k] Π``."""
-    from nlfem.reconstruction import basis_values, fit_radius, point_fit
+    from nlfem.reconstruction import kinked_basis, fit_radius, point_fit
     p = basis.mesh.p
     d = plane.signed_distance(p)
     _, parts = corrected_matrix(basis, model, plane, K=K, K_local=KL, degree=degree, parts=True)
@@ -119,7 +121,7 @@ def _dense_correction(basis, model, plane, K, KL, degree):
         R = float(fit_radius(d[g], model.horizon))
         J = np.flatnonzero(np.linalg.norm(p - p[:, [g]], axis=0) < R * (1 + 1e-12))
         P, deg, _ = point_fit(p[:, J] - p[:, [g]], np.maximum(d[J], 0), R, degree)
-        B = basis_values(p - p[:, [g]], np.maximum(d, 0), R, degree).T     # (nv, nb)
+        B = kinked_basis(p - p[:, [g]], np.maximum(d, 0), R, degree).T     # (nv, nb)
         Pi = B @ P                                                      # vertex values ← u_J
         for k in range(3):
             for l in range(3):
@@ -133,8 +135,8 @@ def test_correction_equals_its_dense_definition(degree):
     """The moment and fill kernels give ``M`` of the definition (dense brute force), and
     ``corrected_system`` gives ``K + M`` and, with ``local_rows``, the splice of it."""
     import scipy.sparse as sp
+    from nlfem.fe import local_stiffness
     from nlfem.interface.corrected import corrected_system
-    from nlfem.solve import local_stiffness
     basis, plane, model, _ = bar(10)
     K = nlfem.assemble(basis, model)
     KL = local_stiffness(basis, model.lam, model.mu)
@@ -156,7 +158,8 @@ def test_correction_equals_its_dense_definition(degree):
     for Kin in (nlfem.assemble(basis, model), K.copy()):
         S3 = corrected_system(basis, model, plane, Kin, KL, degree=degree, overwrite_k=True)
         assert abs(S3 - S).max() == 0.0
-    from nlfem.core.assembly import Quadrature, lps_matrix
+    from nlfem.core.assembly import lps_matrix
+    from nlfem.core.quadrature import Quadrature
     from nlfem.coupling.splice import row_mask
     rows = np.flatnonzero(basis.mesh.p[0] <= 0.2)
     mask = row_mask(basis, rows)
@@ -351,7 +354,7 @@ def test_curved_interface_defaults_degree_one_and_band_rows():
     delta = 0.3
     d = np.abs(np.sqrt((mesh.p ** 2).sum(axis=0)) - 0.5)
     np.testing.assert_array_equal(corrected_nodes(mesh, sph, delta), np.flatnonzero(d < 2 * delta))
-    from nlfem.core.assembly import mesh_data
+    from nlfem.core.mesh import mesh_data
 
     h = mesh_data(mesh).h
     np.testing.assert_array_equal(corrected_nodes(mesh, plane, delta),

@@ -12,8 +12,10 @@ import pytest
 
 import nlfem
 import nlfem.coupling as C
+from nlfem.fe import interpolate, local_stiffness, rigid_modes
+from nlfem.loads import body_force, layer_dofs
 from nlfem.manufactured import cubic_field
-from nlfem.solve import body_force, interpolate, layer_dofs, local_stiffness, rigid_modes, solve
+from nlfem.solve import solve
 
 sys.path.insert(0, os.path.dirname(__file__))
 from core_helpers import box_mesh, vector_basis  # noqa: E402
@@ -69,7 +71,7 @@ def test_region_covering_every_row_is_the_nonlocal_matrix():
 
 REGIONS = {"ball": lambda x: ((x - 0.5) ** 2).sum(axis=0) < 0.2 ** 2,
            "slab": lambda x: np.abs(x[0] - 0.5) < 0.1,
-           "corners": C.box([0.5, 0.5, 0.5], [1.2, 1.2, 1.2])}
+           "corners": C.box_region([0.5, 0.5, 0.5], [1.2, 1.2, 1.2])}
 
 
 def _structured(n, ratio, degree=1, jitter=0.0):
@@ -183,13 +185,13 @@ def test_clear_errors():
     with pytest.raises(ValueError, match=r"region \(callable\) covers nothing of the mesh"):
         nlfem.assemble(basis, model, region=lambda x: x[0] > 5.0)
     with pytest.raises(ValueError, match=r"region \(box\) covers nothing of the mesh"):
-        nlfem.assemble(basis, model, region=C.box([2, 2, 2], [3, 3, 3]))
+        nlfem.assemble(basis, model, region=C.box_region([2, 2, 2], [3, 3, 3]))
     with pytest.raises(ValueError, match="covers nothing of the mesh: no element lies within r"):
         nlfem.assemble(basis, model, region=C.near(nlfem.Plane((1, 0, 0), (5, 0, 0)), 0.2))
     with pytest.raises(ValueError, match="the distance r must be a finite number > 0"):
         C.near(nlfem.Plane((1, 0, 0), (0.5, 0, 0)), 0.0)
     with pytest.raises(ValueError, match="box: needs lo < hi"):
-        C.box([0, 0, 0], [1, 0, 1])
+        C.box_region([0, 0, 0], [1, 0, 1])
     with pytest.raises(ValueError, match=r"region mask must have one bool per element"):
         nlfem.assemble(basis, model, region=np.ones(ne + 1, bool))
     with pytest.raises(ValueError, match=r"region element indices must lie in"):
@@ -321,7 +323,8 @@ def _ragged_box(n, jitter=0.3, seed=3):
 def _free_rows_reaching(basis, model, rows, D, dist):
     """Brute force: free rows ``g`` with an outer point of ``supp φ_g`` (the splice's
     rule) closer than δ to a plane, ``dist(X)`` the distance of the points ``X (..., 3)``."""
-    from nlfem.core.assembly import Quadrature, element_degree, outer_points, scalar_dofs
+    from nlfem.core.dofs import element_degree, scalar_dofs
+    from nlfem.core.quadrature import Quadrature, outer_points
 
     fixed = np.zeros(basis.N, bool)
     fixed[D] = True

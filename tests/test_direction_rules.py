@@ -63,7 +63,7 @@ def test_lebedev_quadrature_assembles_and_validates():
     assert abs(K - K.T).max() <= 1e-14 * abs(K).max()
     assert 1e-4 * abs(K0).max() <= abs(K - K0).max() <= 0.2 * abs(K0).max()   # another rule
     # rigid motions in the kernel, and the symmetric surface model takes the rule
-    from nlfem.solve import rigid_modes
+    from nlfem.fe import rigid_modes
     assert np.abs(K @ rigid_modes(basis)).max() <= 1e-12 * abs(K).max()
     S = nlfem.assemble(basis, model, q, surface="symmetric", options=nlfem.Options(threads=1))
     assert abs(S - S.T).max() <= 1e-14 * abs(S).max()

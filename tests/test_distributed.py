@@ -150,11 +150,11 @@ def test_bad_setups_raise_on_every_rank(mpi_run):
     assert "is larger than the mesh (largest bounding-box side 1)" in errs[0]["halo"]
     # coupling: found on rank 0 only (its rows reach the prescribed face), raised on both,
     # with the serial message; the band check likewise
-    from nlfem.coupling import Region, box, near
+    from nlfem.coupling import Region, box_region, near
 
     basis, model, kw, _, _ = build_region("region_alali")
     face = np.flatnonzero(basis.doflocs[0] <= -0.6 + 1e-9)
-    cases = {"region_constraints": dict(region=Region(box([-0.6, 0, 0], [-0.3, 1, 1]),
+    cases = {"region_constraints": dict(region=Region(box_region([-0.6, 0, 0], [-0.3, 1, 1]),
                                                       constrained=face)),
              "region_band": dict(region=near(kw["interface"].geometry, 0.05),
                                  interface=kw["interface"])}
@@ -358,7 +358,7 @@ def test_halo_submesh_maps_dofs_and_sums_to_serial():
 
 def test_region_cases_cover_every_registered_variant():
     """The MPI coupling cases name every registered variant ("interface" is an alias)."""
-    from nlfem.core.assembly import variants
+    from nlfem.core.registry import variants
 
     assert set(variants()) - {"interface"} == {v for v, _ in REGION_CASES.values()}
 
@@ -369,9 +369,9 @@ def test_interface_forms_split_by_elements_and_by_rows():
     exactly those rows of the whole correction (and nothing else)."""
     from nlfem.distributed.assembly import form_restriction
     from nlfem.distributed.partition import layout, rcb_partition
+    from nlfem.fe import local_stiffness
     from nlfem.interface.corrected import corrected_matrix
     from nlfem.interface.forms import interface_matrix
-    from nlfem.solve import local_stiffness
 
     basis, model, kw, _, _ = build("p1_interface")
     plane = kw["interface"].geometry

@@ -84,9 +84,10 @@ def _inclusions_mesh():
 
 
 def _performance(tmp_path):
-    """The whole page docs/performance.md (bench_assembly.write_page, work_precision's
+    """The whole page docs/performance.md (performance_page.write_page, which
+    ``bench_assembly.py --write`` and ``work_precision.py --write`` call; the work–precision
     section included), written into a scratch folder."""
-    m = bench("bench_assembly")
+    m = bench("performance_page")
     old = dict(m.SETTINGS)
     m.SETTINGS["docs"] = str(tmp_path)
     try:

@@ -135,7 +135,7 @@ def test_elasticity_bad_input():
 def test_local_stiffness_in_chunks_is_the_one_call_matrix(degree, monkeypatch):
     """``local_stiffness`` assembles large meshes in element chunks: the sum equals one
     scikit-fem call (per-element λ and a callable μ, whose points must follow the chunk)."""
-    import nlfem.solve as S
+    import nlfem.fe as S
     mesh = skfem.MeshTet.init_tensor(*[np.linspace(0, 1, 5)] * 3)
     el = skfem.ElementTetP1() if degree == 1 else skfem.ElementTetP2()
     basis = skfem.Basis(mesh, skfem.ElementVector(el))
@@ -152,7 +152,7 @@ def test_p1_closed_form_local_stiffness_is_scikit_fems(chunk, monkeypatch):
     """P1 with per-element λ, μ takes the closed-form element matrices: equal to scikit-fem's
     own assembly of ``∫ λ tr ε(u) tr ε(v) + 2μ ε(u):ε(v)`` on a jittered mesh (also in
     element chunks); a callable coefficient goes through scikit-fem."""
-    import nlfem.solve as S
+    import nlfem.fe as S
     from skfem import BilinearForm
     from skfem.helpers import ddot, sym_grad, trace
     mesh = skfem.MeshTet.init_tensor(*[np.linspace(0, 1, 5)] * 3)

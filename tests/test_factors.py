@@ -4,7 +4,8 @@ import scipy.sparse as sp
 
 import nlfem
 from nlfem.core.factors import gradient_map
-from nlfem.solve import boundary_distance, interpolate
+from nlfem.core.geometry import boundary_distance
+from nlfem.fe import interpolate
 
 from core_helpers import box_mesh, vector_basis
 

@@ -132,8 +132,9 @@ def _bar_with_fictitious_interface(h=0.2, width=1.0, length=2.0):
     import skfem
 
     import nlfem.surface  # noqa: F401
+    from nlfem.fe import local_stiffness
     from nlfem.loads import traction_load
-    from nlfem.solve import local_stiffness, solve
+    from nlfem.solve import solve
 
     delta = 1.5 * h
     x0 = -np.ceil(2 * delta / h - 1e-9) * h

@@ -14,7 +14,8 @@ import skfem
 import nlfem
 from nlfem.app import cli
 from nlfem.core.mesh import check_mesh, folded_faces
-from nlfem.solve import body_force, solve
+from nlfem.loads import body_force
+from nlfem.solve import solve
 
 from core_helpers import box_mesh, vector_basis
 

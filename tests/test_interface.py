@@ -5,11 +5,14 @@ import scipy.sparse as sp
 import skfem
 
 import nlfem
-from nlfem.core.assembly import Quadrature
+from nlfem.core.quadrature import Quadrature
 from nlfem.interface import (band_dofs, check_interface, interface_load, interface_matrix,
                              resolve_halfwidth, side_materials)
+from nlfem.core.geometry import boundary_distance
+from nlfem.fe import interpolate
+from nlfem.loads import layer_dofs
 from nlfem.manufactured import cubic_field
-from nlfem.solve import boundary_distance, interpolate, layer_dofs, solve
+from nlfem.solve import solve
 
 from core_helpers import box_mesh, vector_basis
 
@@ -172,7 +175,7 @@ def test_consistency_solution_and_interface_condition():
     F = interface_load(basis, lambda x: -Lstar(x), variant="plain", intorder=6)
     uh, info = solve(K, F, D, interpolate(basis, u), method="direct", symmetric=False)
     assert info["residual"] < 1e-12
-    from nlfem.solve import l2_error
+    from nlfem.norms import l2_error
     K0 = nlfem.assemble(basis, model)
     u0, _ = solve(K0, interface_load(basis, lambda x: -Nu(x), variant="plain", intorder=6), D,
                   interpolate(basis, u), method="direct")
@@ -241,7 +244,7 @@ def test_scene_pipeline_runs_the_interface_variant_on_gmsh_subdomains(tmp_path):
 
 def test_one_closest_point_routine_is_exact_against_brute_force():
     """TriangleSet (KD-tree shortlist + verification) equals the minimum over all triangles."""
-    from nlfem.interface.geometry import TriangleSet, distance_to_facets, point_triangle_distance
+    from nlfem.core.geometry import TriangleSet, distance_to_facets, point_triangle_distance
     mesh = box_mesh(3, jitter=0.2)
     bf = mesh.boundary_facets()
     tri = np.transpose(mesh.p[:, mesh.facets[:, bf]], (2, 1, 0))

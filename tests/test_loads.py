@@ -16,7 +16,8 @@ from skfem import Basis, ElementTetP1, ElementTetP2, ElementVector
 from nlfem.app import meshes
 from nlfem.loads import (BOX_FACES, boundary_facets, boundary_names, check_not_constrained,
                          layer_dofs_on, pressure_load, traction_load)
-from nlfem.solve import layer_dofs, local_stiffness
+from nlfem.fe import local_stiffness
+from nlfem.loads import layer_dofs
 
 ELEMENTS = {"P1": ElementTetP1, "P2": ElementTetP2}
 SIZE = (1.0, 0.5, 0.5)
@@ -300,7 +301,7 @@ def test_layer_dofs_on_named_faces():
     # the distance to the face x = 0 of the box is x: elements with a vertex at x < w
     elems = np.flatnonzero((m.p[0, m.t] < w).any(axis=0))
     assert np.array_equal(got, np.unique(b.element_dofs[:, elems]))
-    # all six faces: the whole-boundary layer of nlfem.solve.layer_dofs
+    # all six faces: the whole-boundary layer of nlfem.loads.layer_dofs
     assert np.array_equal(layer_dofs_on(b, BOX_FACES, 0.2), layer_dofs(b, 0.2))
     # width 0: the dofs on the face
     nodes = np.flatnonzero(np.abs(m.p[0]) < 1e-12)

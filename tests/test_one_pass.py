@@ -20,11 +20,12 @@ import skfem
 import nlfem
 import nlfem.coupling
 import nlfem.surface  # noqa: F401  (registers the surface models)
-from nlfem.core.assembly import Quadrature, lps_matrix
+from nlfem.core.assembly import lps_matrix
 from nlfem.core.options import Surface
+from nlfem.core.quadrature import Quadrature
 from nlfem.core.rayweights import PairWeights
-from nlfem.solve import interpolate, local_stiffness
-from nlfem.surface.band import band_elements
+from nlfem.fe import interpolate, local_stiffness
+from nlfem.surface.band import surface_band_elements
 from nlfem.surface.corrected import corrected_form
 from nlfem.surface.symmetric import symmetric_form
 
@@ -47,7 +48,7 @@ def c7():
     """7³ jittered cube, δ = 1.5h: the band leaves interior elements out."""
     basis = cube(7)
     model = nlfem.LPS(1.5 / 7, LAM, MU)
-    band = band_elements(basis.mesh, model.horizon)
+    band = surface_band_elements(basis.mesh, model.horizon)
     assert 0 < band.size < basis.mesh.t.shape[1]
     return basis, model, nlfem.assemble(basis, model, options=OPTS)
 
@@ -85,8 +86,8 @@ def test_one_pass_some_faces_free(c7):
     A = nlfem.assemble(basis, model, surface=s, options=OPTS)
     assert rel(A, symmetric_form(basis, model, s, K=K, options=OPTS)) <= 1e-12
     # fewer elements take the factors than with every face free
-    assert band_elements(basis.mesh, model.horizon, free).size < \
-        band_elements(basis.mesh, model.horizon).size
+    assert surface_band_elements(basis.mesh, model.horizon, free).size < \
+        surface_band_elements(basis.mesh, model.horizon).size
     assert rel(A, nlfem.assemble(basis, model, surface="symmetric", options=OPTS)) >= 1e-3
 
 
@@ -135,7 +136,7 @@ def test_one_pass_builds_the_interface_rows_on_K_s(variant):
 def test_one_pass_region(c7):
     """Inside a region the nonlocal rows get the weights in the same pass (splice path)."""
     basis, model, _ = c7
-    reg = nlfem.coupling.box((-1, -1, -1), (0.5, 2, 2))
+    reg = nlfem.coupling.box_region((-1, -1, -1), (0.5, 2, 2))
     pl = nlfem.coupling.plan(basis, model, reg)
     Kl = local_stiffness(basis, model.lam, model.mu)
     Kr = nlfem.assemble(basis, model, region=reg, options=OPTS)
@@ -163,7 +164,7 @@ def test_affine_energy_is_exact_and_its_mutations_fail(c7):
     rule on the band elements miss it (mutation twins)."""
     basis, model, K = c7
     rng = np.random.default_rng(2)
-    band = band_elements(basis.mesh, model.horizon)
+    band = surface_band_elements(basis.mesh, model.horizon)
     A = nlfem.assemble(basis, model, surface="symmetric", options=OPTS)
     wrong = lps_matrix(basis, model, Quadrature(), options=OPTS,
                        weights=PairWeights(band, "double"))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import nlfem
-from nlfem.solve import rigid_modes
+from nlfem.fe import rigid_modes
 
 from core_helpers import box_mesh, vector_basis
 
@@ -71,7 +71,8 @@ def test_bad_elements():
 def test_rows_are_the_rows_of_the_full_matrix(degree, strategy, lam):
     """``lps_matrix(..., rows=)``: the kept rows equal the full matrix's bit for bit (with
     and without ``elements=``), the other rows are empty, and the pattern holds only them."""
-    from nlfem.core.assembly import Quadrature, lps_matrix
+    from nlfem.core.assembly import lps_matrix
+    from nlfem.core.quadrature import Quadrature
     mesh = box_mesh(3, jitter=0.2)
     basis = vector_basis(mesh, degree)
     model = nlfem.LPS(0.45, lambda x: lam + x[0], 1.0)
@@ -92,7 +93,8 @@ def test_rows_are_the_rows_of_the_full_matrix(degree, strategy, lam):
 
 
 def test_bad_rows():
-    from nlfem.core.assembly import Quadrature, lps_matrix
+    from nlfem.core.assembly import lps_matrix
+    from nlfem.core.quadrature import Quadrature
     mesh = box_mesh(2)
     basis = vector_basis(mesh)
     with pytest.raises(ValueError, match="rows must be scalar dofs"):

@@ -19,8 +19,9 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from nlfem.fe import interpolate
+from nlfem.loads import body_force, layer_dofs
 from nlfem.manufactured import cubic_field
-from nlfem.solve import body_force, interpolate, layer_dofs
 
 HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE / "mpi_scripts"))

@@ -23,12 +23,14 @@ import scipy.sparse as sp
 import skfem
 
 import nlfem
-from nlfem.core.assembly import Quadrature, mesh_data
 from nlfem.core.materials import two_phase
+from nlfem.core.mesh import mesh_data
+from nlfem.core.quadrature import Quadrature
+from nlfem.fe import interpolate, local_stiffness
 from nlfem.interface import interface_matrix, side_materials
 from nlfem.interface.corrected import corrected_matrix
+from nlfem.loads import body_force
 from nlfem.manufactured import cubic_field
-from nlfem.solve import body_force, interpolate, local_stiffness
 
 from mutations import SCALES, assert_twin, mutations, rows_of, zero_rows
 

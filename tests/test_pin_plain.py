@@ -20,8 +20,9 @@ import numpy as np
 import pytest
 
 import nlfem
+from nlfem.fe import interpolate, local_stiffness
+from nlfem.loads import body_force, layer_dofs
 from nlfem.manufactured import cubic_field
-from nlfem.solve import body_force, interpolate, layer_dofs, local_stiffness
 
 from core_helpers import box_mesh, vector_basis
 from mutations import assert_twin, mutations

@@ -23,11 +23,12 @@ import skfem
 
 import nlfem
 import nlfem.surface  # noqa: F401  (registers the surface models)
-from nlfem.core.assembly import mesh_data
+from nlfem.core.mesh import mesh_data
 from nlfem.core.options import Surface
+from nlfem.fe import interpolate, local_stiffness
+from nlfem.loads import body_force
 from nlfem.manufactured import cubic_field
-from nlfem.solve import body_force, interpolate, local_stiffness
-from nlfem.surface.band import boundary_distance
+from nlfem.surface.band import surface_distance
 from nlfem.surface.corrected import corrected_form
 from nlfem.surface.symmetric import symmetric_form
 
@@ -48,7 +49,7 @@ def cube():
     KL = local_stiffness(basis, LAM, MU)
     Ks = symmetric_form(basis, model, "symmetric", K=K)
     Kc, info = corrected_form(basis, model, "corrected", K=K, K_local=KL, parts=True)
-    d = boundary_distance(basis)
+    d = surface_distance(basis)
     width = 2 * DELTA + mesh_data(mesh).h                         # the default band
     out = np.flatnonzero(d >= width)                              # plain rows of both models
     u = cubic_field(2)

@@ -1,7 +1,7 @@
 """Every registry refuses to overwrite a name without ``replace=True`` (issue 29 §4).
 
 The solver registry (:func:`nlfem.solvers.register`) always did; ``register_surface``,
-``register_variant`` and ``register_region`` (:mod:`nlfem.core.assembly`) silently
+``register_variant`` and ``register_region`` (:mod:`nlfem.core.registry`) silently
 replaced a registered model until commit 888960d (written here as xfail(strict) while that
 change was pending; the marks went when it landed).
 
@@ -14,7 +14,7 @@ import pytest
 import nlfem  # noqa: F401  (registers the interface variants and the region handler)
 import nlfem.coupling  # noqa: F401
 import nlfem.surface  # noqa: F401
-from nlfem.core import assembly
+from nlfem.core import registry
 
 #: the module-level tables of the registries (private: snapshotted and restored as they are)
 TABLES = ("_SURFACE_FORMS", "_SURFACE_WEIGHTS", "_VARIANT_FORMS", "_REUSES_MATRIX",
@@ -24,11 +24,11 @@ TABLES = ("_SURFACE_FORMS", "_SURFACE_WEIGHTS", "_VARIANT_FORMS", "_REUSES_MATRI
 @pytest.fixture
 def registries():
     """Restore every registry table afterwards, whatever the test did to it."""
-    saved = {name: copy.copy(getattr(assembly, name)) for name in TABLES
-             if hasattr(assembly, name)}
+    saved = {name: copy.copy(getattr(registry, name)) for name in TABLES
+             if hasattr(registry, name)}
     yield
     for name, value in saved.items():
-        table = getattr(assembly, name)
+        table = getattr(registry, name)
         if isinstance(table, list):
             table[:] = value
         else:
@@ -44,30 +44,30 @@ TAKEN = r"(is already registered|is registered already).*replace=True"
 
 
 def test_register_surface_refuses_to_overwrite(registries):
-    original = assembly.surface_form("corrected")
+    original = registry.surface_form("corrected")
     with pytest.raises(ValueError, match=r"'corrected' " + TAKEN):
-        assembly.register_surface("corrected", _dummy)
-    assert assembly.surface_form("corrected") is original
-    assembly.register_surface("corrected", _dummy, replace=True)
-    assert assembly.surface_form("corrected") is _dummy
+        registry.register_surface("corrected", _dummy)
+    assert registry.surface_form("corrected") is original
+    registry.register_surface("corrected", _dummy, replace=True)
+    assert registry.surface_form("corrected") is _dummy
 
 
 def test_register_variant_refuses_to_overwrite(registries):
-    original = assembly.variant_form("alali-gunzburger")
+    original = registry.variant_form("alali-gunzburger")
     with pytest.raises(ValueError, match=r"'alali-gunzburger' " + TAKEN):
-        assembly.register_variant("alali-gunzburger", _dummy)
-    assert assembly.variant_form("alali-gunzburger") is original
-    assembly.register_variant("alali-gunzburger", _dummy, replace=True)
-    assert assembly.variant_form("alali-gunzburger") is _dummy
+        registry.register_variant("alali-gunzburger", _dummy)
+    assert registry.variant_form("alali-gunzburger") is original
+    registry.register_variant("alali-gunzburger", _dummy, replace=True)
+    assert registry.variant_form("alali-gunzburger") is _dummy
 
 
 def test_register_region_refuses_to_overwrite(registries):
     from nlfem.coupling.splice import splice_matrix
 
-    assembly.register_region(splice_matrix)                   # the same handler again: fine
+    registry.register_region(splice_matrix)                   # the same handler again: fine
     with pytest.raises(ValueError, match=r"region handler " + TAKEN):
-        assembly.register_region(_dummy)
-    assembly.register_region(_dummy, replace=True)
+        registry.register_region(_dummy)
+    registry.register_region(_dummy, replace=True)
 
 
 def test_the_solver_registry_already_refuses():

@@ -21,7 +21,7 @@ from nlfem.app.cli import main
 from nlfem.app.scene import SceneError, SurfaceLoad, parse_scene, scene_to_dict
 from nlfem.app.study import Progress, dof_components, run, set_up
 from nlfem.loads import boundary_names, pressure_load, traction_load
-from nlfem.solve import body_force
+from nlfem.loads import body_force
 
 E, T = 2.0, 0.1          # Young's modulus, traction on xmax
 

@@ -5,7 +5,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 import nlfem
-from nlfem.solve import (factorization_estimate, layer_dofs, matrix_free_operator, solve)
+from nlfem.loads import layer_dofs
+from nlfem.matrix_free import matrix_free_operator
+from nlfem.solve import solve
+from nlfem.solvers import factorization_estimate
 
 from core_helpers import box_mesh, vector_basis
 

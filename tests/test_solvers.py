@@ -9,7 +9,9 @@ import nlfem
 import nlfem.solve as nlsolve
 from nlfem import solvers
 from nlfem.app.scene import SceneError, parse_scene
-from nlfem.solve import factorization_estimate, iterative_estimate, matrix_free_operator, solve
+from nlfem.matrix_free import matrix_free_operator
+from nlfem.solve import solve
+from nlfem.solvers import factorization_estimate, iterative_estimate
 
 from core_helpers import box_mesh, vector_basis
 
@@ -107,7 +109,7 @@ def test_strategy_on_a_hand_built_problem(system, method):
     u_ref, A, b, free = truth(K, f, D, x)
     pb = solvers.Problem(A=A.tocsr(), b=b, free=free, n=K.shape[0], symmetric=True)
     tol = 1e-9
-    uf, info = solvers.run(method, pb, solvers.SolverOptions(tol=tol, maxiter=500))
+    uf, info = solvers.run_strategy(method, pb, solvers.SolverOptions(tol=tol, maxiter=500))
     assert uf.shape == (free.size,)
     if info["method"] == "direct":
         assert np.linalg.norm(uf - u_ref[free]) <= 1e-10 * np.linalg.norm(u_ref[free])

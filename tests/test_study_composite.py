@@ -21,8 +21,8 @@ from nlfem.app.cli import main  # noqa: E402
 from nlfem.app.meshes import mesh_size  # noqa: E402
 from nlfem.app.scene import apply_overrides, parse_scene  # noqa: E402
 from nlfem.app.study import build_mesh, make_basis, run, scene_for_delta  # noqa: E402
-from nlfem.interface.geometry import distance_to_facets  # noqa: E402
-from nlfem.solve import l2_error  # noqa: E402
+from nlfem.core.geometry import distance_to_facets  # noqa: E402
+from nlfem.norms import l2_error  # noqa: E402
 
 EXAMPLE = os.path.join(os.path.dirname(__file__), os.pardir, "examples",
                        "composite_inclusions.toml")

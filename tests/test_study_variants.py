@@ -19,7 +19,7 @@ from nlfem.app.cli import main
 from nlfem.app.scene import SceneError, parse_scene
 from nlfem.app.study import (COLUMNS, build_mesh, make_basis, run, scene_for_delta, study,
                              study_markdown)
-from nlfem.solve import l2_error
+from nlfem.norms import l2_error
 
 VARIANTS = ("plain", "alali-gunzburger", "corrected")
 DELTAS = (0.25, 0.2)

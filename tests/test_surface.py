@@ -15,12 +15,13 @@ import skfem
 
 import nlfem
 import nlfem.surface  # noqa: F401  (registers the surface models)
-from nlfem.core.assembly import Quadrature
 from nlfem.core.options import Surface
+from nlfem.core.quadrature import Quadrature
+from nlfem.fe import interpolate, local_stiffness, rigid_modes
+from nlfem.solve import solve
 from nlfem.surface.corrected import corrected_form
 from nlfem.surface.symmetric import symmetric_form
 from nlfem.surface.weights import antipodes, mirrored_matrix
-from nlfem.solve import interpolate, local_stiffness, rigid_modes, solve
 
 LAM, MU = nlfem.lame_from_young(1.0, 0.3)
 G_GENERIC = np.array([[0.3, -0.2, 0.1], [0.05, 0.4, -0.3], [0.2, 0.1, -0.15]])

@@ -15,9 +15,10 @@ import skfem
 import nlfem
 import nlfem.coupling as C
 import nlfem.surface  # noqa: F401  (registers the surface models)
-from nlfem.core.assembly import register_surface
+from nlfem.core.registry import register_surface
+from nlfem.fe import interpolate, local_stiffness, rigid_modes
 from nlfem.loads import traction_load
-from nlfem.solve import interpolate, local_stiffness, rigid_modes, solve
+from nlfem.solve import solve
 
 LAM, MU = nlfem.lame_from_young(1.0, 0.3)
 NU = 0.3
@@ -232,8 +233,8 @@ def test_registered_form_gets_rows_local_stiffness_and_elements():
         assert "interface" not in seen
         assert abs(K - nlfem.assemble(basis, model, region=region)).max() == 0.0
     finally:
-        from nlfem.core import assembly
-        assembly._SURFACE_FORMS.pop("test-keep", None)
+        from nlfem.core import registry
+        registry._SURFACE_FORMS.pop("test-keep", None)
 
 
 # ------------------------------------------------------------------ the scene path

@@ -18,11 +18,12 @@ import skfem
 
 import nlfem
 import nlfem.surface  # noqa: F401  (registers the surface models)
-from nlfem.core.assembly import mesh_data
+from nlfem.core.mesh import mesh_data
 from nlfem.core.options import Surface
+from nlfem.fe import interpolate, local_stiffness, rigid_modes
 from nlfem.loads import pressure_load, traction_load
-from nlfem.solve import interpolate, local_stiffness, rigid_modes, solve
-from nlfem.surface.band import boundary_distance
+from nlfem.solve import solve
+from nlfem.surface.band import surface_distance
 from nlfem.surface.corrected import corrected_form
 from nlfem.surface.symmetric import symmetric_form
 
@@ -66,7 +67,7 @@ def test_only_the_free_facets_act(cube8, variant):
     kw = dict(K_local=KL) if variant == "corrected" else {}
     A = form(basis, model, surf, K=K, **kw)
     d_top = 1.0 - basis.doflocs[2, ::3]
-    np.testing.assert_allclose(boundary_distance(basis, top), d_top, atol=1e-12)
+    np.testing.assert_allclose(surface_distance(basis, top), d_top, atol=1e-12)
     band = 2 * model.horizon + mesh_data(mesh).h
     change = _row_change(A, K)
     assert change[d_top >= band].max() <= 1e-14

@@ -11,9 +11,10 @@ from typing import Callable
 
 import numpy as np
 
+from .._compat import renamed as _renamed
 from .problem import make_basis
 
-__all__ = ["l2_norm", "field_errors", "BAND_WIDTH", "band_elements", "band_error"]
+__all__ = ["l2_norm", "field_errors", "BAND_WIDTH", "error_band_elements", "band_error"]
 
 
 def l2_norm(basis, u: np.ndarray | None = None, exact: Callable | None = None,
@@ -66,7 +67,7 @@ def field_errors(basis, scene, u_nl, u_loc, D):
 BAND_WIDTH = 2.0
 
 
-def band_elements(gamma, mesh, delta: float, width: float = BAND_WIDTH) -> np.ndarray:
+def error_band_elements(gamma, mesh, delta: float, width: float = BAND_WIDTH) -> np.ndarray:
     """The elements T whose centroid c_T lies in the band ``|d(c_T)| < width · δ``,
     with d the signed distance to Γ."""
     dcen = np.asarray(gamma.signed_distance(mesh.p[:, mesh.t].mean(axis=1)))
@@ -82,7 +83,7 @@ def band_error(res, elements: np.ndarray, basis=None) -> float | None:
                                   {\|u_\mathrm{ref}\|_{L^2(B)}},
 
     ``res`` is a :class:`nlfem.app.run.RunResult`, B the union of ``elements``
-    (:func:`band_elements`), u_δ the nonlocal solution, u_ref the exact solution where the scene has one and otherwise the
+    (:func:`error_band_elements`), u_δ the nonlocal solution, u_ref the exact solution where the scene has one and otherwise the
     local FE solution on the same mesh and constraints.  ``basis`` is the error
     basis (default: the scene's element with ``intorder`` 4, 6 for P2).  None
     when B is empty or ‖u_ref‖_B = 0 (no relative error to report).
@@ -101,3 +102,8 @@ def band_error(res, elements: np.ndarray, basis=None) -> float | None:
         err = l2_norm(eb, res.u_nonlocal - res.u_local, None, elements)
         ref = l2_norm(eb, res.u_local, None, elements)
     return err / ref if ref > 0 else None
+
+
+#: release 0.2's spelling (``band_elements`` is also the elements of the interface band
+#: Γ_w, :func:`nlfem.interface.forms.band_elements`)
+__getattr__ = _renamed(__name__, globals(), {"band_elements": "error_band_elements"})

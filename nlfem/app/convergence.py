@@ -18,7 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from . import meshes
-from .accuracy import BAND_WIDTH, band_elements, band_error
+from .accuracy import BAND_WIDTH, band_error, error_band_elements
 from .io import atomic_path, check_outputs
 from .problem import build_mesh, interface_of, make_basis
 from .run import RunResult, run
@@ -259,7 +259,7 @@ def study(scene: Scene, deltas: Sequence[float], out_dir=None, progress: bool = 
                     if gamma is not None and elems is None:
                         el = sc.mesh.element
                         eb = make_basis(mesh, el, intorder=6 if el == "P2" else 4)
-                        elems = band_elements(gamma, mesh, res.delta)
+                        elems = error_band_elements(gamma, mesh, res.delta)
                     row["err_band"] = band_error(res, elems, eb) if gamma is not None else None
                 rows.append(row)
                 row_variant.append(v)

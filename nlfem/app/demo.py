@@ -225,7 +225,8 @@ def nonlocal_matrix(sp: Specimen, name: str, K_plain=None, progress: bool = Fals
     :func:`nlfem.core.assembly.add_models` adds the interface variant and the surface model
     on it, as ``nlfem.assemble`` does after its one weighted ray pass.
     """
-    from ..core.assembly import Quadrature, add_models, assemble
+    from ..core.assembly import add_models, assemble
+    from ..core.quadrature import Quadrature
     from ..core.options import Interface, Options, Surface
 
     options = Options(threads=threads, progress=progress)
@@ -383,7 +384,7 @@ def run_demo(size: str = "medium", model: str = "recommended", out=".", progress
 
     from ..core.assembly import assemble
     from ..core.options import Options
-    from ..solve import local_stiffness
+    from ..fe import local_stiffness
 
     if size not in SIZES and n is None:
         raise ValueError(f"unknown demo size {size!r}; choose one of {', '.join(SIZES)}")

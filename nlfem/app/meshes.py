@@ -41,7 +41,7 @@ from typing import Sequence
 import numpy as np
 from skfem import MeshTet
 
-from ..interface.geometry import distance_to_facets
+from ..core.geometry import distance_to_facets
 from ..core.mesh import check_mesh, element_volumes
 from ..loads import BOX_FACES
 
@@ -1110,7 +1110,7 @@ def interface_band(mesh: MeshTet, material_id: np.ndarray, delta: float) -> np.n
     Γ this is exactly :func:`nlfem.interface.forms.band_elements` (the one
     definition of the band's elements, used by the interface forms).  Returns a
     boolean array of shape ``(nelems,)``; all False when there is no interface.
-    Distances come from :func:`nlfem.interface.geometry.distance_to_facets`.
+    Distances come from :func:`nlfem.core.geometry.distance_to_facets`.
     """
     facets = interface_facets(mesh, material_id)
     d = distance_to_facets(mesh.p, mesh, facets, cutoff=delta)

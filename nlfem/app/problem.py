@@ -1,7 +1,7 @@
 """The problem of a scene on a mesh: what :func:`nlfem.app.run.run` assembles and solves.
 
 :func:`set_up` turns a :class:`~nlfem.app.scene.Scene` and a mesh into a
-:class:`Problem`: δ, the materials per element, the basis, the constraint
+:class:`SceneProblem`: δ, the materials per element, the basis, the constraint
 layers and their values, the load vectors (body force and surface loads) and
 the keywords of :func:`nlfem.assemble`.  Each step is a small function with
 plain inputs and outputs::
@@ -25,20 +25,21 @@ from skfem import Basis, ElementTetP1, ElementTetP2, ElementVector
 
 from . import meshes
 from .. import coupling
-from .. import solve as _solve
-from ..core.assembly import legacy_arguments
+from .._compat import renamed as _renamed
+from ..core._legacy import legacy_arguments
 from ..core.model import LPS
 from ..core.options import Interface, Surface
 from ..interface.forms import interface_load
 from ..interface.geometry import FacetInterface
-from ..loads import boundary_facets, layer_dofs_on, pressure_load, traction_load
+from ..loads import (body_force, boundary_facets, layer_dofs, layer_dofs_on, pressure_load,
+                     traction_load)
 from .io import read_mesh
 from .progress import Progress
 from .scene import MANUFACTURED, Scene, SceneError
 
 __all__ = ["build_mesh", "auto_pad", "material_fields", "make_basis", "dof_components",
            "constrained_dofs", "prescribed_values", "load_function", "surface_loads",
-           "facet_area", "Problem", "assembly_arguments", "set_up", "interface_of",
+           "facet_area", "SceneProblem", "assembly_arguments", "set_up", "interface_of",
            "coupling_region"]
 
 
@@ -163,7 +164,7 @@ def constrained_dofs(scene: Scene, basis, delta: float) -> dict[str, np.ndarray]
                              f"{c.subdomain!r}; its subdomains: {', '.join(sorted(subs)) or 'none'}")
         return {c.subdomain: np.unique(basis.element_dofs[:, subs[c.subdomain]])}
     if c.where == "boundary":
-        return {"boundary": np.unique(np.asarray(_solve.layer_dofs(basis, width)))}
+        return {"boundary": np.unique(np.asarray(layer_dofs(basis, width)))}
     groups = mesh.boundaries or {}
     out = {}
     for name in c.where:
@@ -276,7 +277,7 @@ def facet_area(mesh, facets) -> float:
 
 
 @dataclass
-class Problem:
+class SceneProblem:
     """What a scene run assembles and solves on ``mesh``: :func:`set_up`.
 
     ``f`` is the load of the local model, the body force ``∫ b·φ`` plus the surface
@@ -324,7 +325,7 @@ def assembly_arguments(scene: Scene, gamma=None) -> dict:
     return out
 
 
-def set_up(scene: Scene, mesh, prog: Progress) -> Problem:
+def set_up(scene: Scene, mesh, prog: Progress) -> SceneProblem:
     """δ, materials, basis, constraints, loads and model of ``scene`` on ``mesh``.
 
     Shared by :func:`nlfem.app.run.run` and the distributed run
@@ -353,7 +354,7 @@ def set_up(scene: Scene, mesh, prog: Progress) -> Problem:
         x = prescribed_values(scene, basis, groups)
         f_surface, records = surface_loads(scene, basis, D)
         bfun = load_function(scene)
-        f_body = np.zeros(basis.N) if bfun is None else np.asarray(_solve.body_force(basis, bfun))
+        f_body = np.zeros(basis.N) if bfun is None else np.asarray(body_force(basis, bfun))
     f_nl_body, gamma_i = f_body, None
     if scene.model.variant != "plain":
         # interface model: Γ = the facets between the mesh's two subdomains
@@ -362,9 +363,10 @@ def set_up(scene: Scene, mesh, prog: Progress) -> Problem:
             f_nl_body = np.asarray(interface_load(basis, bfun, gamma_i, delta=delta,
                                                   variant=scene.model.variant))
     options = assembly_arguments(scene, gamma_i)
-    return Problem(h=h, delta=delta, mid=mid, lam=lam, mu=mu, basis=basis, groups=groups, D=D,
-                   x=x, f=f_body + f_surface, model=LPS(delta, lam, mu), options=options,
-                   f_nl=f_nl_body + f_surface, interface=gamma_i, loads=records)
+    return SceneProblem(h=h, delta=delta, mid=mid, lam=lam, mu=mu, basis=basis, groups=groups,
+                        D=D, x=x, f=f_body + f_surface, model=LPS(delta, lam, mu),
+                        options=options, f_nl=f_nl_body + f_surface, interface=gamma_i,
+                        loads=records)
 
 
 def interface_of(variant: str, mesh):
@@ -420,3 +422,8 @@ def coupling_region(scene: Scene, mesh, delta: float, D: np.ndarray):
     else:
         where = coupling.Box(val[:3], val[3:])
     return coupling.Region(where, constrained=D)
+
+
+#: release 0.2's spelling (``Problem`` is also the condensed linear system a solver strategy
+#: receives, :class:`nlfem.solvers.Problem`)
+__getattr__ = _renamed(__name__, globals(), {"Problem": "SceneProblem"})

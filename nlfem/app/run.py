@@ -2,7 +2,7 @@
 
 :func:`run` sets the problem up (:func:`nlfem.app.problem.set_up`), assembles
 and solves the nonlocal model (:func:`nlfem.assemble`, :func:`nlfem.solve.solve`)
-and the local one (:func:`nlfem.solve.local_stiffness`), measures them
+and the local one (:func:`nlfem.fe.local_stiffness`), measures them
 (:func:`nlfem.app.accuracy.field_errors`) and writes the result files
 (VTU/XDMF and the JSON summary)::
 
@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import meshes
+from .. import fe as _fe
 from .. import solve as _solve
 from ..core.assembly import assemble as _assemble
 from ..coupling import plan
@@ -89,7 +90,7 @@ def run(scene: Scene, out_dir=None, progress: bool = True, write: bool = True,
         there is one, and nonlocal − local), nnz, dofs, iterations and times.
     """
     assemble = _assemble
-    local_stiffness, solve = _solve.local_stiffness, _solve.solve
+    local_stiffness, solve = _fe.local_stiffness, _solve.solve
     if write:
         check_outputs(output_paths(scene, out_dir), force)
     prog = Progress(progress)

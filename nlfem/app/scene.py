@@ -72,8 +72,8 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from ..core.assembly import STRATEGIES as ASSEMBLY_STRATEGIES, surfaces
-from ..core.assembly import variants as registered_variants
+from ..core.quadrature import STRATEGIES as ASSEMBLY_STRATEGIES
+from ..core.registry import surfaces, variants as registered_variants
 from ..interface.forms import VARIANTS as INTERFACE_VARIANTS
 from ..solvers import methods as solver_methods
 
@@ -731,7 +731,7 @@ def _option_value(v, f):
 
 
 def _strategies() -> tuple:
-    """The quadrature strategies the assembler offers (:data:`nlfem.core.assembly.STRATEGIES`)."""
+    """The quadrature strategies the assembler offers (:data:`nlfem.core.quadrature.STRATEGIES`)."""
     return tuple(ASSEMBLY_STRATEGIES)
 
 

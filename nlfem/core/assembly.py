@@ -29,35 +29,48 @@ Where the work happens
   of a group's outer points kept densely over its reach set, ``K_d = Dᵀ diag(W (λ−μ)) D``
   formed row by row and added, never stored), on threads that own contiguous parts of
   the groups (:func:`_accumulate`), straight into the CSR arrays of the result.
+
+What it composes lives beside it in the core: :class:`~nlfem.core.quadrature.Quadrature`
+(:mod:`nlfem.core.quadrature`), the per-mesh cache :func:`~nlfem.core.mesh.mesh_data`
+(:mod:`nlfem.core.mesh`), the dof layout (:mod:`nlfem.core.dofs`), the registered interface
+variants, surface models and region handler (:mod:`nlfem.core.registry`) and release 0.1's
+flat keywords (``nlfem.core._legacy``); the names of release 0.2 are still importable from
+here.
 """
 from __future__ import annotations
 
-import hashlib
 import warnings
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
 from . import kernels as _kernels
+from ._legacy import legacy_arguments, warn_legacy
+from .dofs import element_degree, scalar_dofs
+from .mesh import MeshData, mesh_data, outer_elements
 from .model import LPS, ball_volume, coefficient_at_points, coefficient_at_vertices, \
     coefficient_per_element, validate_on_mesh
-from .options import Interface, Options, Surface, as_interface, as_options, as_surface
-from .mesh import barycentric_maps, check_mesh, element_volumes, face_neighbours, longest_edge
-from .quadrature import direction_rule, gauss_legendre_01, lebedev_rule, outer_rule
+from .options import Interface, Options, Surface, as_options, as_surface
+from .quadrature import Quadrature, direction_rule, gauss_legendre_01, outer_points
 from .rayweights import PAIR_RULES, PairWeights
+from .registry import (_REGION_HANDLER, interface_form, interface_system, surface_form,
+                       surface_weights, variant_form)
 from .threads import chunks, default_threads, run_partitioned, run_threads
 
-__all__ = ["assemble", "Setup", "setup", "register_variant", "register_region", "variants",
-           "register_surface", "surfaces", "interface_form", "interface_system", "quadrature_of", "legacy_arguments",
-           "lps_matrix", "add_models", "warn_legacy", "Interface", "Surface", "Options",
-           "outer_elements", "Quadrature", "outer_points", "scalar_dofs", "element_degree",
-           "MeshData", "mesh_data"]
+# release 0.2 listed these here; they live in the modules of their concepts now (the
+# registries, Quadrature, the mesh cache, the dof layout, the 0.1 keywords) and mean the
+# same things
+from .options import as_interface  # noqa: F401
+from .quadrature import DILATATION_RULES, STRATEGIES, quadrature_of  # noqa: F401
+from .registry import (_REUSES_MATRIX, _SURFACE_FORMS, _SURFACE_WEIGHTS,  # noqa: F401
+                       _VARIANT_FORMS, _VARIANT_SYSTEMS, register_region, register_surface,
+                       register_variant, surfaces, variants)
+from ._legacy import _LEGACY  # noqa: F401
+from .mesh import _MESH_CACHE, _MESH_CACHE_SIZE, _fingerprint  # noqa: F401
 
-STRATEGIES = ("rays", "indicator")
-#: where the dilatation energy is evaluated (``Quadrature(dilatation=...)``)
-DILATATION_RULES = ("points", "element")
+__all__ = ["assemble", "lps_matrix", "add_models", "Setup", "setup", "reach", "check_walks",
+           "block_pattern", "write_counts"]
 
 #: ``setup`` warns when elements smaller than δ / GRADING_WARN sit in a mesh with elements > δ
 GRADING_WARN = 30.0
@@ -70,331 +83,6 @@ GRADING_WARN = 30.0
 DEFAULT_GROUP_SIZE = 8
 #: the most elements one group may hold (one bit each in the kernels' reach masks)
 MAX_GROUP_SIZE = 62
-
-#: extra forms that ``Interface(geometry, variant=name)`` adds; :mod:`nlfem.interface` registers its own
-_VARIANT_FORMS: dict = {}
-#: variants whose form reads the assembled LPS matrix (``form(..., K=K)``) instead of assembling rows again
-_REUSES_MATRIX: set = set()
-#: variants that also build ``K + form`` in one matrix (``register_variant(..., system=)``)
-_VARIANT_SYSTEMS: dict = {}
-#: free-surface models for ``assemble(..., surface=name)``; :mod:`nlfem.surface` registers its own
-_SURFACE_FORMS: dict = {}
-#: the ray weights of a surface model, set in the one ray pass (``register_surface(ray_weights=)``)
-_SURFACE_WEIGHTS: dict = {}
-
-
-def register_variant(name: str, form, reuses_matrix: bool = False, system=None,
-                     replace: bool = False) -> None:
-    """Let ``assemble(..., interface=Interface(geometry, name))`` add ``form(basis, model,
-    geometry, variant=name, halfwidth=band_halfwidth, quadrature=Quadrature)`` (a sparse
-    matrix) to the LPS form.  ``reuses_matrix``: the form also takes ``K=`` (the LPS matrix
-    just assembled, at least its rows near Γ) so that nothing is assembled twice.
-    ``system``: optionally ``system(basis, model, geometry, K, K_local, local_rows=mask,
-    variant=name, halfwidth=band_halfwidth, quadrature=Quadrature, overwrite_k=bool)``
-    returning ``K + form``
-    itself (rows ``local_rows`` from ``K_local``: the splice coupling), built without the
-    separate matrix; :func:`add_models` and the splice use it when given.  A name that is
-    registered already is refused unless ``replace=True``."""
-    _refuse_overwrite("interface variant", name, _VARIANT_FORMS, replace)
-    _VARIANT_FORMS[str(name)] = form
-    if reuses_matrix:
-        _REUSES_MATRIX.add(str(name))
-    else:
-        _REUSES_MATRIX.discard(str(name))
-    if system is not None:
-        _VARIANT_SYSTEMS[str(name)] = system
-    else:
-        _VARIANT_SYSTEMS.pop(str(name), None)
-
-
-def register_surface(name: str, form, ray_weights=None, replace: bool = False) -> None:
-    """Let ``assemble(..., surface=name)`` (or ``Surface(name, ...)``) call ``form(basis, model,
-    surface, K=K, quadrature=Quadrature, options=Options)``; it returns the final CSR matrix
-    built from the LPS matrix ``K`` (assembled once, by :func:`assemble`).  With an
-    interface it also gets ``interface=Interface``.  Optional keywords a form may take
-    (by name, or through ``**kwargs``): ``rows=`` (scalar dofs whose rows belong to the
-    nonlocal model; the other rows must be returned as they are), ``K_local=`` (the local
-    stiffness with the same λ, μ, already assembled) and ``elements=`` (the outer elements
-    those rows need).  ``assemble(..., surface=name, region=R)`` calls the form on the
-    spliced matrix with ``rows=`` its nonlocal rows and, where the form takes them, its
-    local stiffness and outer elements (:func:`nlfem.coupling.splice.splice_surface`); a
-    form without ``rows=`` is refused there.
-
-    ``ray_weights``: optionally ``ray_weights(basis, model, surface, interface=Interface |
-    None, quadrature=Quadrature)`` returning a :class:`nlfem.core.rayweights.PairWeights`
-    (or None): the factors the model puts on the ray weights of the cut balls.
-    :func:`assemble` then sets them in its one ray pass and calls ``form(...,
-    weighted=True)`` with that matrix, so that the form does not weight the rays again.
-    A name that is registered already is refused unless ``replace=True``."""
-    if str(name) == "none":
-        raise ValueError("surface 'none' is the plain model and cannot be registered")
-    _refuse_overwrite("surface model", name, _SURFACE_FORMS, replace)
-    _SURFACE_FORMS[str(name)] = form
-    if ray_weights is not None:
-        _SURFACE_WEIGHTS[str(name)] = ray_weights
-    else:
-        _SURFACE_WEIGHTS.pop(str(name), None)
-
-
-def _refuse_overwrite(kind: str, name, table: dict, replace: bool) -> None:
-    """ValueError when ``name`` is in ``table`` with another object and ``replace`` is False."""
-    if not replace and str(name) in table:
-        raise ValueError(f"{kind} {str(name)!r} is registered already; pass replace=True to "
-                         "replace it")
-
-
-def surfaces() -> tuple:
-    """The surface models :func:`assemble` accepts (``"none"`` first)."""
-    return ("none",) + tuple(_SURFACE_FORMS)
-
-
-def surface_form(name: str):
-    """The registered form of surface model ``name``; ValueError naming the choices."""
-    try:
-        return _SURFACE_FORMS[name]
-    except (KeyError, TypeError):
-        raise ValueError(f"unknown surface model {name!r}; allowed: {', '.join(surfaces())}") from None
-
-
-_REGION_HANDLER: list = [None]
-
-
-def register_region(handler, replace: bool = False) -> None:
-    """Let ``assemble(..., region=R)`` call ``handler(basis, model, R, quadrature=Quadrature,
-    interface=Interface | None, surface=Surface | None, options=Options)``.  There is one
-    handler; a second one is refused unless ``replace=True`` (or it is the same one)."""
-    if _REGION_HANDLER[0] is not None and _REGION_HANDLER[0] is not handler and not replace:
-        raise ValueError("a region handler is registered already "
-                         f"({getattr(_REGION_HANDLER[0], '__qualname__', _REGION_HANDLER[0])}); "
-                         "pass replace=True to replace it")
-    _REGION_HANDLER[0] = handler
-
-
-def variants() -> tuple:
-    """The variant names :func:`assemble` accepts (``"plain"`` first)."""
-    return ("plain",) + tuple(_VARIANT_FORMS)
-
-
-def variant_form(variant: str):
-    """The registered form of ``variant`` (None for ``"plain"``); ValueError naming the choices."""
-    if variant == "plain":
-        return None
-    try:
-        return _VARIANT_FORMS[variant]
-    except (KeyError, TypeError):
-        raise ValueError(f"unknown variant {variant!r}; allowed: {', '.join(variants())}") from None
-
-
-def interface_system(basis, model, interface: Interface, quadrature, K, K_local=None,
-                     local_rows=None, overwrite: bool = False):
-    """``K`` plus the variant's form as one matrix, or None when the variant registered no
-    ``system`` (then ``K + interface_form(...)``).  ``local_rows``: vector-dof mask of the
-    rows taken from ``K_local`` instead (the splice coupling).  ``overwrite``: the
-    caller hands ``K`` over (its memory may become the result's; K is not used again)."""
-    system = _VARIANT_SYSTEMS.get(interface.variant)
-    if system is None:
-        return None
-    return system(basis, model, interface.geometry, K, K_local, local_rows=local_rows,
-                  variant=interface.variant, halfwidth=interface.band_halfwidth,
-                  quadrature=quadrature, overwrite_k=bool(overwrite))
-
-
-def interface_form(basis, model, interface: Interface, quadrature, K=None, K_local=None):
-    """The extra matrix of ``interface.variant`` (None for ``"plain"``), from the registry.
-
-    One route for every caller (:func:`assemble`, the coupling splice, the distributed
-    assembly): ``K`` is the LPS matrix already assembled and ``K_local`` the local
-    stiffness when the caller has it, handed to the variants that reuse them
-    (``register_variant(..., reuses_matrix=True)``; nothing assembled twice).
-    """
-    form = variant_form(interface.variant)
-    if form is None:
-        return None
-    kw = dict(variant=interface.variant, halfwidth=interface.band_halfwidth, quadrature=quadrature)
-    if interface.variant in _REUSES_MATRIX and K is not None:
-        kw["K"] = K
-    if interface.variant in _REUSES_MATRIX and K_local is not None:
-        kw["K_local"] = K_local
-    return form(basis, model, interface.geometry, **kw)
-
-
-@dataclass(frozen=True)
-class Quadrature:
-    """What to integrate with (kept separate from the model, as UFL's metadata).
-
-    Parameters
-    ----------
-    strategy
-        ``"rays"`` (default, accurate): inner integrals along rays from each outer
-        point, split exactly where the ray crosses element faces and stopped
-        exactly at δ or at the mesh boundary.  ``"indicator"`` (crude, for
-        comparison): the inner points are the outer quadrature points of all
-        elements, kept iff ``0 < |y − x| < δ``; its ball moments carry an
-        O(h/δ) error, so it is not asymptotically compatible (δ ∝ h).
-    outer_order
-        Degree of the outer tetrahedron rule (default: 2 for P1, 4 for P2).
-    directions
-        ``(n_theta, n_phi)`` of the spherical product rule (default: (4, 8), 32 rays,
-        exact for spherical polynomials of degree 7, for P1; (8, 16) for P2), or
-        ``("lebedev", degree)``: a Lebedev rule of that (odd) degree (26 rays for
-        degree 7, 86 for 15).
-        The defaults are the cheapest rules whose quadrature error is negligible
-        against the discretisation error (measured in ``docs/performance.md`` and
-        ``docs/patch_test.md``).
-    radial_points
-        Gauss points per ray segment (default: degree + 1, exact for the
-        polynomial pieces of P1/P2 fields).
-    dilatation
-        Where the dilatation energy ``Σ_x W(x) (λ−μ)(x) θ(x)²`` is evaluated:
-        ``"points"`` (default) at every outer point; ``"element"``: with the element
-        mean ``θ_T = Σ_q W_q θ(x_q) / Σ_q W_q`` (one point per element, reduced
-        integration): the dense dilatation products shrink by the number of outer
-        points per element (4 for P1), the matrix keeps its pattern.  The patch tests
-        give the default rule's numbers (``tests/test_assembly.py``); its speed is a
-        row of ``benchmarks/bench_assembly.py speed``; not the default.
-    """
-
-    strategy: str = "rays"
-    outer_order: int | None = None
-    directions: tuple | None = None
-    radial_points: int | None = None
-    dilatation: str = "points"
-
-    def resolved(self, degree: int) -> tuple:
-        """``(outer_order, directions, radial_points)`` for P``degree``, defaults filled in."""
-        return (self.outer_order or (2 if degree == 1 else 4),
-                self.directions or ((4, 8) if degree == 1 else (8, 16)),
-                self.radial_points or (degree + 1))
-
-    def __post_init__(self):
-        if self.strategy not in STRATEGIES:
-            raise ValueError(f"unknown quadrature strategy {self.strategy!r}; "
-                             f"allowed: {', '.join(STRATEGIES)}")
-        if self.directions is not None:
-            d = tuple(self.directions)
-            if len(d) == 2 and d[0] == "lebedev":
-                lebedev_rule(d[1])                     # an unknown degree fails here
-                object.__setattr__(self, "directions", ("lebedev", int(d[1])))
-            else:
-                if len(d) != 2 or any(isinstance(v, str) or int(v) != v or v < 1 for v in d):
-                    raise ValueError(f"directions must be (n_theta, n_phi) positive integers or "
-                                     f"('lebedev', degree), got {d!r}")
-                object.__setattr__(self, "directions", (int(d[0]), int(d[1])))
-        if self.outer_order is not None and (int(self.outer_order) != self.outer_order
-                                             or self.outer_order < 1):
-            raise ValueError(f"outer_order must be an integer >= 1, got {self.outer_order!r}")
-        if self.radial_points is not None and (int(self.radial_points) != self.radial_points
-                                               or self.radial_points < 1):
-            raise ValueError(f"radial_points must be an integer >= 1, got {self.radial_points!r}")
-        if self.dilatation not in DILATATION_RULES:
-            raise ValueError(f"unknown dilatation rule {self.dilatation!r}; allowed: "
-                             f"{', '.join(DILATATION_RULES)}")
-
-
-@dataclass(frozen=True)
-class MeshData:
-    """Per-mesh data computed once and reused by every assembly on that mesh."""
-
-    A: np.ndarray          # (ne, 4, 4) barycentric maps
-    nbr: np.ndarray        # (ne, 4) face neighbours
-    vol: np.ndarray        # (ne,) volumes
-    h: float               # largest edge
-    inradius: float        # smallest inradius
-    extent: float          # largest side of the bounding box
-    hmin: float            # smallest element diameter (longest edge of an element)
-
-
-#: id(mesh) -> (weak reference, fingerprint of p and t, MeshData); scikit-fem meshes are
-#: unhashable dataclasses, so a WeakKeyDictionary cannot hold them
-_MESH_CACHE: dict = {}
-_MESH_CACHE_SIZE = 8
-
-
-def _fingerprint(mesh) -> bytes:
-    """A digest of the vertex coordinates and the element table (a mesh changed in place
-    gets a new one)."""
-    h = hashlib.blake2b(digest_size=16)
-    for a in (mesh.p, mesh.t):
-        a = np.ascontiguousarray(a)
-        h.update(str((a.dtype, a.shape)).encode())
-        h.update(memoryview(a).cast("B"))
-    return h.digest()
-
-
-def mesh_data(mesh) -> MeshData:
-    """Topology and geometry of ``mesh`` for ray walking (cached per mesh object and content)."""
-    key = id(mesh)
-    hit = _MESH_CACHE.get(key)
-    fp = None
-    if hit is not None and hit[0]() is mesh:
-        fp = _fingerprint(mesh)
-        if hit[1] == fp:
-            return hit[2]
-    check_mesh(mesh)
-    vol = element_volumes(mesh)
-    p = mesh.p[:, mesh.t]
-    area = np.zeros(mesh.t.shape[1])
-    for b in range(4):
-        o = [a for a in range(4) if a != b]
-        area += 0.5 * np.linalg.norm(np.cross(p[:, o[1]] - p[:, o[0]], p[:, o[2]] - p[:, o[0]],
-                                              axis=0), axis=0)
-    diam = np.max([np.sqrt(((p[:, a] - p[:, b]) ** 2).sum(axis=0))
-                   for a in range(4) for b in range(a + 1, 4)], axis=0)
-    data = MeshData(A=np.ascontiguousarray(barycentric_maps(mesh)), nbr=face_neighbours(mesh),
-                    vol=vol, h=longest_edge(mesh), inradius=float((3 * vol / area).min()),
-                    extent=float((mesh.p.max(axis=1) - mesh.p.min(axis=1)).max()),
-                    hmin=float(diam.min()))
-    try:
-        ref = weakref.ref(mesh)
-    except TypeError:  # pragma: no cover - an object without weak references: no caching
-        return data
-    for k in [k for k, v in _MESH_CACHE.items() if v[0]() is None]:
-        del _MESH_CACHE[k]
-    while len(_MESH_CACHE) >= _MESH_CACHE_SIZE:
-        del _MESH_CACHE[next(iter(_MESH_CACHE))]
-    _MESH_CACHE[key] = (ref, fp if fp is not None else _fingerprint(mesh), data)
-    return data
-
-
-def element_degree(basis) -> int:
-    """1 or 2 for ``ElementVector(ElementTetP1/P2)``; ValueError otherwise."""
-    import skfem
-
-    el = basis.elem
-    if not isinstance(el, skfem.ElementVector):
-        raise ValueError("nlfem.assemble needs a vector basis: "
-                         "skfem.Basis(mesh, skfem.ElementVector(skfem.ElementTetP1() or ElementTetP2()))")
-    inner = el.elem
-    if type(inner) is skfem.ElementTetP1 and el.dim == 3:
-        return 1
-    if type(inner) is skfem.ElementTetP2 and el.dim == 3:
-        return 2
-    raise ValueError(f"unsupported element {type(inner).__name__} (dim {el.dim}); "
-                     "use ElementVector(ElementTetP1()) or ElementVector(ElementTetP2()) in 3D")
-
-
-def scalar_dofs(basis) -> np.ndarray:
-    """Scalar basis-function ids per element, shape ``(nelems, nloc)``.
-
-    scikit-fem numbers the vector dofs of ``ElementVector`` as ``3 g + k``
-    (component k of scalar function g); this returns the g's and checks the layout.
-    """
-    ed = basis.element_dofs
-    g = ed[0::3] // 3
-    for k in range(3):
-        if not np.array_equal(ed[k::3], 3 * g + k):
-            raise ValueError("unexpected dof layout of the vector basis")  # pragma: no cover
-    return np.ascontiguousarray(g.T.astype(np.int64))
-
-
-def outer_points(mesh, order: int):
-    """Outer quadrature points ``X (ne, nq, 3)``, weights ``W (ne, nq)``, barycentrics ``(nq, 4)``."""
-    lamq, w = outer_rule(order)
-    p = mesh.p[:, mesh.t]                              # (3, 4, ne)
-    X = np.einsum("qb,cbe->eqc", lamq, p)
-    W = element_volumes(mesh)[:, None] * w[None, :]
-    return np.ascontiguousarray(X), np.ascontiguousarray(W), np.ascontiguousarray(lamq)
-
 
 def _coefficients(model: LPS, mesh, X):
     """μ at element vertices (ne, 4) and λ − μ at the outer points (ne, nq), validated."""
@@ -413,26 +101,6 @@ def _coefficients(model: LPS, mesh, X):
     validate_on_mesh(model, np.concatenate([lamv.ravel(), lamq.ravel()]),
                      np.concatenate([muv.ravel(), muq.ravel()]))
     return np.ascontiguousarray(muv), np.ascontiguousarray(lamq - muq)
-
-
-def outer_elements(mesh, elements=None):
-    """Sorted outer element indices from ``None`` (all), an index array or a boolean mask."""
-    ne = mesh.t.shape[1]
-    if elements is None:
-        return None
-    e = np.asarray(elements)
-    if e.dtype == bool:
-        if e.shape != (ne,):
-            raise ValueError(f"elements mask must have shape ({ne},), got {e.shape}")
-        e = np.flatnonzero(e)
-    elif e.size and not np.issubdtype(e.dtype, np.integer):
-        raise ValueError("elements must be element indices or a boolean mask")
-    e = np.unique(e.astype(np.int64).ravel())
-    if e.size == 0:
-        raise ValueError("elements selects no element")
-    if e[0] < 0 or e[-1] >= ne:
-        raise ValueError(f"elements must lie in [0, {ne}), got {e[0]}..{e[-1]}")
-    return e
 
 
 def element_groups(mesh, size: int, elements=None):
@@ -824,77 +492,6 @@ def setup(basis, delta: float, quadrature: Quadrature | None = None, elements=No
                  _kernels.Groups(gptr, gel, lptr, lsets), int(cap))
 
 
-#: assemble's keywords of release 0.1 and the object that now carries each
-_LEGACY = {"strategy": "quadrature", "outer_order": "quadrature", "directions": "quadrature",
-           "radial_points": "quadrature", "threads": "options", "progress": "options",
-           "chunk": "options", "group_size": "options", "variant": "interface",
-           "band_halfwidth": "interface"}
-
-
-def quadrature_of(quadrature) -> Quadrature:
-    """``None`` → ``Quadrature()``; a strategy name (``"rays"``, ``"indicator"``) → that rule."""
-    if quadrature is None:
-        return Quadrature()
-    if isinstance(quadrature, str):
-        return Quadrature(strategy=quadrature)
-    if not isinstance(quadrature, Quadrature):
-        raise ValueError(f"quadrature must be a strategy name or an nlfem.Quadrature, got "
-                         f"{type(quadrature).__name__}")
-    return quadrature
-
-
-def legacy_arguments(kw: dict, quadrature=None, interface=None, options=None):
-    """``(Quadrature, Interface | None, Options)`` from release 0.1's flat keywords.
-
-    ``kw`` holds any of ``strategy, outer_order, directions, radial_points`` (→
-    :class:`Quadrature`), ``threads, progress, chunk, group_size`` (→ :class:`Options`)
-    and ``variant, band_halfwidth`` (→ :class:`Interface` with ``interface`` as its
-    geometry).  Mixing a flat keyword with the object that now carries it is an error.
-    The scene layer uses this for its ``[quadrature] options`` table.
-    """
-    unknown = sorted(set(kw) - set(_LEGACY))
-    if unknown:
-        raise TypeError(f"assemble() got an unexpected keyword argument {unknown[0]!r}")
-    groups = {g: {k: v for k, v in kw.items() if _LEGACY[k] == g} for g in set(_LEGACY.values())}
-    q, i, o = groups["quadrature"], groups["interface"], groups["options"]
-    if q:
-        if quadrature is not None and not isinstance(quadrature, str):
-            raise ValueError(f"pass {', '.join(sorted(q))} inside quadrature=Quadrature(...), "
-                             "not beside it")
-        if isinstance(quadrature, str):
-            q.setdefault("strategy", quadrature)
-        quadrature = Quadrature(**q)
-    quadrature = quadrature_of(quadrature)
-    if o:
-        if options is not None:
-            raise ValueError(f"pass {', '.join(sorted(o))} inside options=Options(...), not beside it")
-        options = Options(**o)
-    options = as_options(options)
-    if i:
-        if isinstance(interface, Interface):
-            raise ValueError(f"pass {', '.join(sorted(i))} inside interface=Interface(...), "
-                             "not beside it")
-        interface = Interface(interface, i.get("variant", "plain"), i.get("band_halfwidth"))
-    return quadrature, as_interface(interface), options
-
-
-def warn_legacy(kw: dict, stacklevel: int = 3) -> None:
-    """The ``DeprecationWarning`` for release 0.1's flat keywords ``kw``, naming the new spelling."""
-    kw = {k: v for k, v in kw.items() if k in _LEGACY}     # others: TypeError in legacy_arguments
-    if not kw:
-        return
-    spell = {"quadrature": "quadrature=nlfem.Quadrature({})", "options": "options=nlfem.Options({})",
-             "interface": "interface=nlfem.Interface(geometry, {})"}
-    new = []
-    for g in ("quadrature", "options", "interface"):
-        ks = [k for k in kw if _LEGACY[k] == g]
-        if ks:
-            new.append(spell[g].format(", ".join(f"{k}=..." for k in ks)))
-    warnings.warn(f"assemble({', '.join(f'{k}=' for k in kw)}) is deprecated since nlfem 0.2 and "
-                  f"will be removed in 0.3; write {'; '.join(new)} (CHANGELOG.md)",
-                  DeprecationWarning, stacklevel=stacklevel)
-
-
 def assemble(basis, model: LPS, quadrature: Quadrature | str | None = None, *,
              interface: Interface | None = None, surface: Surface | str | None = None,
              region=None, elements=None, options: Options | None = None,
@@ -991,16 +588,6 @@ def assemble(basis, model: LPS, quadrature: Quadrature | str | None = None, *,
     K = lps_matrix(basis, model, quad, elements, opts, weights=weights)
     return add_models(basis, model, K, quad, iface, surf, opts, overwrite=True,
                       weighted=weights is not None)
-
-
-def surface_weights(basis, model: LPS, surface: Surface | None, interface: Interface | None,
-                    quadrature: Quadrature) -> PairWeights | None:
-    """The ray weights the surface model sets in the one ray pass (None: it sets none)."""
-    if surface is None or quadrature.strategy != "rays":
-        return None
-    hook = _SURFACE_WEIGHTS.get(surface.variant)
-    return None if hook is None else hook(basis, model, surface, interface=interface,
-                                          quadrature=quadrature)
 
 
 def lps_matrix(basis, model: LPS, quadrature: Quadrature, elements=None,

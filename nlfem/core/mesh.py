@@ -4,7 +4,9 @@ Everything here is computed once per mesh and reused by every form:
 
 * :func:`barycentric_maps` – per element the affine map ``x ↦ λ(x)``,
 * :func:`face_neighbours` – the element across the face opposite each vertex,
-* :func:`check_mesh` – rejects meshes nlfem cannot use (one-line message naming the fault).
+* :func:`check_mesh` – rejects meshes nlfem cannot use (one-line message naming the fault);
+* :func:`mesh_data` – all of it for one mesh (:class:`MeshData`), cached per mesh object
+  and content.
 
 The rays themselves are walked inside the JIT kernels (:mod:`nlfem.core.kernels`):
 from the element holding an outer point, a ray leaves through the face whose
@@ -13,7 +15,9 @@ locating millions of inner points costs a few flops each (no search tree).
 """
 from __future__ import annotations
 
+import hashlib
 import weakref
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -22,8 +26,8 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 __all__ = ["check_mesh", "folded_faces", "barycentric_maps", "face_neighbours", "element_volumes",
-           "longest_edge",
-           "element_radius", "outer_elements_for"]
+           "longest_edge", "MeshData", "mesh_data", "outer_elements", "element_radius",
+           "outer_elements_for"]
 
 
 def check_mesh(mesh, name: str = "mesh", connected: bool = False) -> None:
@@ -266,3 +270,88 @@ def outer_elements_for(mesh, rows_support: np.ndarray, delta: float, X: np.ndarr
     dist, _ = tree.query(X.reshape(-1, 3), k=1, distance_upper_bound=delta + rho * (1 + 1e-9))
     keep = np.isfinite(dist).reshape(ne, nq).any(axis=1)
     return np.flatnonzero(keep)
+
+
+@dataclass(frozen=True)
+class MeshData:
+    """Per-mesh data computed once and reused by every assembly on that mesh."""
+
+    A: np.ndarray          # (ne, 4, 4) barycentric maps
+    nbr: np.ndarray        # (ne, 4) face neighbours
+    vol: np.ndarray        # (ne,) volumes
+    h: float               # largest edge
+    inradius: float        # smallest inradius
+    extent: float          # largest side of the bounding box
+    hmin: float            # smallest element diameter (longest edge of an element)
+
+
+#: id(mesh) -> (weak reference, fingerprint of p and t, MeshData); scikit-fem meshes are
+#: unhashable dataclasses, so a WeakKeyDictionary cannot hold them
+_MESH_CACHE: dict = {}
+_MESH_CACHE_SIZE = 8
+
+
+def _fingerprint(mesh) -> bytes:
+    """A digest of the vertex coordinates and the element table (a mesh changed in place
+    gets a new one)."""
+    h = hashlib.blake2b(digest_size=16)
+    for a in (mesh.p, mesh.t):
+        a = np.ascontiguousarray(a)
+        h.update(str((a.dtype, a.shape)).encode())
+        h.update(memoryview(a).cast("B"))
+    return h.digest()
+
+
+def mesh_data(mesh) -> MeshData:
+    """Topology and geometry of ``mesh`` for ray walking (cached per mesh object and content)."""
+    key = id(mesh)
+    hit = _MESH_CACHE.get(key)
+    fp = None
+    if hit is not None and hit[0]() is mesh:
+        fp = _fingerprint(mesh)
+        if hit[1] == fp:
+            return hit[2]
+    check_mesh(mesh)
+    vol = element_volumes(mesh)
+    p = mesh.p[:, mesh.t]
+    area = np.zeros(mesh.t.shape[1])
+    for b in range(4):
+        o = [a for a in range(4) if a != b]
+        area += 0.5 * np.linalg.norm(np.cross(p[:, o[1]] - p[:, o[0]], p[:, o[2]] - p[:, o[0]],
+                                              axis=0), axis=0)
+    diam = np.max([np.sqrt(((p[:, a] - p[:, b]) ** 2).sum(axis=0))
+                   for a in range(4) for b in range(a + 1, 4)], axis=0)
+    data = MeshData(A=np.ascontiguousarray(barycentric_maps(mesh)), nbr=face_neighbours(mesh),
+                    vol=vol, h=longest_edge(mesh), inradius=float((3 * vol / area).min()),
+                    extent=float((mesh.p.max(axis=1) - mesh.p.min(axis=1)).max()),
+                    hmin=float(diam.min()))
+    try:
+        ref = weakref.ref(mesh)
+    except TypeError:  # pragma: no cover - an object without weak references: no caching
+        return data
+    for k in [k for k, v in _MESH_CACHE.items() if v[0]() is None]:
+        del _MESH_CACHE[k]
+    while len(_MESH_CACHE) >= _MESH_CACHE_SIZE:
+        del _MESH_CACHE[next(iter(_MESH_CACHE))]
+    _MESH_CACHE[key] = (ref, fp if fp is not None else _fingerprint(mesh), data)
+    return data
+
+
+def outer_elements(mesh, elements=None):
+    """Sorted outer element indices from ``None`` (all), an index array or a boolean mask."""
+    ne = mesh.t.shape[1]
+    if elements is None:
+        return None
+    e = np.asarray(elements)
+    if e.dtype == bool:
+        if e.shape != (ne,):
+            raise ValueError(f"elements mask must have shape ({ne},), got {e.shape}")
+        e = np.flatnonzero(e)
+    elif e.size and not np.issubdtype(e.dtype, np.integer):
+        raise ValueError("elements must be element indices or a boolean mask")
+    e = np.unique(e.astype(np.int64).ravel())
+    if e.size == 0:
+        raise ValueError("elements selects no element")
+    if e[0] < 0 or e[-1] >= ne:
+        raise ValueError(f"elements must lie in [0, {ne}), got {e[0]}..{e[-1]}")
+    return e

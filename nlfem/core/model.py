@@ -18,7 +18,7 @@ from typing import Callable, Union
 import numpy as np
 
 __all__ = ["LPS", "Coefficient", "ball_volume", "check_number_or_callable", "coefficient_at_points",
-           "coefficient_per_element", "coefficient_at_vertices", "lame_from_young"]
+           "coefficient_per_element", "coefficient_at_vertices", "lame_from_young", "validate_on_mesh"]
 
 Coefficient = Union[float, np.ndarray, Callable[[np.ndarray], np.ndarray]]
 

@@ -6,7 +6,7 @@ keeps three kinds of thing apart (as UFL keeps the form apart from its metadata)
 * **what to model**: the material :class:`nlfem.LPS`; an :class:`Interface` (the
   geometry of Γ, the interface ``variant`` and its band); a :class:`Surface` (the
   free-face model); a region (where the nonlocal model is used, :mod:`nlfem.coupling`);
-* **how to integrate**: one :class:`nlfem.core.assembly.Quadrature`;
+* **how to integrate**: one :class:`nlfem.core.quadrature.Quadrature`;
 * **how to run**: one :class:`Options` (threads, progress bars, work-unit sizes).
 
 Short strings stay valid where they read well: ``quadrature="indicator"``,
@@ -36,7 +36,7 @@ class Interface:
         ``"plain"`` (the LPS form alone: Γ is then only described, not modelled),
         ``"corrected"`` (nonlocal fluctuation + local reconstruction near Γ,
         ``docs/interfaces.md``), ``"alali-gunzburger"`` (the published ``L*``, eq. Lstar)
-        or any other name registered with :func:`nlfem.core.assembly.register_variant`.
+        or any other name registered with :func:`nlfem.core.registry.register_variant`.
     band_halfwidth
         Half-width ``w`` of the band ``Γ_w`` the published variants act on: a length, or
         ``"delta"`` / ``"2delta"`` (default δ; :func:`nlfem.interface.resolve_halfwidth`).
@@ -70,7 +70,7 @@ class Surface:
     ----------
     variant
         ``"none"`` (default: the paper's model, balls truncated by the boundary), or a
-        name registered with :func:`nlfem.core.assembly.register_surface`
+        name registered with :func:`nlfem.core.registry.register_surface`
         (:mod:`nlfem.surface`: ``"corrected"``, ``"symmetric"``).
     width
         Rows within this distance of the free boundary are treated (default: the

@@ -1,7 +1,9 @@
 """Quadrature rules: outer rules on tetrahedra, spherical and radial rules for the horizon.
 
-The inner integrals of the LPS forms are taken along rays from every outer
-quadrature point x (the "rays" strategy, see :mod:`nlfem.core.assembly`):
+:class:`Quadrature` is what :func:`nlfem.assemble` integrates with (strategy, outer
+order, directions, radial points, dilatation rule).  The inner integrals of the LPS forms
+are taken along rays from every outer quadrature point x (the "rays" strategy, see
+:mod:`nlfem.core.assembly`):
 
 .. math::
     \\int_{B_\\delta(x)\\cap\\hat\\Omega} f(y)\\,dy
@@ -16,14 +18,23 @@ that the radial part is exact for polynomial fields on each element.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 from skfem.quadrature import get_quadrature
 from skfem.refdom import RefTet
 
-__all__ = ["outer_rule", "sphere_rule", "lebedev_rule", "direction_rule", "gauss_legendre_01",
+from .mesh import element_volumes
+
+__all__ = ["Quadrature", "STRATEGIES", "DILATATION_RULES", "quadrature_of", "outer_points",
+           "outer_rule", "sphere_rule", "lebedev_rule", "direction_rule", "gauss_legendre_01",
            "rotation_matrix"]
+
+#: the inner-integral strategies of :class:`Quadrature`
+STRATEGIES = ("rays", "indicator")
+#: where the dilatation energy is evaluated (``Quadrature(dilatation=...)``)
+DILATATION_RULES = ("points", "element")
 
 
 def outer_rule(order: int) -> tuple[np.ndarray, np.ndarray]:
@@ -138,3 +149,97 @@ def direction_rule(spec) -> tuple[np.ndarray, np.ndarray]:
     if spec[0] == "lebedev":
         return lebedev_rule(spec[1])
     return sphere_rule(*spec)
+
+
+def outer_points(mesh, order: int):
+    """Outer quadrature points ``X (ne, nq, 3)``, weights ``W (ne, nq)``, barycentrics ``(nq, 4)``."""
+    lamq, w = outer_rule(order)
+    p = mesh.p[:, mesh.t]                              # (3, 4, ne)
+    X = np.einsum("qb,cbe->eqc", lamq, p)
+    W = element_volumes(mesh)[:, None] * w[None, :]
+    return np.ascontiguousarray(X), np.ascontiguousarray(W), np.ascontiguousarray(lamq)
+
+
+@dataclass(frozen=True)
+class Quadrature:
+    """What to integrate with (kept separate from the model, as UFL's metadata).
+
+    Parameters
+    ----------
+    strategy
+        ``"rays"`` (default, accurate): inner integrals along rays from each outer
+        point, split exactly where the ray crosses element faces and stopped
+        exactly at δ or at the mesh boundary.  ``"indicator"`` (crude, for
+        comparison): the inner points are the outer quadrature points of all
+        elements, kept iff ``0 < |y − x| < δ``; its ball moments carry an
+        O(h/δ) error, so it is not asymptotically compatible (δ ∝ h).
+    outer_order
+        Degree of the outer tetrahedron rule (default: 2 for P1, 4 for P2).
+    directions
+        ``(n_theta, n_phi)`` of the spherical product rule (default: (4, 8), 32 rays,
+        exact for spherical polynomials of degree 7, for P1; (8, 16) for P2), or
+        ``("lebedev", degree)``: a Lebedev rule of that (odd) degree (26 rays for
+        degree 7, 86 for 15).
+        The defaults are the cheapest rules whose quadrature error is negligible
+        against the discretisation error (measured in ``docs/performance.md`` and
+        ``docs/patch_test.md``).
+    radial_points
+        Gauss points per ray segment (default: degree + 1, exact for the
+        polynomial pieces of P1/P2 fields).
+    dilatation
+        Where the dilatation energy ``Σ_x W(x) (λ−μ)(x) θ(x)²`` is evaluated:
+        ``"points"`` (default) at every outer point; ``"element"``: with the element
+        mean ``θ_T = Σ_q W_q θ(x_q) / Σ_q W_q`` (one point per element, reduced
+        integration): the dense dilatation products shrink by the number of outer
+        points per element (4 for P1), the matrix keeps its pattern.  The patch tests
+        give the default rule's numbers (``tests/test_assembly.py``); its speed is a
+        row of ``benchmarks/bench_assembly.py speed``; not the default.
+    """
+
+    strategy: str = "rays"
+    outer_order: int | None = None
+    directions: tuple | None = None
+    radial_points: int | None = None
+    dilatation: str = "points"
+
+    def resolved(self, degree: int) -> tuple:
+        """``(outer_order, directions, radial_points)`` for P``degree``, defaults filled in."""
+        return (self.outer_order or (2 if degree == 1 else 4),
+                self.directions or ((4, 8) if degree == 1 else (8, 16)),
+                self.radial_points or (degree + 1))
+
+    def __post_init__(self):
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"unknown quadrature strategy {self.strategy!r}; "
+                             f"allowed: {', '.join(STRATEGIES)}")
+        if self.directions is not None:
+            d = tuple(self.directions)
+            if len(d) == 2 and d[0] == "lebedev":
+                lebedev_rule(d[1])                     # an unknown degree fails here
+                object.__setattr__(self, "directions", ("lebedev", int(d[1])))
+            else:
+                if len(d) != 2 or any(isinstance(v, str) or int(v) != v or v < 1 for v in d):
+                    raise ValueError(f"directions must be (n_theta, n_phi) positive integers or "
+                                     f"('lebedev', degree), got {d!r}")
+                object.__setattr__(self, "directions", (int(d[0]), int(d[1])))
+        if self.outer_order is not None and (int(self.outer_order) != self.outer_order
+                                             or self.outer_order < 1):
+            raise ValueError(f"outer_order must be an integer >= 1, got {self.outer_order!r}")
+        if self.radial_points is not None and (int(self.radial_points) != self.radial_points
+                                               or self.radial_points < 1):
+            raise ValueError(f"radial_points must be an integer >= 1, got {self.radial_points!r}")
+        if self.dilatation not in DILATATION_RULES:
+            raise ValueError(f"unknown dilatation rule {self.dilatation!r}; allowed: "
+                             f"{', '.join(DILATATION_RULES)}")
+
+
+def quadrature_of(quadrature) -> Quadrature:
+    """``None`` → ``Quadrature()``; a strategy name (``"rays"``, ``"indicator"``) → that rule."""
+    if quadrature is None:
+        return Quadrature()
+    if isinstance(quadrature, str):
+        return Quadrature(strategy=quadrature)
+    if not isinstance(quadrature, Quadrature):
+        raise ValueError(f"quadrature must be a strategy name or an nlfem.Quadrature, got "
+                         f"{type(quadrature).__name__}")
+    return quadrature

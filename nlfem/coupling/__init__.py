@@ -5,18 +5,22 @@ interfaces, defects); the classical (local) elasticity of scikit-fem with the sa
 λ(x), μ(x) is used elsewhere, joined by the splice construction
 (:mod:`nlfem.coupling.splice`).  Regions (:mod:`nlfem.coupling.regions`): a boolean
 element mask, element indices, a callable ``x ↦ bool``, :func:`near` (a shell
-around an interface) or :func:`box`.
+around an interface) or :func:`box_region`.
 
 Importing this package registers :func:`splice_matrix` with
-:func:`nlfem.core.assembly.register_region`.
+:func:`nlfem.core.registry.register_region`.
 """
-from ..core.assembly import register_region
-from .regions import Box, Near, Region, box, element_mask, near, nonlocal_dofs
+from .._compat import renamed as _renamed
+from ..core.registry import register_region
+from .regions import Box, Near, Region, box_region, element_mask, near, nonlocal_dofs
 from .splice import CouplingPlan, check_constraints, outer_elements_for, plan, row_mask, \
     splice, splice_matrix, splice_surface
 
 register_region(splice_matrix)
 
-__all__ = ["Region", "Near", "Box", "near", "box", "element_mask", "nonlocal_dofs", "plan",
+__all__ = ["Region", "Near", "Box", "near", "box_region", "element_mask", "nonlocal_dofs", "plan",
            "CouplingPlan", "splice_matrix", "check_constraints", "outer_elements_for", "row_mask", "splice",
            "splice_surface"]
+
+#: release 0.2's spelling (``box`` is also the box mesh of :func:`nlfem.app.meshes.box`)
+__getattr__ = _renamed(__name__, globals(), {"box": "box_region"})

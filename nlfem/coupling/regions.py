@@ -8,7 +8,7 @@ elements.  Accepted forms:
 * an index array of elements;
 * a vectorised callable ``x ↦ bool`` on points ``x`` of shape ``(3, n)``, evaluated at
   the element centroids;
-* :func:`near` (``{x : dist(x, Γ) < r}`` for an interface ``Γ``) and :func:`box`;
+* :func:`near` (``{x : dist(x, Γ) < r}`` for an interface ``Γ``) and :func:`box_region`;
 * :class:`Region`, which wraps any of the above and may carry the prescribed dofs
   (``constrained=``) so that :func:`nlfem.assemble` can check that every free
   nonlocal row is defined (see :func:`nlfem.coupling.splice.check_constraints`).
@@ -21,9 +21,10 @@ from typing import Any
 
 import numpy as np
 
+from .._compat import renamed as _renamed
 from ..core.mesh import element_radius
 
-__all__ = ["Region", "Near", "Box", "near", "box", "element_mask", "nonlocal_dofs",
+__all__ = ["Region", "Near", "Box", "near", "box_region", "element_mask", "nonlocal_dofs",
            "element_radius", "unwrap"]
 
 
@@ -92,7 +93,7 @@ class Region:
     Parameters
     ----------
     where
-        Boolean element mask, element indices, callable ``x ↦ bool``, :func:`near` or :func:`box`.
+        Boolean element mask, element indices, callable ``x ↦ bool``, :func:`near` or :func:`box_region`.
     constrained
         The dofs the caller will prescribe (scikit-fem vector dof numbers, as passed
         to :func:`nlfem.solve.solve` / ``skfem.condense``).  When given,
@@ -110,7 +111,7 @@ def near(interface, r: float) -> Region:
     return Region(Near(interface, r))
 
 
-def box(lo, hi) -> Region:
+def box_region(lo, hi) -> Region:
     """The region of the elements whose centroid lies in the box ``lo ≤ x ≤ hi``."""
     return Region(Box(tuple(np.ravel(lo)), tuple(np.ravel(hi))))
 
@@ -169,7 +170,7 @@ def element_mask(mesh, region) -> np.ndarray:
         raise ValueError("region is empty: the element list selects no element")
     if not np.issubdtype(arr.dtype, np.integer):
         raise ValueError("region must be a boolean element mask, element indices, a callable "
-                         f"x -> bool, nlfem.coupling.near(...) or box(...); got {arr.dtype} array")
+                         f"x -> bool, nlfem.coupling.near(...) or box_region(...); got {arr.dtype} array")
     if arr.min() < 0 or arr.max() >= ne:
         raise ValueError(f"region element indices must lie in [0, {ne}), got "
                          f"{arr.min()}..{arr.max()}")
@@ -181,3 +182,7 @@ def element_mask(mesh, region) -> np.ndarray:
 def nonlocal_dofs(edofs: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Sorted scalar dofs of the nonlocal elements (``edofs``: ``(nelems, nloc)`` scalar dofs)."""
     return np.unique(edofs[mask].ravel())
+
+
+#: release 0.2's spelling (``box`` is also the box mesh of :func:`nlfem.app.meshes.box`)
+__getattr__ = _renamed(__name__, globals(), {"box": "box_region"})

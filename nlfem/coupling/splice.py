@@ -42,12 +42,14 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ..core.assembly import (Quadrature, add_models, element_degree, interface_system, lps_matrix,
-                             outer_points, scalar_dofs, surface_form, surface_weights)
+from ..core.assembly import add_models, lps_matrix
+from ..core.dofs import element_degree, scalar_dofs
 from ..core.mesh import element_radius, outer_elements_for
 from ..core.options import Interface, Options, Surface, as_options, as_surface
+from ..core.quadrature import Quadrature, outer_points
+from ..core.registry import interface_system, surface_form, surface_weights
+from ..fe import local_stiffness
 from ..interface.forms import band_dofs, resolve_halfwidth
-from ..solve import local_stiffness
 from .regions import unwrap, element_mask, nonlocal_dofs
 
 __all__ = ["CouplingPlan", "plan", "outer_elements_for", "splice_matrix", "check_constraints",
@@ -238,9 +240,9 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
     the outer elements of :func:`plan` only, formed on the rows ``N`` only
     (:func:`nlfem.core.assembly.lps_matrix` with ``rows=``: memory and dilatation work
     in proportion to the region's rows), with the interface variant's form added
-    through the variant registry (:func:`nlfem.core.assembly.interface_form`: every
+    through the variant registry (:func:`nlfem.core.registry.interface_form`: every
     registered variant, ``"corrected"`` included); ``K_loc`` is
-    :func:`nlfem.solve.local_stiffness` with the model's λ, μ, or ``local`` when the
+    :func:`nlfem.fe.local_stiffness` with the model's λ, μ, or ``local`` when the
     caller has assembled it already (e.g. for the local FE solution it compares with:
     nothing assembled twice).  A surface model (``surface``) is applied last, on the
     rows ``N`` only (:func:`splice_surface`): the local rows stay ``K_loc`` rows.
@@ -325,7 +327,7 @@ def splice_surface(basis, model, surface: Surface | str, K, pl: CouplingPlan, lo
                    options: Options | None = None, weighted: bool = False) -> sp.csr_matrix:
     """The surface model ``surface`` applied to the spliced matrix ``K`` on the rows ``N`` only.
 
-    Calls the registered form (:func:`nlfem.core.assembly.register_surface`) with
+    Calls the registered form (:func:`nlfem.core.registry.register_surface`) with
     ``rows=pl.nonlocal_rows`` (the other rows are kept: they are the local rows of the
     splice), and, where the form takes them, ``K_local=local`` (the local stiffness of
     the splice, not assembled again) and ``elements=pl.outer_elements`` (the outer
@@ -333,7 +335,7 @@ def splice_surface(basis, model, surface: Surface | str, K, pl: CouplingPlan, lo
     :func:`nlfem.core.assembly.add_models` does (rows the interface model replaced keep
     its row).  ValueError for a form that takes no ``rows=``; ``surface="none"``: ``K``.
     ``weighted``: the rows ``N`` of ``K`` were assembled with the model's ray weights
-    (:func:`nlfem.core.assembly.surface_weights`), passed on to the form.
+    (:func:`nlfem.core.registry.surface_weights`), passed on to the form.
     """
     surface = as_surface(surface)
     if surface is None:

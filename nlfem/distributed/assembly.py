@@ -24,10 +24,10 @@ matrix ``K = P_N K_nl + (I − P_N) K_loc`` is assembled row block by row block:
   evaluated on its own elements only; every needed outer element is assembled once,
   on its owner), on the halo submesh of those elements, and adds the rows of N;
 * ``(I − P_N) K_loc``: rank r assembles the scikit-fem local stiffness
-  (:func:`nlfem.solve.local_stiffness`) on a submesh of the elements touching the
+  (:func:`nlfem.fe.local_stiffness`) on a submesh of the elements touching the
   rows it owns outside N, and adds exactly those rows.
 
-Interface variants (:func:`nlfem.core.assembly.variant_form`, every registered
+Interface variants (:func:`nlfem.core.registry.variant_form`, every registered
 name): no rank assembles a form on the whole mesh.
 
 * a form that takes ``elements=`` (:func:`nlfem.interface.forms.interface_matrix`,
@@ -62,18 +62,21 @@ import skfem
 
 import dataclasses
 
-from ..core.assembly import element_degree, legacy_arguments, lps_matrix, scalar_dofs, \
-    surface_weights, variant_form, warn_legacy
+from ..core._legacy import legacy_arguments, warn_legacy
+from ..core.assembly import lps_matrix
+from ..core.dofs import element_degree, scalar_dofs
+from ..core.mesh import outer_elements_for
 from ..core.model import LPS
 from ..core.options import as_surface
 from ..core.quadrature import outer_rule
+from ..core.registry import surface_weights, variant_form
 from ..core.threads import default_threads
 from ..coupling.regions import element_mask, nonlocal_dofs, unwrap
-from ..coupling.splice import check_constraints, outer_elements_for, surface_keywords
+from ..coupling.splice import check_constraints, surface_keywords
 from ..interface.corrected import corrected_nodes
 from ..interface.forms import band_dofs, resolve_halfwidth
-from ..solve import local_stiffness
-from ..surface.band import band_elements, surface_dofs
+from ..fe import local_stiffness
+from ..surface.band import surface_band_elements, surface_dofs
 from .backend import require_petsc
 from .halo import Halo, check_halo_fits, dof_map, halo, submesh
 from .partition import Layout, layout, rcb_partition
@@ -244,7 +247,7 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
         The quadrature (see :func:`nlfem.assemble`).
     interface
         :class:`nlfem.Interface` with any registered variant
-        (:func:`nlfem.core.assembly.variants`); each rank assembles the variant's form
+        (:func:`nlfem.core.registry.variants`); each rank assembles the variant's form
         on its own elements or rows (module notes).
     region
         Where the nonlocal model is used (as for :func:`nlfem.assemble`): the spliced
@@ -543,7 +546,7 @@ def _surface_rows(PETSc, comm, mcomm, A, basis, model, surf, form, optional, ifa
         support = np.zeros(ns, dtype=bool)
         support[own] = True
         support = support[scalar_dofs(basis)].any(axis=1)
-        band = band_elements(basis.mesh, delta, surf.facets)
+        band = surface_band_elements(basis.mesh, delta, surf.facets)
         X = _outer_points_of(basis.mesh, band, quad.resolved(element_degree(basis))[0])
         kw["elements"] = band[outer_elements_for(basis.mesh, support, delta, X)] \
             if band.size else band

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.assembly import scalar_dofs
+from ..core.dofs import scalar_dofs
 
 __all__ = ["rcb_partition", "check_partition", "Layout", "layout"]
 

@@ -72,7 +72,8 @@ def run(scene, out_dir=None, progress: bool = True, write: bool = True, force: b
     from ..coupling.regions import element_mask
     from ..app.progress import Progress
     from ..app.run import RunResult, output_paths, write_outputs
-    from ..solve import local_stiffness, solve
+    from ..fe import local_stiffness
+    from ..solve import solve
     from . import assembly, solver
 
     comm = comm or PETSc.COMM_WORLD

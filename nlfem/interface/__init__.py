@@ -1,10 +1,10 @@
 """Material interfaces: geometry of Γ (planes, spheres, level sets, mesh facets) and the
 interface models added to the LPS form (``nlfem.assemble(..., interface=, variant=)``).
 
-Importing this package registers its variants with :func:`nlfem.core.assembly.register_variant`;
+Importing this package registers its variants with :func:`nlfem.core.registry.register_variant`;
 ``variant="corrected"`` is registered by :mod:`nlfem.interface.corrected` (imported by
-``import nlfem``), which builds on :mod:`nlfem.solve` and :mod:`nlfem.pointwise` and so
-is not imported here (they import :mod:`nlfem.interface.geometry`).
+``import nlfem``), which builds on :mod:`nlfem.fe` (local FE) and :mod:`nlfem.pointwise`
+and is not imported here.
 """
 from .geometry import FacetInterface, LevelSet, Plane, Sphere
 from .forms import (VARIANTS, band_dofs, band_elements, check_interface, interface_load,

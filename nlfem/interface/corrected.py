@@ -62,7 +62,7 @@ curved Γ ``|d(x_g)| < 2δ``, see :func:`corrected_nodes`) it is replaced by
     a_{\rm loc}(w, v) = \int \sigma(w) : \varepsilon(v)\,dx ,
 
 i.e. ``K[i] − (K − K_loc)[i] P^{(g)}`` with ``K_loc`` the scikit-fem P1 elasticity
-matrix (:func:`nlfem.solve.local_stiffness`) and ``P^{(g)} u`` the nodal values of
+matrix (:func:`nlfem.fe.local_stiffness`) and ``P^{(g)} u`` the nodal values of
 ``Π^{(g)} u ∈ V``: the least-squares fit to the nodal values of ``u`` at the
 vertices in ``B_{R_g}(x_g)`` (the discrete analogue of ``Π_x``, one fit per test
 function), evaluated at every vertex of the row's stencil.  The nonlocal operator
@@ -90,9 +90,9 @@ Where the pieces live
 The reconstruction (the space ``V``, the fits, ``[σ(Π u)]n`` and ``N(Π u)``) is
 :mod:`nlfem.reconstruction`, shared with the pointwise operator ``L*_c``
 (:func:`nlfem.pointwise.operators.evaluate_corrected`); both sit below this module,
-which re-exports their public names (``KAPPA``, ``DEGREE``, ``basis_values``, ...,
+which re-exports their public names (``KAPPA``, ``DEGREE``, ``kinked_basis``, ...,
 ``evaluate_corrected``).  Importing it registers ``variant="corrected"`` with
-:func:`nlfem.core.assembly.register_variant` (``import nlfem`` does).
+:func:`nlfem.core.registry.register_variant` (``import nlfem`` does).
 """
 from __future__ import annotations
 
@@ -102,18 +102,23 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from ..core.assembly import Quadrature, assemble, element_degree, mesh_data, register_variant
+from .._compat import renamed as _renamed
+from ..core.assembly import assemble
+from ..core.dofs import element_degree
+from ..core.mesh import mesh_data
 from ..core.model import LPS
+from ..core.quadrature import Quadrature
+from ..core.registry import register_variant
+from ..fe import local_stiffness
 from ..pointwise.operators import evaluate_corrected
-from ..reconstruction import (DEGREE, KAPPA, basis_size, basis_values, fit_radius, gradient_maps,
-                              navier_of_fit, point_fit, traction_jump_matrix)
-from ..solve import local_stiffness
+from ..reconstruction import (DEGREE, KAPPA, fit_radius, gradient_maps, kinked_basis,
+                              kinked_basis_size, navier_of_fit, point_fit, traction_jump_matrix)
 from . import kernels as _kernels
 from .forms import check_interface
 
 __all__ = ["KAPPA", "DEGREE", "corrected_matrix", "fit_radius", "corrected_nodes", "evaluate_corrected",
            "is_planar", "default_degree", "check_curvature",
-           "navier_of_fit", "basis_values", "gradient_maps", "basis_size",
+           "navier_of_fit", "kinked_basis", "gradient_maps", "kinked_basis_size",
            "traction_jump_matrix", "check_band", "corrected_system"]
 
 
@@ -181,7 +186,7 @@ def _fits(mesh, interface, delta, nodes, d, degree):
     tol = 1e-9 * mesh_data(mesh).h
     dp = np.maximum(d, 0.0)
     R = fit_radius(d[nodes], delta)
-    nb = basis_size(degree)
+    nb = kinked_basis_size(degree)
     tree = cKDTree(p.T)
     hmax = mesh_data(mesh).h
     planar = is_planar(interface)                       # planes: no widening
@@ -327,7 +332,7 @@ def corrected_matrix(basis, model: LPS, interface, variant: str = "corrected", h
         The plain LPS matrix, if already assembled (otherwise the needed rows are
         assembled from the outer elements near Γ with ``assemble(elements=)``).
     K_local
-        The local P1 stiffness with the same λ, μ (:func:`nlfem.solve.local_stiffness`),
+        The local P1 stiffness with the same λ, μ (:func:`nlfem.fe.local_stiffness`),
         if already assembled.
     degree
         Polynomial degree of the reconstruction space V (1: kinked affine, 15 fields;
@@ -386,7 +391,7 @@ def corrected_system(basis, model: LPS, interface, K, K_local=None, *, local_row
     (vector-dof mask) those rows are taken from ``K_local`` instead and only the other
     rows are corrected: the splice coupling ``P_N (K + M) + (I − P_N) K_loc`` of
     :func:`nlfem.coupling.splice_matrix` in one step (``K`` need hold only the rows
-    ``N = ~local_rows``).  ``K_local`` defaults to :func:`nlfem.solve.local_stiffness`.
+    ``N = ~local_rows``).  ``K_local`` defaults to :func:`nlfem.fe.local_stiffness`.
     ``overwrite_k=True`` hands ``K`` over: where its arrays can grow in place the result is
     written into them (memory: the result alone), and ``K`` must not be used afterwards.
     """
@@ -429,7 +434,7 @@ def _corrected_rows(mesh, nodes, fits, R, d, degree, K, L, with_k,
     ``overwrite_k`` into ``K``'s own arrays where every row of the result is at least as
     long as ``K``'s (the fill kernel writes backwards, never over an unread entry)."""
     N = K.shape[0]
-    nb = basis_size(degree)
+    nb = kinked_basis_size(degree)
     K, L = _sorted_csr(K), _sorted_csr(L)
     Jptr, Jidx, Pdat, degs = fits
     keep = degs != 0
@@ -474,3 +479,7 @@ def _corrected_rows(mesh, nodes, fits, R, d, degree, K, L, with_k,
 
 
 register_variant("corrected", corrected_matrix, reuses_matrix=True, system=corrected_system)
+
+#: release 0.2's spellings of the reconstruction's names (:mod:`nlfem.reconstruction`)
+__getattr__ = _renamed(__name__, globals(), {"basis_values": "kinked_basis",
+                                             "basis_size": "kinked_basis_size"})

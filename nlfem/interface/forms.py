@@ -59,8 +59,11 @@ import scipy.sparse as sp
 
 from . import kernels as _interface_kernels
 from ..core import kernels as _kernels
-from ..core.assembly import (Quadrature, check_walks, element_degree, mesh_data, outer_elements,
-                             register_variant, outer_points, reach, scalar_dofs)
+from ..core.assembly import check_walks, reach
+from ..core.dofs import element_degree, scalar_dofs
+from ..core.mesh import mesh_data, outer_elements
+from ..core.quadrature import Quadrature, outer_points
+from ..core.registry import register_variant
 from ..core.model import (LPS, ball_volume, coefficient_at_points, coefficient_at_vertices,
                     coefficient_per_element)
 from ..core.quadrature import direction_rule, gauss_legendre_01
@@ -227,7 +230,7 @@ def interface_matrix(basis, model: LPS, interface, variant: str = "alali-gunzbur
     halfwidth
         Band half-width ``w`` (:func:`resolve_halfwidth`; default δ).
     quadrature
-        The core :class:`nlfem.core.assembly.Quadrature` (outer order, directions, radial points).
+        The core :class:`nlfem.core.quadrature.Quadrature` (outer order, directions, radial points).
     chunk
         Outer elements per batch (bounds the memory of the factors).
     parts

@@ -46,9 +46,8 @@ import numpy as np
 from .quadrature import (ball_counts, ball_rule, frame_from_normal, gradient_sum, segment_sum,
                               shift_nodes)
 from .elasticity import as_points
-from ..interface.geometry import Plane
 from ..core.model import LPS
-from ..reconstruction import (DEGREE, KAPPA, basis_values, fit_radius, navier_of_fit,
+from ..reconstruction import (DEGREE, KAPPA, fit_radius, kinked_basis, navier_of_fit,
                               traction_jump_matrix, weighted_fit)
 
 __all__ = ["OPERATORS", "evaluate", "nonlocal_gradient", "dilatation", "interface_limits",
@@ -122,7 +121,9 @@ def _check_model(model) -> LPS:
 def _check_interface(interface):
     if interface is None:
         return None
-    if not isinstance(interface, Plane):
+    # a plane: the interface with one normal (``constant_normal``, nlfem.Plane), told by that
+    # attribute so that this layer needs nothing of nlfem.interface
+    if getattr(interface, "constant_normal", False) is not True:
         raise ValueError("interface must be an nlfem.Plane or None (pointwise evaluation splits "
                          f"balls exactly at planes only); got {type(interface).__name__}")
     return interface
@@ -595,7 +596,7 @@ def interface_limits(grad_plus, grad_minus, lam_plus, mu_plus, lam_minus, mu_min
 def _ball_fit(u, x, d, interface, R, degree, orders=(24, 24, 24)):
     """Continuous least-squares projection of ``u`` onto V over ``B_R(x)`` (ball split at Γ).
 
-    Returns the coefficients ``(3, nb)`` of :func:`nlfem.reconstruction.basis_values`
+    Returns the coefficients ``(3, nb)`` of :func:`nlfem.reconstruction.kinked_basis`
     for every component (:func:`nlfem.reconstruction.weighted_fit` on a ball rule).
     """
     n = np.asarray(interface.n, dtype=float)
@@ -639,7 +640,9 @@ def evaluate_corrected(u, x, model: LPS, interface, rtol: float = 1e-10, kappa: 
     -------
     ndarray (3, M)
     """
-    if not isinstance(interface, Plane):
+    # a plane: the interface with one normal (``constant_normal``, nlfem.Plane), told by that
+    # attribute so that this layer needs nothing of nlfem.interface
+    if getattr(interface, "constant_normal", False) is not True:
         raise ValueError("Lstar_corrected needs interface=nlfem.Plane(...) (pointwise balls "
                          "are split at planes only)")
     if degree not in (1, 2):
@@ -658,7 +661,7 @@ def evaluate_corrected(u, x, model: LPS, interface, rtol: float = 1e-10, kappa: 
 
         def pi(y, C=C, xk=xk, R=R):
             dp = np.maximum(interface.signed_distance(y), 0.0)
-            return C @ basis_values(y - xk[:, None], dp, R, degree)
+            return C @ kinked_basis(y - xk[:, None], dp, R, degree)
 
         LPi = evaluate(pi, xk[:, None], model, interface, operators=("L",), **kw)["L"][:, 0]
         eps = 1e-7 * delta

@@ -9,9 +9,9 @@
   symmetric with exact rigid modes.
 
 Importing this package registers the models with
-:func:`nlfem.core.assembly.register_surface`.
+:func:`nlfem.core.registry.register_surface`.
 """
-from ..core.assembly import register_surface
+from ..core.registry import register_surface
 from .corrected import corrected_form, corrected_weights
 from .symmetric import symmetric_form, symmetric_weights
 

@@ -1,20 +1,21 @@
 """Where the surface models act: the free boundary, distances to it, the rows and the outer elements.
 
 * :func:`free_facets` – the boundary facets treated as free surfaces (default: all);
-* :func:`boundary_distance` – exact distance of the scalar dof locations to them;
+* :func:`surface_distance` – exact distance of the scalar dof locations to them;
 * :func:`surface_dofs` – the scalar dofs whose rows a row-replacing model rebuilds
   (distance ``< 2δ + h`` by default: the rows whose nonlocal stencil reaches the boundary);
-* :func:`band_elements` – the outer elements with a point whose horizon ball can be cut
-  by the boundary (the only ones whose ray weights the mirrored rule changes).
+* :func:`surface_band_elements` – the outer elements with a point whose horizon ball can be
+  cut by the boundary (the only ones whose ray weights the mirrored rule changes).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..core.assembly import mesh_data
-from ..interface.geometry import distance_to_facets
+from .._compat import renamed as _renamed
+from ..core.geometry import distance_to_facets
+from ..core.mesh import mesh_data
 
-__all__ = ["free_facets", "boundary_distance", "surface_dofs", "band_elements"]
+__all__ = ["free_facets", "surface_distance", "surface_dofs", "surface_band_elements"]
 
 
 def free_facets(mesh, facets=None) -> np.ndarray:
@@ -35,7 +36,7 @@ def free_facets(mesh, facets=None) -> np.ndarray:
     return f
 
 
-def boundary_distance(basis, facets=None, cutoff: float | None = None) -> np.ndarray:
+def surface_distance(basis, facets=None, cutoff: float | None = None) -> np.ndarray:
     """Exact distance of every scalar dof location (``basis.doflocs[:, ::3]``) to the free facets.
 
     With ``cutoff``, distances beyond it are returned as ``inf`` (faster).
@@ -55,11 +56,11 @@ def surface_dofs(basis, delta: float, width=None, facets=None) -> np.ndarray:
     w = 2.0 * delta + mesh_data(basis.mesh).h if width is None else float(width)
     if not np.isfinite(w):
         return np.arange(n, dtype=np.int64)
-    d = boundary_distance(basis, facets, cutoff=w)
+    d = surface_distance(basis, facets, cutoff=w)
     return np.flatnonzero(d < w).astype(np.int64)
 
 
-def band_elements(mesh, delta: float, facets=None) -> np.ndarray:
+def surface_band_elements(mesh, delta: float, facets=None) -> np.ndarray:
     """Elements that may hold an outer point within ``δ`` of the free boundary.
 
     The distance is 1-Lipschitz, so a point of element ``T`` (centroid ``c``, vertices at
@@ -71,3 +72,10 @@ def band_elements(mesh, delta: float, facets=None) -> np.ndarray:
     cut = delta + float(rho.max())
     d = distance_to_facets(cen, mesh, free_facets(mesh, facets), cut)
     return np.flatnonzero(d < delta + rho).astype(np.int64)
+
+
+#: release 0.2's spellings (``boundary_distance`` was also the distance of points to the whole
+#: boundary, :func:`nlfem.core.geometry.boundary_distance`; ``band_elements`` also the elements
+#: of an interface band, :func:`nlfem.interface.forms.band_elements`)
+__getattr__ = _renamed(__name__, globals(), {"boundary_distance": "surface_distance",
+                                             "band_elements": "surface_band_elements"})

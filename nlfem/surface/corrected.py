@@ -33,7 +33,7 @@ the dofs of the ball do not determine it),
 ``K_s`` the LPS matrix with mirrored ray weights on the cut balls
 (:mod:`nlfem.surface.weights`; ``weights="plain"``: ``K_s = K``, the plain rows),
 ``K_loc`` the scikit-fem elasticity matrix with the same λ, μ
-(:func:`nlfem.solve.local_stiffness`) and ``P^{(g)} = B_g C^{(g)}`` the values of the
+(:func:`nlfem.fe.local_stiffness`) and ``P^{(g)} = B_g C^{(g)}`` the values of the
 fit at the dofs of the row's stencil (``B_g`` the basis there).  Computed as
 ``((K_s − K_loc)[i] B_g) C^{(g)}``: one pass over the stored entries of the replaced
 rows (:func:`row_moments`, JIT) gives the ``3 × 3 nb`` moments ``Z_g``, then
@@ -87,12 +87,12 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from ..core.assembly import mesh_data
+from ..core.mesh import mesh_data
 from ..core.options import Surface
 from ..interface.corrected import corrected_nodes
-from ..solve import local_stiffness
+from ..fe import local_stiffness
 from . import _kernels
-from .band import band_elements, surface_dofs
+from .band import surface_band_elements, surface_dofs
 from .weights import DEFAULT_WEIGHTS, mirrored_matrix, pair_weights
 
 __all__ = ["DEGREE", "FIT_RADIUS", "EXPONENTS", "monomials", "basis_size", "polynomial_fits",
@@ -262,9 +262,9 @@ def mirrored_elements(basis, delta: float, facets=None, elements=None):
 
     ``elements``: indices or a boolean mask of the outer elements the caller's rows need
     (the ``outer_elements`` of the splice coupling's :class:`nlfem.coupling.splice.CouplingPlan`);
-    None: every band element (:func:`nlfem.surface.band.band_elements`).
+    None: every band element (:func:`nlfem.surface.band.surface_band_elements`).
     """
-    band = band_elements(basis.mesh, delta, facets)
+    band = surface_band_elements(basis.mesh, delta, facets)
     if elements is None:
         return band
     el = np.asarray(elements)

@@ -35,7 +35,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..core.assembly import Quadrature, block_pattern, element_degree, setup
+from ..core.assembly import block_pattern, setup
+from ..core.dofs import element_degree
+from ..core.quadrature import Quadrature
 from ..core.rayweights import PairWeights
 from ..core.model import (ball_volume, coefficient_at_points, coefficient_at_vertices,
                           coefficient_per_element)
@@ -43,7 +45,7 @@ from ..core.quadrature import direction_rule
 from ..core.threads import default_threads, run_partitioned
 from ..core import kernels as _core_kernels
 from . import _kernels
-from .band import band_elements
+from .band import surface_band_elements
 
 __all__ = ["WEIGHTS", "DEFAULT_WEIGHTS", "MODE", "antipodes", "blocks_to_csr", "mirrored_matrix",
            "pair_weights"]
@@ -100,7 +102,8 @@ def pair_weights(basis, model, quadrature, weights: str = DEFAULT_WEIGHTS, facet
     if quad.strategy != "rays":
         raise ValueError("mirrored ray weights need the ray quadrature (strategy='rays')")
     antipodes(direction_rule(quad.resolved(element_degree(basis))[1])[0])
-    return PairWeights(band_elements(basis.mesh, model.horizon, facets), _RULE_OF_MODE[mode],
+    return PairWeights(surface_band_elements(basis.mesh, model.horizon, facets),
+                       _RULE_OF_MODE[mode],
                        shear=True, dilatation=weights == "full")
 
 
@@ -134,7 +137,7 @@ def mirrored_matrix(basis, model, quadrature: Quadrature | None = None, elements
     basis, model, quadrature
         As for :func:`nlfem.assemble` (``strategy="rays"``, an antipodal direction rule).
     elements
-        The outer elements to treat (default :func:`nlfem.surface.band.band_elements`);
+        The outer elements to treat (default :func:`nlfem.surface.band.surface_band_elements`);
         points whose pairs are all uncut contribute nothing.
     weights
         ``"full"`` (shear and dilatation), ``"shear"`` (shear form only) or ``"plain"``
@@ -164,7 +167,7 @@ def mirrored_matrix(basis, model, quadrature: Quadrature | None = None, elements
     mesh = basis.mesh
     delta = model.horizon
     N = basis.N
-    els = band_elements(mesh, delta, facets) if elements is None else \
+    els = surface_band_elements(mesh, delta, facets) if elements is None else \
         np.unique(np.asarray(elements, np.int64))
     if weights == "plain" or els.size == 0:
         return (sp.csr_matrix((N, N)), {"points": 0, "elements": 0}) if parts else \

@@ -9,7 +9,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 from core_helpers import box_mesh, vector_basis  # noqa: E402
 
 import nlfem  # noqa: E402
-from nlfem.solve import body_force, layer_dofs  # noqa: E402
+from nlfem.loads import body_force, layer_dofs  # noqa: E402
 
 N_X = (1.0, 0.0, 0.0)
 

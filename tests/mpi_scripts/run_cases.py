@@ -79,12 +79,12 @@ except ValueError as err:
     errors["halo"] = str(err)
 # coupling: the region check that fails on one rank only (its rows reach the prescribed
 # face x = -0.6, all in rank 0's part) and the band check (the same on every rank)
-from nlfem.coupling import Region, box, near  # noqa: E402
+from nlfem.coupling import Region, box_region, near  # noqa: E402
 
 basis, model, kw, D, f = build_region("region_alali")
 face = np.flatnonzero(basis.doflocs[0] <= -0.6 + 1e-9)
 try:
-    nd.assemble(basis, model, region=Region(box([-0.6, 0, 0], [-0.3, 1, 1]), constrained=face),
+    nd.assemble(basis, model, region=Region(box_region([-0.6, 0, 0], [-0.3, 1, 1]), constrained=face),
                 options=nlfem.Options(threads=1))
 except ValueError as err:
     errors["region_constraints"] = str(err)
