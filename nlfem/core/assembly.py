@@ -990,7 +990,7 @@ def assemble(basis, model: LPS, quadrature: Quadrature | str | None = None, *,
     weights = surface_weights(basis, model, surf, iface, quad)
     K = lps_matrix(basis, model, quad, elements, opts, weights=weights)
     return add_models(basis, model, K, quad, iface, surf, opts, overwrite=True,
-                      weighted=weights is not None)
+                      weighted=weights if weights is not None else False)
 
 
 def surface_weights(basis, model: LPS, surface: Surface | None, interface: Interface | None,
@@ -1042,7 +1042,8 @@ def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interfac
     reuses it), then the surface model (:func:`register_surface`), which rebuilds the
     rows near the free boundary from the result.  ``overwrite``: ``K`` is handed over
     (a variant that builds ``K + form`` itself may reuse its memory).  ``weighted``: ``K``
-    was assembled with the surface model's ray weights (:func:`surface_weights`).  A plain
+    was assembled with the surface model's ray weights (:func:`surface_weights`; the
+    :class:`PairWeights` object itself, or True), handed on to the surface form.  A plain
     ``K`` with an interface variant and a surface model that sets ray weights is assembled
     again with them (the interface rows are built on the weighted rows, as in
     :func:`assemble`), so that every caller gets the same model.
@@ -1065,7 +1066,7 @@ def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interfac
     if surface is not None:
         extra = {"interface": interface} if interface is not None else {}   # rows near Γ too
         if weighted:
-            extra["weighted"] = True
+            extra["weighted"] = weighted      # the PairWeights of the pass (or True)
         K = surface_form(surface.variant)(basis, model, surface, K=sp.csr_matrix(K),
                                           quadrature=quadrature, options=as_options(options),
                                           **extra)
@@ -1089,8 +1090,34 @@ def _assemble_rays(basis, model, quad, elements, nthreads, progress, chunk, grou
                                pair_rule=PAIR_RULES[weights.rule],
                                pair_shear=bool(weights.shear), pair_dil=bool(weights.dilatation))
     groups, own_sets = pass2_groups(su, group_size if with_dil else 1)
-    return _finish(basis, su.rays(), forms, groups, with_dil, nthreads, progress, chunk, None,
-                   own_sets, rows)
+    record = None
+    if weights is not None and weights.moments is not None:
+        forms, record = _moment_request(basis, forms, groups, own_sets, weights.moments)
+    K = _finish(basis, su.rays(), forms, groups, with_dil, nthreads, progress, chunk, None,
+                own_sets, rows)
+    if record is not None:
+        weights.record.clear()
+        weights.record.update(record, data=forms.mom_out)
+    return K
+
+
+def _moment_request(basis, forms, groups, own_sets, elements):
+    """Forms that record the stress moments of ``elements`` (the outer ones among them)."""
+    ne = basis.mesh.t.shape[1]
+    eptr, esets = own_sets
+    pos = -np.ones(ne, np.int64)
+    pos[groups.gel] = np.arange(groups.gel.size)
+    els = elements[pos[elements] >= 0]
+    sizes = eptr[pos[els] + 1] - eptr[pos[els]]
+    slot = -np.ones(ne, np.int64)
+    slot[els] = np.arange(els.size)
+    ptr = np.concatenate([[0], np.cumsum(18 * sizes)]).astype(np.int64)
+    cptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    cols = np.concatenate([esets[eptr[p]:eptr[p + 1]] for p in pos[els]]) if els.size \
+        else np.zeros(0, np.int64)
+    xs = np.ascontiguousarray(basis.doflocs[:, ::3].T, dtype=float)
+    forms = forms._replace(mom_slot=slot, mom_xs=xs, mom_ptr=ptr, mom_out=np.zeros(int(ptr[-1])))
+    return forms, dict(elements=els, ptr=ptr, cptr=cptr, cols=cols.astype(np.int64))
 
 
 def pass2_groups(su: "Setup", group_size=None):

@@ -28,9 +28,17 @@ Rays = namedtuple("Rays", ["A", "nbr", "edofs", "deg", "lamq", "X", "dirs", "dw"
 #: ``pair_el[T] != 0``: the outer points of element T take the pair factors ``s_d(x)`` of
 #: rule ``pair_rule`` on their ray weights (:func:`pair_factor`; the shear form when
 #: ``pair_shear``, the dilatation when ``pair_dil``); an empty ``pair_el``: no element does
+#: ``mom_slot[T] ≥ 0`` (an empty ``mom_slot``: none): the pass also records element T's
+#: stress moments ``B_T = (K_T U)ᵀ`` (``U`` the six affine strain modes ``A_m x``, order
+#: 00, 11, 22, 01, 02, 12 with ``A_01 = (E_01 + E_10)/2``; ``K_T`` the part of the matrix
+#: that T's outer points contribute) over T's own reach set, into
+#: ``mom_out[mom_ptr[slot] + 6 (3 k + c) + m]`` (k-th dof of the set, component c, mode m);
+#: ``mom_xs``: the coordinates of the scalar dofs
 Forms = namedtuple("Forms", ["Wq", "cq", "muv", "cshear", "cdil", "with_dil", "dil_mean",
-                             "pair_el", "pair_rule", "pair_shear", "pair_dil"],
-                   defaults=(np.zeros(0, np.int64), 1, True, True))
+                             "pair_el", "pair_rule", "pair_shear", "pair_dil",
+                             "mom_slot", "mom_xs", "mom_ptr", "mom_out"],
+                   defaults=(np.zeros(0, np.int64), 1, True, True, np.zeros(0, np.int64),
+                             np.zeros((0, 3)), np.zeros(1, np.int64), np.zeros(0)))
 #: element groups and their reach sets (pass 1)
 Groups = namedtuple("Groups", ["gptr", "gel", "lptr", "lsets"])
 #: where a worker adds its blocks: the block pattern ``bptr, bind`` (3×3 blocks on scalar dofs)
@@ -611,6 +619,65 @@ def _scatter_dilatation(n, l0, m, wc, DT, lsets, tg, R, pp, dmask):
     return miss
 
 
+@njit(cache=True)
+def _moments_out(Bl, out, base, k0, k1, esets, loc_of):
+    """Write an element's moment block ``Bl[j, c, m]`` (group-local j) over its own set."""
+    for k in range(k0, k1):
+        j = loc_of[esets[k]]
+        o = base + 18 * (k - k0)
+        for c in range(3):
+            for m in range(6):
+                out[o + 6 * c + m] += Bl[j, c, m]
+
+
+@njit(cache=True)
+def _strain_mode(m, x, c):
+    """Component c of the affine strain mode ``A_m x`` (order 00, 11, 22, 01, 02, 12)."""
+    if m < 3:
+        return x[c] if c == m else 0.0
+    a, b = (0, 1) if m == 3 else ((0, 2) if m == 4 else (1, 2))
+    if c == a:
+        return 0.5 * x[b]
+    if c == b:
+        return 0.5 * x[a]
+    return 0.0
+
+
+@njit(cache=True)
+def _dilatation_moments(G, gptr, gel, nq, n, l0, lsets, dil_mean, wc, DT, forms, eptr, esets,
+                        loc_of):
+    """The dilatation part of ``B_T`` for the recorded elements of group G:
+    ``Σ_rows wc θ_m D`` with ``θ_m = D · U_m`` (rows: the element's points, or its mean)."""
+    xs, out, ptr, slot = forms.mom_xs, forms.mom_out, forms.mom_ptr, forms.mom_slot
+    th = np.zeros(6)
+    for t in range(gptr[G], gptr[G + 1]):
+        T = gel[t]
+        if slot[T] < 0:
+            continue
+        k = t - gptr[G]
+        r0, r1 = (k, k + 1) if dil_mean else (k * nq, (k + 1) * nq)
+        base = ptr[slot[T]]
+        for r in range(r0, r1):
+            w = wc[r]
+            if w == 0.0:
+                continue
+            th[:] = 0.0
+            for j in range(n):
+                g = lsets[l0 + j]
+                for c in range(3):
+                    d = DT[r, 3 * j + c]
+                    if d != 0.0:
+                        for m in range(6):
+                            th[m] += d * _strain_mode(m, xs[g], c)
+            for kk in range(eptr[t], eptr[t + 1]):
+                j = loc_of[esets[kk]]
+                o = base + 18 * (kk - eptr[t])
+                for c in range(3):
+                    f = w * DT[r, 3 * j + c]
+                    for m in range(6):
+                        out[o + 6 * c + m] += f * th[m]
+
+
 @njit(cache=True, nogil=True)
 def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
     """Pass 2: accumulate the shear and dilatation forms of element groups ``g0..g1``.
@@ -667,6 +734,8 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
     Db = np.empty(nloc)
     pair_el, prule = forms.pair_el, forms.pair_rule
     any_pair = pair_el.shape[0] > 0
+    mom_slot = forms.mom_slot
+    any_mom = mom_slot.shape[0] > 0
     maxl = 0
     maxg = 0
     for G in range(g0, g1):
@@ -690,6 +759,10 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
     emask = np.zeros(maxl, np.int64)
     dmask = np.zeros(maxl, np.int64)
     ownloc = np.empty(nloc, np.int64)
+    # stress moments B_T of the recorded elements: ray sums Eb (y part) and X3 (x part)
+    Bl = np.zeros((maxl if any_mom else 1, 3, 6))
+    X3 = np.zeros((nq, 3, 6))
+    Eb = np.zeros(nloc)
     # y–y pair sums of one direction pair, per element its rays cross
     ne = edofs.shape[0]
     el_loc = -np.ones(ne, np.int64)
@@ -742,6 +815,10 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
                     mx += lam[c] * muv[T, c]
                 mux[q] = mx
             paired = any_pair and pair_el[T] != 0
+            rec = any_mom and mom_slot[T] >= 0
+            if rec:
+                Bl[:n, :, :] = 0.0
+                X3[:, :, :] = 0.0
             for ip in range(pairs.shape[0]):
                 nside = 1 if pairs[ip, 1] < 0 else 2
                 # e ⊗ e is the same for both rays of a pair: their y–y sums share Pd
@@ -780,6 +857,7 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
                                 if forms.pair_dil:
                                     om_d *= sf
                         S0 = 0.0
+                        S1 = 0.0
                         for s in range(nsg[sd]):
                             Tp = segT[sd, s]
                             r0 = segr0[sd, s]
@@ -797,6 +875,7 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
                             for a in range(nloc):
                                 Cb[a] = 0.0
                                 Db[a] = 0.0
+                                Eb[a] = 0.0
                             # Gauss points of the segment: the shear sums Cb (x–y), Pd (y–y)
                             # and S0 (x–x), weight ω_s g (μ(x)+μ(y)); θ's y part Db, weight g r
                             for g in range(ng):
@@ -810,6 +889,12 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
                                     muy += lam[c] * muv[Tp, c]
                                 sw = wl * om_s * (mux[q] + muy)
                                 S0 += sw
+                                if rec:
+                                    # K_x U_m: the bond b = e ⊗ (φ(y) − φ(x)) times
+                                    # bᵀ U_m = r (e·A_m e), r = rg
+                                    S1 += sw * rg
+                                    for a in range(nloc):
+                                        Eb[a] += sw * rg * phi[a]
                                 k = 0
                                 for a in range(nloc):
                                     Cb[a] += sw * phi[a]
@@ -826,8 +911,20 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
                                     f = cdil * om_d * Db[a]
                                     for c in range(3):
                                         DT[col0 + q, 3 * j + c] += f * e[c]
+                                if rec:
+                                    f = Ws * Eb[a]
+                                    for c in range(3):
+                                        fe = f * e[c]
+                                        for m in range(6):
+                                            Bl[j, c, m] += fe * ee[m]
                         for c in range(6):
                             Mxx[q, c] += S0 * ee[c]
+                        if rec:
+                            f = Ws * S1
+                            for c in range(3):
+                                fe = f * e[c]
+                                for m in range(6):
+                                    X3[q, c, m] += fe * ee[m]
                         half = 0.5 * om_d * Rs[sd] * Rs[sd]
                         for c in range(3):
                             tx[q, c] += half * e[c]
@@ -844,9 +941,22 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
                               with_dil, DT, col0 + q, cdil, tx[q])
             miss += _scatter_rows(T, nloc, n, l0, lsets, edofs, tg, Krow, emask,
                                   np.int64(1) << np.int64(t - gptr[G]))
+            if rec:
+                # the shear part of B_T: the x part of every bond, then out over T's own set
+                for q in range(nq):
+                    for a in range(nloc):
+                        j = ownloc[a]
+                        for c in range(3):
+                            for m in range(6):
+                                Bl[j, c, m] -= phix[q, a] * X3[q, c, m]
+                _moments_out(Bl, forms.mom_out, forms.mom_ptr[mom_slot[T]], eptr[t],
+                             eptr[t + 1], esets, loc_of)
         if with_dil:
             if dil_mean:
                 mcols = _element_means(gel[gptr[G]:gptr[G + 1]], nq, n, Wq, cq, wc, DT, R[0])
+            if any_mom:
+                _dilatation_moments(G, gptr, gel, nq, n, l0, lsets, dil_mean, wc, DT,
+                                    forms, eptr, esets, loc_of)
             miss += _scatter_dilatation(n, l0, mcols, wc, DT, lsets, tg, R, pp, dmask)
         for i in range(n):
             loc_of[lsets[l0 + i]] = -1

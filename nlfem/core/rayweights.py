@@ -23,7 +23,7 @@ positive semi-definite, with the rigid motions in its kernel.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -49,17 +49,26 @@ class PairWeights:
         ``"odd"`` (default), ``"even"`` or ``"double"`` (module docstring).
     shear, dilatation
         Which form takes the factors (both by default).
+    moments
+        Outer elements whose stress moments ``B_T = (K_T U)ᵀ`` the same pass records
+        (``U`` the six affine strain modes; :data:`nlfem.core.kernels.Forms`), or None.
+        After the pass, :attr:`record` holds ``elements``, ``ptr`` (18 values per dof of
+        each element's reach set), ``cptr``/``cols`` (the sets) and ``data``.
     """
 
     elements: np.ndarray
     rule: str = "odd"
     shear: bool = True
     dilatation: bool = True
+    moments: np.ndarray | None = None
+    record: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self):
         if self.rule not in PAIR_RULES:
             raise ValueError(f"unknown pair rule {self.rule!r}; allowed: {', '.join(PAIR_RULES)}")
         object.__setattr__(self, "elements", np.unique(np.asarray(self.elements, np.int64)))
+        if self.moments is not None:
+            object.__setattr__(self, "moments", np.unique(np.asarray(self.moments, np.int64)))
 
     def mask(self, nelems: int) -> np.ndarray:
         """``(nelems,)`` int64, 1 where an element's points take the factors (kernel input)."""
@@ -69,5 +78,6 @@ class PairWeights:
 
     @property
     def empty(self) -> bool:
-        """True when no element takes the factors, or no form does."""
-        return self.elements.size == 0 or not (self.shear or self.dilatation)
+        """True when no element takes the factors, or no form does, and nothing is recorded."""
+        return (self.elements.size == 0 or not (self.shear or self.dilatation)) \
+            and self.moments is None

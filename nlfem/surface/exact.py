@@ -1,0 +1,237 @@
+r"""The exact symmetric surface model: ``assemble(basis, model, surface="exact")``.
+
+Symmetric, positive semi-definite with exactly the rigid motions in its kernel, *and*
+exact for affine fields row by row (the free-surface patch test), in one ray pass.
+
+The construction (docs/surfaces.md, "surface='exact'").  Split the mirrored LPS matrix
+``K_s = Σ_T K_T`` by outer elements ``T``.  With ``U`` the six affine strain modes,
+``B_T = Uᵀ K_T`` (6 rows: the stress moments of T's outer points) and ``C_T = Uᵀ K_T U``:
+
+.. math::
+    K_T = \underbrace{K_T - B_T^\top C_T^{-1} B_T}_{\succeq 0,\ \text{kills affine}}
+          + B_T^\top C_T^{-1} B_T ,
+
+the energy of the fluctuation off T's best affine fit plus the energy of the fit.  The
+model keeps the first and corrects the moments of the second,
+``B̃_T = B_T + H_T``:
+
+.. math::
+    a_h = K_s + \sum_T \big(\tilde B_T^\top C_T^{-1} \tilde B_T - B_T^\top C_T^{-1} B_T\big),
+
+with ``H_T`` zero on every affine field (so ``B̃_T U = C_T``) and
+``Σ_T H_Tᵀ = R = (K_loc − K_s) U`` (the symmetric model's patch-test defect).  Then
+``a_h U = K_s U + Σ_T H_Tᵀ = K_loc U``: every row of every affine field is the local
+row, i.e. the traction load.  ``a_h`` is a sum of positive semi-definite terms (for
+``λ ≥ μ``), its kernel the rigid motions.  The compatibility ``Uᵀ R = 0`` is the
+energy exactness of the mirrored weights (``Uᵀ K_s U = Uᵀ K_loc U``).
+
+``H_T`` is the least-squares (in ``Σ_T ‖H_T‖²/|T|``) solution, supported on the patch
+``J'_T`` (T and its face neighbours): ``H_T = |T| Λ_{J'} P⊥_T`` with ``P⊥_T`` the
+projection off the affine functions on the patch and ``Λ`` the solution of the sparse
+scalar system ``L Λ = R``, ``L = Σ_T |T| P⊥_T`` (18 right-hand sides).  The cells T are
+the outer elements within ``width`` (default ``2δ + h``) of the free boundary: the rows
+of ``R`` lie there (on jittered meshes plain LPS rows farther in carry a small quadrature
+defect, which ``width=inf`` removes as well).  The moments ``B_T`` come out of the same
+ray pass that assembles ``K_s`` (:class:`nlfem.core.rayweights.PairWeights` ``moments=``).
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import connected_components
+
+from ..core.assembly import lps_matrix, mesh_data, quadrature_of, scalar_dofs
+from ..core.mesh import element_volumes, face_neighbours
+from ..core.options import Surface
+from ..core.rayweights import PairWeights
+from ..solve import local_stiffness
+from . import _exact_kernels as _k
+from .band import boundary_distance
+from .weights import pair_weights
+
+__all__ = ["exact_form", "exact_weights", "strain_modes"]
+
+#: the strain modes' order (the kernels'): 00, 11, 22, 01, 02, 12, ``A_01 = (E_01 + E_10)/2``
+MODES = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+
+
+def _resolve(surface) -> Surface:
+    if isinstance(surface, str):
+        surface = Surface(surface)
+    for name in ("degree", "radius"):
+        if getattr(surface, name) is not None:
+            raise ValueError(f"surface 'exact' has no {name} (it fits nothing)")
+    if surface.weights not in (None, "full"):
+        raise ValueError("surface 'exact' is built on the mirrored weights on both forms "
+                         f"(weights='full'); got weights={surface.weights!r}")
+    return surface
+
+
+def strain_modes(basis) -> np.ndarray:
+    """``(N, 6)``: the affine strain modes ``u = A_m x`` at the dofs (order :data:`MODES`)."""
+    xs = basis.doflocs[:, ::3].T
+    U = np.zeros((basis.N, 6))
+    for m, (i, j) in enumerate(MODES):
+        if i == j:
+            U[3 * np.arange(len(xs)) + i, m] = xs[:, i]
+        else:
+            U[3 * np.arange(len(xs)) + i, m] = 0.5 * xs[:, j]
+            U[3 * np.arange(len(xs)) + j, m] = 0.5 * xs[:, i]
+    return U
+
+
+def exact_cells(basis, model, surface: Surface) -> np.ndarray:
+    """The outer elements whose moments are corrected: a vertex within ``width`` of the
+    free boundary (default ``2δ + h``, ``h`` the longest edge; ``inf``: all)."""
+    mesh = basis.mesh
+    w = 2.0 * model.horizon + mesh_data(mesh).h if surface.width is None else float(surface.width)
+    if not np.isfinite(w):
+        return np.arange(mesh.t.shape[1], dtype=np.int64)
+    d = boundary_distance(basis, surface.facets, cutoff=w)
+    edofs = scalar_dofs(basis)
+    return np.flatnonzero((d[edofs] < w).any(axis=1)).astype(np.int64)
+
+
+def exact_weights(basis, model, surface: Surface | str = "exact", *, interface=None,
+                  quadrature=None):
+    """The one ray pass of the exact model: the mirrored weights (as ``"symmetric"``) and
+    the stress moments of the cells recorded in the same pass."""
+    surface = _resolve(surface)
+    _check_interface(interface)
+    sym = pair_weights(basis, model, quadrature, "full", surface.facets)
+    return PairWeights(sym.elements, sym.rule, sym.shear, sym.dilatation,
+                       moments=exact_cells(basis, model, surface))
+
+
+def _check_interface(interface):
+    if interface is not None and getattr(interface, "variant", "plain") != "plain":
+        raise ValueError("surface 'exact' with an interface variant is not implemented "
+                         "(use surface='corrected' or 'symmetric' with Interface(..., "
+                         "'corrected'))")
+
+
+def exact_form(basis, model, surface: Surface | str = "exact", *, K, quadrature=None,
+               options=None, interface=None, rows=None, elements=None, weighted=False,
+               info: dict | None = None):
+    r"""The exact symmetric model's matrix (module docstring).
+
+    Parameters
+    ----------
+    basis, model
+        As for :func:`nlfem.assemble`.
+    surface
+        :class:`nlfem.Surface` with ``variant="exact"``; ``width`` (default ``2δ + h``,
+        ``inf``: every element) and ``facets`` (the free boundary facets, default all).
+    K
+        The assembled matrix.  When ``weighted`` is the
+        :class:`~nlfem.core.rayweights.PairWeights` of :func:`exact_weights` that assembled
+        it, ``K`` is ``K_s`` and its moments are read from it; otherwise ``K_s`` and the
+        moments are assembled here (one ray pass).
+    info
+        A dict that receives diagnostics: ``cells``, ``defect`` (largest ``|R|`` on rows no
+        cell reaches, relative to the largest), ``residual`` of the moment system.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix
+        Symmetric, ``A r = 0`` for the rigid motions, ``A U = K_loc U`` for the affine
+        fields on every row the cells reach.
+    """
+    surface = _resolve(surface)
+    _check_interface(interface)
+    if rows is not None or elements is not None:
+        raise ValueError("surface 'exact' is not implemented inside a region= coupling "
+                         "(use 'symmetric' or 'corrected' there)")
+    quad = quadrature_of(quadrature)
+    w = weighted if isinstance(weighted, PairWeights) and weighted.record else None
+    if w is None:
+        w = exact_weights(basis, model, surface, quadrature=quad)
+        K = lps_matrix(basis, model, quad, options=options, weights=w)
+    Ks = sp.csr_matrix(K)
+    rec = w.record
+    U = strain_modes(basis)
+    Kl = local_stiffness(basis, model.lam, model.mu)
+    R = Kl @ U - Ks @ U
+    return _corrected_energy(basis, Ks, U, R, rec, info)
+
+
+def _corrected_energy(basis, Ks, U, R, rec, info):
+    mesh = basis.mesh
+    ns = basis.N // 3
+    cells = rec["elements"]
+    cptr, cols, bptr, bdata = rec["cptr"], rec["cols"], rec["ptr"], rec["data"]
+    edofs = scalar_dofs(basis)
+    nbr = np.ascontiguousarray(face_neighbours(mesh))
+    xs = np.ascontiguousarray(basis.doflocs[:, ::3].T)
+    vol = element_volumes(mesh)
+    # C_T = B_T U (6×6)
+    nc = cells.size
+    cinv = np.linalg.inv(_k.cell_grams(cptr, cols, bptr, bdata, U))
+    # the patches and L = Σ |T| P⊥_T
+    psz = _k.patch_sizes(cells, edofs, nbr)
+    pptr = np.concatenate([[0], np.cumsum(psz)]).astype(np.int64)
+    pidx = np.empty(pptr[-1], np.int64)
+    pval = np.empty(int((psz ** 2).sum()))
+    _k.patch_projections(cells, edofs, nbr, xs, vol, pptr, pidx, pval)
+    rr, cc = _k.patch_coo(pptr, pidx, pval)
+    L = sp.csr_matrix((pval, (rr, cc)), shape=(ns, ns))
+    del rr, cc
+    act = np.unique(pidx)
+    Rs = R.reshape(ns, 18)                               # (scalar dof, 3 c × 6 m)
+    out = np.ones(ns, bool)
+    out[act] = False
+    scale = np.abs(Rs).max() or 1.0
+    defect = float(np.abs(Rs[out]).max() / scale) if out.any() else 0.0
+    Lam = np.zeros((ns, 18))
+    Lam[act] = _solve_consistent(L[act][:, act], Rs[act], xs[act])
+    residual = float(np.abs(L @ Lam - Rs)[act].max() / scale)
+    # H_T = |T| Λ_{J'}ᵀ P⊥_T, 18 values per patch dof
+    hdata = _k.patch_moments(pptr, pidx, pval, Lam)
+    # the update on its block pattern (the cells' patch × reach-set pairs), then K_s + E
+    S1 = sp.csr_matrix((np.ones(pidx.size), pidx, pptr), shape=(nc, ns))
+    S2 = sp.csr_matrix((np.ones(cols.size), cols, cptr), shape=(nc, ns))
+    pat = (S1.T @ ((S1 + S2) > 0) + S2.T @ S1).tocsr()
+    pat.sort_indices()
+    bptr_e, bind_e = pat.indptr.astype(np.int64), pat.indices.astype(np.int64)
+    data = np.zeros((bind_e.size, 3, 3))
+    miss = _k.energy_update(cptr, cols, bptr, bdata, pptr, pidx,
+                            np.ascontiguousarray(hdata.ravel()), cinv, bptr_e, bind_e, data)
+    if miss:
+        raise RuntimeError(f"exact surface model: {miss} blocks outside the update's pattern")
+    E = sp.bsr_matrix((data, bind_e, bptr_e), shape=Ks.shape).tocsr()
+    A = (Ks + E).tocsr()
+    if info is not None:
+        info.update(cells=int(nc), defect=defect, residual=residual)
+    return A
+
+
+def _solve_consistent(L, R, x) -> np.ndarray:
+    """A solution of the consistent singular system ``L Λ = R`` (kernel: the affine
+    functions on each connected part): 4 affinely independent dofs per part pinned to 0."""
+    n = L.shape[0]
+    ncomp, label = connected_components(L, directed=False)
+    pin = []
+    for c in range(ncomp):
+        idx = np.flatnonzero(label == c)
+        pin.extend(_affine_frame(idx, x))
+    keep = np.setdiff1d(np.arange(n), pin)
+    out = np.zeros((n, R.shape[1]))
+    if keep.size:
+        lu = spla.splu(sp.csc_matrix(L[keep][:, keep]))
+        out[keep] = lu.solve(np.ascontiguousarray(R[keep]))
+    return out
+
+
+def _affine_frame(idx, x) -> list:
+    """Up to 4 points of ``idx`` spanning 3D (greedy: farthest point, line, plane)."""
+    p = x[idx]
+    chosen = [0]
+    d = np.linalg.norm(p - p[0], axis=1)
+    chosen.append(int(np.argmax(d)))
+    for _ in range(2):
+        A = p[chosen] - p[chosen[0]]
+        Q, _ = np.linalg.qr(A[1:].T)
+        r = (p - p[chosen[0]]) - ((p - p[chosen[0]]) @ Q) @ Q.T
+        chosen.append(int(np.argmax(np.linalg.norm(r, axis=1))))
+    return [int(idx[i]) for i in dict.fromkeys(chosen)]
