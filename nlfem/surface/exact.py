@@ -36,6 +36,8 @@ ray pass that assembles ``K_s`` (:class:`nlfem.core.rayweights.PairWeights` ``mo
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -52,6 +54,8 @@ from .weights import pair_weights
 
 __all__ = ["exact_form", "exact_weights", "strain_modes"]
 
+#: the largest defect (relative) left on rows no cell reaches before the default band widens
+DEFECT_TOL = 1e-12
 #: the strain modes' order (the kernels'): 00, 11, 22, 01, 02, 12, ``A_01 = (E_01 + E_10)/2``
 MODES = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 
@@ -81,27 +85,29 @@ def strain_modes(basis) -> np.ndarray:
     return U
 
 
-def exact_cells(basis, model, surface: Surface) -> np.ndarray:
-    """The outer elements whose moments are corrected: a vertex within ``width`` of the
-    free boundary (default ``2δ + h``, ``h`` the longest edge; ``inf``: all)."""
-    mesh = basis.mesh
-    w = 2.0 * model.horizon + mesh_data(mesh).h if surface.width is None else float(surface.width)
+def _band(basis, model, surface: Surface) -> np.ndarray | None:
+    """The outer elements with a vertex within ``width`` of the free boundary (default
+    ``2δ + h``, ``h`` the longest edge); None for ``width=inf`` (all)."""
+    w = 2.0 * model.horizon + mesh_data(basis.mesh).h if surface.width is None \
+        else float(surface.width)
     if not np.isfinite(w):
-        return np.arange(mesh.t.shape[1], dtype=np.int64)
+        return None
     d = boundary_distance(basis, surface.facets, cutoff=w)
-    edofs = scalar_dofs(basis)
-    return np.flatnonzero((d[edofs] < w).any(axis=1)).astype(np.int64)
+    return np.flatnonzero((d[scalar_dofs(basis)] < w).any(axis=1)).astype(np.int64)
 
 
 def exact_weights(basis, model, surface: Surface | str = "exact", *, interface=None,
                   quadrature=None):
     """The one ray pass of the exact model: the mirrored weights (as ``"symmetric"``) and
-    the stress moments of the cells recorded in the same pass."""
+    the stress moments recorded in the same pass (of the band for a finite ``width``, of
+    every element otherwise: the default width widens to all when it must)."""
     surface = _resolve(surface)
     _check_interface(interface)
     sym = pair_weights(basis, model, quadrature, "full", surface.facets)
-    return PairWeights(sym.elements, sym.rule, sym.shear, sym.dilatation,
-                       moments=exact_cells(basis, model, surface))
+    cells = _band(basis, model, surface) if surface.width is not None else None
+    if cells is None:
+        cells = np.arange(basis.mesh.t.shape[1], dtype=np.int64)
+    return PairWeights(sym.elements, sym.rule, sym.shear, sym.dilatation, moments=cells)
 
 
 def _check_interface(interface):
@@ -149,11 +155,55 @@ def exact_form(basis, model, surface: Surface | str = "exact", *, K, quadrature=
         w = exact_weights(basis, model, surface, quadrature=quad)
         K = lps_matrix(basis, model, quad, options=options, weights=w)
     Ks = sp.csr_matrix(K)
-    rec = w.record
     U = strain_modes(basis)
     Kl = local_stiffness(basis, model.lam, model.mu)
     R = Kl @ U - Ks @ U
+    rec, extended = _cells(basis, model, surface, w.record, R)
+    if info is not None:
+        info["extended"] = extended
     return _corrected_energy(basis, Ks, U, R, rec, info)
+
+
+def _cells(basis, model, surface, rec, R):
+    """The recorded moments of the cells the model corrects, and whether the default band
+    was widened to every element.
+
+    Every row of ``R`` must lie in a cell's patch: ``Σ_T H_T`` is orthogonal to the affine
+    fields, so a defect left on rows no patch reaches would spoil the rows it does reach
+    too.  The default band holds every row of the free-surface defect; on meshes whose
+    plain LPS rows carry a quadrature defect of their own (jittered, unstructured) the
+    rows farther in do too, and the default widens to every element."""
+    band = _band(basis, model, surface)
+    if band is None:
+        return rec, False
+    edofs = scalar_dofs(basis)
+    nbr = face_neighbours(basis.mesh)
+    els = np.union1d(band, nbr[band][nbr[band] >= 0])
+    reached = np.zeros(basis.N // 3, bool)
+    reached[edofs[els]] = True
+    Rs = np.abs(R).reshape(-1, 18).max(axis=1)
+    defect = Rs[~reached].max(initial=0.0) / (Rs.max() or 1.0)
+    have = rec["elements"]
+    if defect <= DEFECT_TOL:
+        return _subset(rec, np.flatnonzero(np.isin(have, band))), False
+    if surface.width is not None:
+        warnings.warn(f"surface 'exact' with width={surface.width:g}: rows no cell reaches "
+                      f"carry a defect of {defect:.2g} (relative) of their own, so the model "
+                      "is not exact for affine fields; use the default width or width=inf",
+                      RuntimeWarning, stacklevel=4)
+        return rec, False
+    return rec, True
+
+
+def _subset(rec, sel) -> dict:
+    """The record of the cells at positions ``sel``."""
+    sizes = np.diff(rec["cptr"])[sel]
+    cptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    idx = np.repeat(rec["cptr"][sel] - cptr[:-1], sizes) + np.arange(cptr[-1])
+    ptr = 18 * cptr
+    didx = (18 * idx[:, None] + np.arange(18)).ravel()
+    return dict(elements=rec["elements"][sel], cptr=cptr, cols=rec["cols"][idx], ptr=ptr,
+                data=rec["data"][didx])
 
 
 def _corrected_energy(basis, Ks, U, R, rec, info):
