@@ -70,7 +70,16 @@ MODELS = {"plain": None,
           "corrected": Surface("corrected"),
           "corrected, plain weights": Surface("corrected", weights="plain"),
           "corrected, all rows": Surface("corrected", width=float("inf")),
-          "symmetric": Surface("symmetric")}
+          "symmetric": Surface("symmetric"),
+          "exact": Surface("exact")}
+#: the models a run computes (``--models``; default all): rows of the others are kept from
+#: the stored JSON
+SELECTED = list(MODELS)
+
+
+def selected():
+    """``(name, Surface)`` of the models this run computes."""
+    return [(k, v) for k, v in MODELS.items() if k in SELECTED]
 
 
 # --------------------------------------------------------------------------- meshes
@@ -296,7 +305,7 @@ def bar_part(cases):
         K = nlfem.assemble(basis, model)
         t_plain = time.perf_counter() - t0
         free = np.setdiff1d(np.arange(basis.N), D)
-        for name, surf in MODELS.items():
+        for name, surf in selected():
             t0 = time.perf_counter()
             A = matrix(basis, model, surf, K)
             t_model = time.perf_counter() - t0
@@ -404,7 +413,7 @@ DIRECT_DOFS = 9000
 
 # --------------------------------------------------------------------------- plate with a hole
 SIGMA_PLATE = 1.0
-PLATE_MODELS = ("plain", "corrected", "symmetric")
+PLATE_MODELS = ("plain", "corrected", "symmetric", "exact")
 
 
 def plate_case(n, layer_factor=2.0):
@@ -451,10 +460,10 @@ def plate_part(ns, n_ref=None):
         rows.append(dict(common, model="local P1", vs_local=0.0,
                          vs_ref=rel_l2(basis, u_loc, ref_q, body), end=float(u_loc[ends].mean())))
         K = nlfem.assemble(basis, model)
-        for name in PLATE_MODELS:
+        for name in [m for m in PLATE_MODELS if m in SELECTED]:
             t1 = time.perf_counter()
             A = matrix(basis, model, MODELS[name], K)
-            u = solve_model(A, F, D, basis, model, symmetric=name != "corrected")
+            u = solve_model(A, F, D, basis, model, symmetric=not name.startswith("corrected"))
             rows.append(dict(common, model=name, vs_local=rel_l2(basis, u, u_loc, body),
                              vs_ref=rel_l2(basis, u, ref_q, body), end=float(u[ends].mean()),
                              seconds=time.perf_counter() - t1))
@@ -565,6 +574,10 @@ def composite_part(hs, h_ref=None, ratio=1.5):
     return dict(rows=rows, h_ref=float(h_ref or hs[-1]), ref_dofs=int(ref_basis.N))
 
 
+#: the models with a symmetric matrix (solved by AMG-CG too in the cantilever part)
+SYMMETRIC_MODELS = ("plain", "symmetric", "exact")
+
+
 def cantilever_part(ns, n_ref=16):
     ref_basis, u_ref = cantilever_reference(n_ref)
     rows = []
@@ -578,12 +591,16 @@ def cantilever_part(ns, n_ref=16):
         K = nlfem.assemble(basis, model)
         rows.append(dict(n=n, h=1.0 / n, dofs=int(basis.N), model="local P1",
                          vs_local=0.0, vs_ref=rel_l2(basis, u_loc, ref_q, body)))
-        for name, surf in MODELS.items():
+        for name, surf in selected():
             A = matrix(basis, model, surf, K)
             u, _ = solve(A, F, D, np.zeros(basis.N), method="direct", symmetric=False)
+            cg = None
+            if name in SYMMETRIC_MODELS:                  # AMG-CG (AMG on the local elasticity)
+                cg = solve(A, F, D, np.zeros(basis.N), method="cg", tol=1e-10, basis=basis,
+                           model=model, symmetric=True)[1]["iterations"]
             rows.append(dict(n=n, h=1.0 / n, dofs=int(basis.N), model=name,
                              vs_local=rel_l2(basis, u, u_loc, body),
-                             vs_ref=rel_l2(basis, u, ref_q, body)))
+                             vs_ref=rel_l2(basis, u, ref_q, body), cg=cg))
             print(rows[-1], flush=True)
     return rows
 
@@ -620,7 +637,7 @@ def cube_part(ns):
         K = nlfem.assemble(basis, model)
         rows.append(dict(n=n, model="local P1", eig=w_p1.tolist(), vs_p1=[0.0] * 6,
                          vs_p2=(w_p1 / w_p2 - 1).tolist(), imag=0.0, sym=0.0))
-        for name, surf in MODELS.items():
+        for name, surf in selected():
             A = matrix(basis, model, surf, K)
             sym = float(abs(A - A.T).max() / abs(A).max())
             w = elastic_eigenvalues(A, M, sym < 1e-12)
@@ -780,9 +797,11 @@ def tables(res) -> str:
                 "2 × 0.5 × 0.5, clamped by the layer x ≤ 0 (u = 0, mesh from x = −2δ), traction "
                 f"(0, 0, −{TAU:g}) on x = 2. Relative L² difference on the body to local P1 on "
                 "the same mesh (`vs local P1`) and to local P2 at h = 1/16 (`vs reference`); "
-                "`rate`: observed order in h.", "",
-                "| h | dofs | model | vs local P1 | rate | vs reference | rate |",
-                "|---|---|---|---|---|---|---|"]
+                "`rate`: observed order in h; `CG`: iterations of AMG-preconditioned CG "
+                "(`nlfem.solve.solve(..., method=\"cg\")`, AMG on the local elasticity, relative "
+                "residual 1e-10) for the symmetric models.", "",
+                "| h | dofs | model | vs local P1 | rate | vs reference | rate | CG |",
+                "|---|---|---|---|---|---|---|---|"]
         by = {}
         for r in res["cantilever"]:
             by.setdefault(r["model"], []).append(r)
@@ -791,7 +810,8 @@ def tables(res) -> str:
             for r in rs:
                 out.append(f"| 1/{r['n']} | {r['dofs']} | {name} | {r['vs_local']:.3e} | "
                            f"{_rate(prev, r, 'vs_local') if name != 'local P1' else ''} | "
-                           f"{r['vs_ref']:.3e} | {_rate(prev, r, 'vs_ref')} |")
+                           f"{r['vs_ref']:.3e} | {_rate(prev, r, 'vs_ref')} | "
+                           f"{r['cg'] if r.get('cg') is not None else ''} |")
                 prev = r
         out.append("")
     if res.get("plate"):
@@ -907,7 +927,7 @@ def tables(res) -> str:
         comp = [r for r in res["cost"] if r.get("composite")]
         for r in cube_rows:
             cells = " | ".join(f"{fmt_spread(runs_of(r, 't_' + k), '{:.1f}')} ({pct(r, k)})"
-                               for k in names)
+                               if "t_" + k in r else "—" for k in names)
             out.append(f"| {r['n']}³ | {r['dofs']} | {fmt_spread(runs_of(r, 't_plain'), '{:.1f}')} | "
                        f"{100 * r['band_elements']:.0f} % | {100 * r['rows']:.0f} % | "
                        f"{fmt_spread(runs_of(r, 't_mirrored'), '{:.1f}')} / "
@@ -928,6 +948,35 @@ def tables(res) -> str:
     return "\n".join(out)
 
 
+#: the fields that name a case of each part (rows of one case differ by model)
+CASE_KEYS = {"bar": ("kind", "P", "n", "section", "length"), "cantilever": ("n",),
+             "cube": ("n",), "plate": ("n",)}
+
+
+def _merged(old, new, part):
+    """The stored rows of ``part`` with those of the models just computed (and the local
+    rows of their cases) replaced by the new ones; ordered by case, then model."""
+    if not old:
+        return new
+    plate = part == "plate"
+    old_rows, new_rows = (old["rows"], new["rows"]) if plate else (old, new)
+    keys = CASE_KEYS[part]
+    fresh = {(tuple(r[k] for k in keys), r["model"]) for r in new_rows}
+    rows = [r for r in old_rows if (tuple(r[k] for k in keys), r["model"]) not in fresh]
+    rows += new_rows
+    order = ["local P1"] + list(MODELS)
+    cases = []
+    for r in old_rows + new_rows:
+        c = tuple(r[k] for k in keys)
+        if c not in cases:
+            cases.append(c)
+    rows.sort(key=lambda r: (cases.index(tuple(r[k] for k in keys)),
+                             order.index(r["model"]) if r["model"] in order else len(order)))
+    if plate:
+        return dict(new, rows=rows)
+    return rows
+
+
 def write_doc(text: str) -> None:
     doc = DOC.read_text()
     a, b = doc.index(START), doc.index(END)
@@ -944,6 +993,9 @@ def main(argv=None):
     ap.add_argument("--part", nargs="+", choices=PARTS + ("none",), default=list(PARTS))
     ap.add_argument("--quick", action="store_true", help="the smallest cases only")
     ap.add_argument("--write", action="store_true", help="update docs/surfaces.md")
+    ap.add_argument("--models", nargs="+", choices=list(MODELS), default=None,
+                    help="compute only these models (bar, cantilever, plate, cube); the "
+                         "stored rows of the others are kept")
     ap.add_argument("--processes", type=int, default=None,
                     help="cost: fresh processes per size (default: benchmarks/timing.py's)")
     ap.add_argument("--one-cost", default=None, help=argparse.SUPPRESS)
@@ -956,8 +1008,11 @@ def main(argv=None):
             print(json.dumps(cost_one([spec["n"]])[0]), flush=True)
         return
     res = json.loads(JSON.read_text()) if JSON.exists() else {}
+    if args.models:
+        SELECTED[:] = args.models
     q = args.quick
     todo = [p for p in args.part if p != "none"]
+    old_res = json.loads(json.dumps(res))
     for part in todo:
         t0 = time.perf_counter()
         if part == "bar":
@@ -977,6 +1032,8 @@ def main(argv=None):
             res[part] = cube_part([4] if q else [6, 10])
         elif part == "cost":
             res[part] = cost_part([6] if q else [12, 16], args.processes)
+        if args.models and part in ("bar", "cantilever", "cube", "plate"):
+            res[part] = _merged(old_res.get(part), res[part], part)
         res.setdefault("seconds", {})[part] = time.perf_counter() - t0
         JSON.write_text(json.dumps(res, indent=1))
     text = tables(res)

@@ -218,3 +218,121 @@ def test_exact_refused_in_a_region():
     with pytest.raises(ValueError, match="region"):
         exact_form(basis, model, "exact", K=sp.csr_matrix((basis.N, basis.N)),
                    rows=np.arange(3))
+
+
+# --------------------------------------------------------------------------- interfaces
+def _bimaterial_bar(contrast):
+    import test_corrected as tc
+
+    basis, plane, model, mats = tc.bar(contrast)
+    return basis, plane, model, mats, tc
+
+
+@pytest.mark.parametrize("contrast", [10, 100])
+def test_interface_exact_patch_test(contrast):
+    """``Interface(Γ, "exact")`` (the sides glued at Γ, each with the exact model on Γ):
+    every piecewise-linear bimaterial solution (tension, shear, generic) satisfies every row
+    away from the clamped layer to 1e-10 (measured 4e-14 … 2e-13), plain LPS misses by
+    1e-2 … 0.2; symmetric to 1e-14, positive semi-definite, six rigid modes."""
+    from nlfem.pointwise.elasticity import bimaterial_gradient
+    from nlfem.solve import interpolate, layer_dofs
+
+    basis, plane, model, mats, tc = _bimaterial_bar(contrast)
+    A = nlfem.assemble(basis, model, interface=nlfem.Interface(plane, "exact"))
+    K = nlfem.assemble(basis, model)
+    D = layer_dofs(basis, 2 * tc.DELTA)
+    for field in sorted(tc.GRADS):
+        Am = tc.GRADS[field]
+        uI = interpolate(basis, tc.pl_field(plane, Am, bimaterial_gradient(Am, plane.n, *mats)))
+        assert tc._residual(A, uI, D) <= 1e-10
+        assert tc._residual(K, uI, D) >= 1e-3
+    assert abs(A - A.T).max() <= 1e-14 * abs(A).max()
+    if contrast == 100:
+        ev = np.linalg.eigvalsh(A.toarray())
+        assert ev[0] >= -1e-12 * ev[-1]
+        assert int((np.abs(ev) < 1e-10 * ev[-1]).sum()) == 6
+
+
+def test_interface_and_surface_exact_together():
+    """Bimaterial bar with free lateral faces (tests/test_surface.py's case, contrast 10,
+    ν 0.45 / 0.2): ``Interface(Γ, "exact")`` with ``surface="exact"`` reproduces the exact
+    piecewise-linear solution on every free row (1e-10) and in the solve (1e-8); symmetric."""
+    from nlfem.interface import side_materials
+    from nlfem.pointwise.elasticity import bimaterial_gradient
+    from nlfem.solve import interpolate, solve
+    from test_surface import G_GENERIC, rel_l2, stress, traction_load
+
+    mesh = box((1.0, 0.6, 0.6), 0.1, x0=-1.0)
+    basis = vbasis(mesh)
+    plane = nlfem.Plane((1.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    lm, mm = nlfem.lame_from_young(2 * 1.45, 0.45)
+    lp, mp = nlfem.lame_from_young(2 * 1.2 * 10, 0.2)
+    lam, mu = side_materials(mesh, plane, plus=(lp, mp), minus=(lm, mm))
+    model = nlfem.LPS(0.15, lam, mu)
+    Am = G_GENERIC
+    Ap = bimaterial_gradient(Am, plane.n, lp, mp, lm, mm)
+    Sm, Sp = stress(Am, lm, mm), stress(Ap, lp, mp)
+    uI = interpolate(basis, lambda x: np.where(x[0] >= 0, np.einsum("ij,j...->i...", Ap, x),
+                                               np.einsum("ij,j...->i...", Am, x)))
+    bf = mesh.boundary_facets()
+    mid = mesh.p[:, mesh.facets[:, bf]].mean(axis=1)
+    lateral = bf[np.abs(mid[0]) < 1.0 - 1e-9]
+    F = traction_load(basis, lateral, lambda m: np.where(m[0] >= 0, Sp[:, :, None],
+                                                         Sm[:, :, None]))
+    D = np.flatnonzero(np.abs(basis.doflocs[0]) > 1.0 - 2 * 0.15 - 1e-9)
+    free = np.setdiff1d(np.arange(basis.N), D)
+    A = nlfem.assemble(basis, model, interface=nlfem.Interface(plane, "exact"), surface="exact")
+    assert np.abs((A @ uI - F)[free]).max() <= 1e-10 * np.abs(A @ uI).max()
+    assert abs(A - A.T).max() <= 1e-14 * abs(A).max()
+    uh, _ = solve(A, F, D, uI, method="direct")
+    assert rel_l2(basis, uh, uI) <= 1e-8
+
+
+def test_interface_exact_on_a_non_planar_interface():
+    """A cube inclusion (Γ with edges and corners, ``FacetInterface``), contrast 10, the free
+    body with ``surface="exact"``: ``A u = K_loc u`` on every row for affine fields (the
+    interface traction jump included: these fields are no bimaterial solutions), 1e-10;
+    the symmetric model with bonds across Γ misses.  Twin: the same glued
+    construction with each side's mirrored matrix scaled (0.5, 2) or its moments' patch
+    correction dropped (the symmetric model per side) fails."""
+    import nlfem.surface.exact as ex
+    from nlfem.interface import FacetInterface
+    from nlfem.solve import interpolate
+
+    mesh = box((1.0, 1.0, 1.0), 1 / 8)
+    c = mesh.p[:, mesh.t].mean(axis=1)
+    inner = np.flatnonzero(np.all(np.abs(c - 0.5) < 0.25, axis=0))
+    outer = np.setdiff1d(np.arange(mesh.t.shape[1]), inner)
+    mesh = mesh.with_subdomains({"matrix": outer, "inclusion": inner})
+    basis = vbasis(mesh)
+    gamma = FacetInterface(mesh, minus="matrix", plus="inclusion")
+    lam = np.where(np.isin(np.arange(mesh.t.shape[1]), inner), 10 * LAM, LAM)
+    mu = np.where(np.isin(np.arange(mesh.t.shape[1]), inner), 10 * MU, MU)
+    model = nlfem.LPS(1 / 4, lam, mu)
+    Kl = local_stiffness(basis, lam, mu)
+    rng = np.random.default_rng(3)
+    fields = [interpolate(basis, lambda x, G=rng.normal(size=(3, 3)):
+                          np.einsum("ij,j...->i...", G, x)) for _ in range(2)]
+
+    def check(A):
+        return max(float(np.abs(A @ u - Kl @ u).max() / np.abs(Kl @ u).max()) for u in fields)
+
+    def glued():
+        return nlfem.assemble(basis, model, interface=nlfem.Interface(gamma, "exact"),
+                              surface="exact")
+
+    true = glued()
+    mutated = {}
+    original = ex._corrected_energy
+    try:
+        for s in (0.5, 2.0):
+            def scaled(basis_, Ks, U, R, rec, info, s=s):
+                return original(basis_, s * Ks, U, R + Ks @ U - s * (Ks @ U), rec, info)
+            ex._corrected_energy = scaled
+            mutated[f"K_s x {s:g}"] = glued()
+        ex._corrected_energy = lambda basis_, Ks, U, R, rec, info: Ks
+        mutated["no correction"] = glued()
+    finally:
+        ex._corrected_energy = original
+    assert_twin(check, true, mutated, tol=1e-10)
+    assert check(nlfem.assemble(basis, model, surface="symmetric")) >= 1e-3   # bonds across Γ

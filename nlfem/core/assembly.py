@@ -77,6 +77,8 @@ _VARIANT_FORMS: dict = {}
 _REUSES_MATRIX: set = set()
 #: variants that also build ``K + form`` in one matrix (``register_variant(..., system=)``)
 _VARIANT_SYSTEMS: dict = {}
+#: variants whose ``system`` builds the whole matrix itself (no ray pass of assemble)
+_BUILDS_MATRIX: set = set()
 #: free-surface models for ``assemble(..., surface=name)``; :mod:`nlfem.surface` registers its own
 _SURFACE_FORMS: dict = {}
 #: the ray weights of a surface model, set in the one ray pass (``register_surface(ray_weights=)``)
@@ -84,7 +86,7 @@ _SURFACE_WEIGHTS: dict = {}
 
 
 def register_variant(name: str, form, reuses_matrix: bool = False, system=None,
-                     replace: bool = False) -> None:
+                     replace: bool = False, builds_matrix: bool = False) -> None:
     """Let ``assemble(..., interface=Interface(geometry, name))`` add ``form(basis, model,
     geometry, variant=name, halfwidth=band_halfwidth, quadrature=Quadrature)`` (a sparse
     matrix) to the LPS form.  ``reuses_matrix``: the form also takes ``K=`` (the LPS matrix
@@ -94,8 +96,14 @@ def register_variant(name: str, form, reuses_matrix: bool = False, system=None,
     returning ``K + form``
     itself (rows ``local_rows`` from ``K_local``: the splice coupling), built without the
     separate matrix; :func:`add_models` and the splice use it when given.  A name that is
-    registered already is refused unless ``replace=True``."""
+    registered already is refused unless ``replace=True``.  ``builds_matrix``: ``system``
+    builds the whole matrix itself (``K`` None, the surface model passed as ``surface=``),
+    so :func:`assemble` runs no ray pass of its own for it."""
     _refuse_overwrite("interface variant", name, _VARIANT_FORMS, replace)
+    if builds_matrix:
+        _BUILDS_MATRIX.add(str(name))
+    else:
+        _BUILDS_MATRIX.discard(str(name))
     _VARIANT_FORMS[str(name)] = form
     if reuses_matrix:
         _REUSES_MATRIX.add(str(name))
@@ -987,6 +995,10 @@ def assemble(basis, model: LPS, quadrature: Quadrature | str | None = None, *,
     modelled = (iface is not None and iface.variant != "plain") or surf is not None
     if modelled and elements is not None:
         raise ValueError("elements= with an interface variant or a surface model is not supported")
+    if iface is not None and iface.variant in _BUILDS_MATRIX:
+        return _VARIANT_SYSTEMS[iface.variant](
+            basis, model, iface.geometry, None, None, variant=iface.variant,
+            halfwidth=iface.band_halfwidth, quadrature=quad, surface=surf, options=opts)
     weights = surface_weights(basis, model, surf, iface, quad)
     K = lps_matrix(basis, model, quad, elements, opts, weights=weights)
     return add_models(basis, model, K, quad, iface, surf, opts, overwrite=True,

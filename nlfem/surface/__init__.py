@@ -14,9 +14,9 @@
 Importing this package registers the models with
 :func:`nlfem.core.assembly.register_surface`.
 """
-from ..core.assembly import register_surface
+from ..core.assembly import register_surface, register_variant
 from .corrected import corrected_form, corrected_weights
-from .exact import exact_form, exact_weights
+from .exact import exact_form, exact_weights, glued_form, glued_system
 from .symmetric import symmetric_form, symmetric_weights
 
 __all__ = ["corrected_form", "symmetric_form", "exact_form", "SURFACES"]
@@ -27,3 +27,5 @@ SURFACES = ("corrected", "symmetric", "exact")
 register_surface("corrected", corrected_form, ray_weights=corrected_weights)
 register_surface("symmetric", symmetric_form, ray_weights=symmetric_weights)
 register_surface("exact", exact_form, ray_weights=exact_weights)
+# Interface(Γ, "exact"): the sides glued at Γ, each with the exact model
+register_variant("exact", glued_form, system=glued_system, builds_matrix=True)

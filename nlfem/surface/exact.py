@@ -111,10 +111,12 @@ def exact_weights(basis, model, surface: Surface | str = "exact", *, interface=N
 
 
 def _check_interface(interface):
-    if interface is not None and getattr(interface, "variant", "plain") != "plain":
-        raise ValueError("surface 'exact' with an interface variant is not implemented "
-                         "(use surface='corrected' or 'symmetric' with Interface(..., "
-                         "'corrected'))")
+    if interface is not None and getattr(interface, "variant", "plain") not in ("plain",
+                                                                                "exact"):
+        raise ValueError("surface 'exact' with an interface variant is not implemented, "
+                         "except with Interface(Γ, 'exact') (the sides glued at Γ, each with "
+                         "the exact model; or use surface='corrected' or 'symmetric' with "
+                         "Interface(Γ, 'corrected'))")
 
 
 def exact_form(basis, model, surface: Surface | str = "exact", *, K, quadrature=None,
@@ -149,6 +151,8 @@ def exact_form(basis, model, surface: Surface | str = "exact", *, K, quadrature=
     if rows is not None or elements is not None:
         raise ValueError("surface 'exact' is not implemented inside a region= coupling "
                          "(use 'symmetric' or 'corrected' there)")
+    if interface is not None and interface.variant == "exact":
+        return sp.csr_matrix(K)          # Interface(Γ, "exact") built it with the surface model
     quad = quadrature_of(quadrature)
     w = weighted if isinstance(weighted, PairWeights) and weighted.record else None
     if w is None:
@@ -285,3 +289,94 @@ def _affine_frame(idx, x) -> list:
         r = (p - p[chosen[0]]) - ((p - p[chosen[0]]) @ Q) @ Q.T
         chosen.append(int(np.argmax(np.linalg.norm(r, axis=1))))
     return [int(idx[i]) for i in dict.fromkeys(chosen)]
+
+
+# --------------------------------------------------------------------------- interfaces
+def glued_matrix(basis, model, geometry, surface=None, quadrature=None, options=None):
+    r"""``Interface(Γ, "exact")``: the two sides glued at Γ, each with the exact model.
+
+    Bonds do not cross Γ.  Each side ``Ω±`` (the elements by the side of their centroid;
+    the mesh must conform to Γ) is a body of its own whose boundary contains Γ, assembled
+    with ``surface="exact"`` on the facets of Γ (and on its free boundary facets too when
+    ``surface`` is ``"exact"``), in the dof numbering of ``basis``: the two matrices are
+    added, the dofs on Γ shared.  So the sum is symmetric, positive semi-definite with the
+    rigid motions of the whole body in its kernel, and for every continuous field that is
+    affine on each side ``A u = K_loc u`` (``K_loc`` with the two materials): each side
+    returns its own local rows, whose sum is the local row, the interface traction
+    ``∫_Γ [σ] n · φ`` included (zero for the bimaterial solutions).
+
+    ``model``'s λ, μ may be numbers, per-element arrays or callables.
+    """
+    import skfem
+    from scipy.spatial import cKDTree
+
+    from ..interface.forms import check_interface
+
+    surf = None if surface is None else (Surface(surface) if isinstance(surface, str)
+                                         else surface)
+    if surf is not None and (surf.variant != "exact" or surf.facets is not None):
+        raise ValueError("Interface(..., 'exact') takes surface=None or 'exact' (default "
+                         "facets), got " + repr(surface))
+    mesh = basis.mesh
+    check_interface(mesh, geometry)
+    ne = mesh.t.shape[1]
+    plus = geometry.side(mesh.p[:, mesh.t].mean(axis=1))
+    tree = cKDTree(basis.doflocs[:, ::3].T)
+    h = mesh_data(mesh).h
+    rows, cols, vals = [], [], []
+    for side in (True, False):
+        els = np.flatnonzero(plus == side)
+        sub = mesh.restrict(els)
+        sb = skfem.Basis(sub, basis.elem)
+        sm = type(model)(model.horizon, _restrict(model.lam, els, ne),
+                         _restrict(model.mu, els, ne))
+        bf = sub.boundary_facets()
+        mid = sub.p[:, sub.facets[:, bf]].mean(axis=1)
+        on_gamma = np.abs(geometry.signed_distance(mid)) <= 1e-8 * h
+        facets = bf if surf is not None else bf[on_gamma]
+        width = None if surf is None else surf.width
+        A = nlfem_assemble(sb, sm, quadrature, surface=Surface("exact", width=width,
+                                                                facets=facets),
+                           options=options).tocoo()
+        dist, g = tree.query(sb.doflocs[:, ::3].T)
+        if dist.max() > 1e-9 * h:
+            raise RuntimeError("Interface 'exact': a dof of a side is not a dof of the mesh")
+        vec = (3 * g[:, None] + np.arange(3)).ravel()
+        rows.append(vec[A.row])
+        cols.append(vec[A.col])
+        vals.append(A.data)
+    N = basis.N
+    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                         shape=(N, N))
+
+
+def _restrict(spec, els, ne):
+    """A coefficient of the model on the elements ``els`` (per-element arrays restricted)."""
+    if callable(spec) or np.ndim(spec) == 0:
+        return spec
+    a = np.asarray(spec)
+    if a.shape[0] != ne:
+        raise ValueError("Interface 'exact' takes λ, μ as numbers, per-element arrays or "
+                         f"callables; got an array of length {a.shape[0]} for {ne} elements")
+    return a[els]
+
+
+def nlfem_assemble(*args, **kw):
+    from ..core.assembly import assemble
+
+    return assemble(*args, **kw)
+
+
+def glued_system(basis, model, geometry, K, K_local=None, *, local_rows=None, variant="exact",
+                 halfwidth=None, quadrature=None, overwrite_k=False, surface=None,
+                 options=None):
+    """The registry's ``system`` of ``Interface(Γ, "exact")`` (:func:`glued_matrix`; ``K``
+    is not used: the sides are assembled on their own)."""
+    if local_rows is not None:
+        raise ValueError("Interface 'exact' is not implemented inside a region= coupling")
+    return glued_matrix(basis, model, geometry, surface, quadrature, options)
+
+
+def glued_form(basis, model, geometry, **kw):
+    raise ValueError("Interface 'exact' builds the whole matrix (nlfem.assemble), it is no "
+                     "form added to K")
