@@ -21,7 +21,7 @@ from .quadrature import Quadrature
 from .rayweights import PairWeights
 
 __all__ = ["register_variant", "register_surface", "register_region", "variants", "surfaces",
-           "variant_form", "surface_form", "interface_form", "interface_system", "surface_weights"]
+           "variant_form", "surface_form", "interface_form", "interface_system", "surface_weights", "matrix_builder"]
 
 #: extra forms that ``Interface(geometry, variant=name)`` adds; :mod:`nlfem.interface` registers its own
 _VARIANT_FORMS: dict = {}
@@ -29,6 +29,8 @@ _VARIANT_FORMS: dict = {}
 _REUSES_MATRIX: set = set()
 #: variants that also build ``K + form`` in one matrix (``register_variant(..., system=)``)
 _VARIANT_SYSTEMS: dict = {}
+#: variants whose ``system`` builds the whole matrix itself (no ray pass of assemble)
+_BUILDS_MATRIX: set = set()
 #: free-surface models for ``assemble(..., surface=name)``; :mod:`nlfem.surface` registers its own
 _SURFACE_FORMS: dict = {}
 #: the ray weights of a surface model, set in the one ray pass (``register_surface(ray_weights=)``)
@@ -36,7 +38,7 @@ _SURFACE_WEIGHTS: dict = {}
 
 
 def register_variant(name: str, form, reuses_matrix: bool = False, system=None,
-                     replace: bool = False) -> None:
+                     replace: bool = False, builds_matrix: bool = False) -> None:
     """Let ``assemble(..., interface=Interface(geometry, name))`` add ``form(basis, model,
     geometry, variant=name, halfwidth=band_halfwidth, quadrature=Quadrature)`` (a sparse
     matrix) to the LPS form.  ``reuses_matrix``: the form also takes ``K=`` (the LPS matrix
@@ -46,8 +48,16 @@ def register_variant(name: str, form, reuses_matrix: bool = False, system=None,
     returning ``K + form``
     itself (rows ``local_rows`` from ``K_local``: the splice coupling), built without the
     separate matrix; :func:`add_models` and the splice use it when given.  A name that is
-    registered already is refused unless ``replace=True``."""
+    registered already is refused unless ``replace=True``.  ``builds_matrix``: ``system``
+    builds the whole matrix itself (called with ``K=None`` and the surface model as
+    ``surface=``, ``options=``), so :func:`nlfem.assemble` runs no ray pass of its own."""
     _refuse_overwrite("interface variant", name, _VARIANT_FORMS, replace)
+    if builds_matrix and system is None:
+        raise ValueError("builds_matrix=True needs the system= that builds the matrix")
+    if builds_matrix:
+        _BUILDS_MATRIX.add(str(name))
+    else:
+        _BUILDS_MATRIX.discard(str(name))
     _VARIANT_FORMS[str(name)] = form
     if reuses_matrix:
         _REUSES_MATRIX.add(str(name))
@@ -135,6 +145,11 @@ def variant_form(variant: str):
         return _VARIANT_FORMS[variant]
     except (KeyError, TypeError):
         raise ValueError(f"unknown variant {variant!r}; allowed: {', '.join(variants())}") from None
+
+
+def matrix_builder(variant: str):
+    """The ``system`` of a variant registered with ``builds_matrix=True``, else None."""
+    return _VARIANT_SYSTEMS.get(variant) if variant in _BUILDS_MATRIX else None
 
 
 def interface_system(basis, model, interface: Interface, quadrature, K, K_local=None,
