@@ -484,7 +484,15 @@ COMPOSITE_MODELS = {"plain": (True, "plain", None),
                     "corrected interface": (True, "corrected", None),
                     "corrected interface + surface": (True, "corrected", Surface("corrected")),
                     "plain, no inclusion": (False, "plain", None),
-                    "surface, no inclusion": (False, "plain", Surface("corrected"))}
+                    "surface, no inclusion": (False, "plain", Surface("corrected")),
+                    "exact interface + surface": (True, "exact", Surface("exact")),
+                    "exact surface, no inclusion": (False, "plain", Surface("exact"))}
+
+
+def _composite_selected(variant, surf) -> bool:
+    """A composite model is computed when its surface model (or interface variant) is one
+    of the models :data:`SELECTED` (all by default)."""
+    return (surf.variant if surf is not None else "plain") in SELECTED or variant in SELECTED
 
 
 def composite_materials(mesh, inclusion=True):
@@ -555,6 +563,8 @@ def composite_part(hs, h_ref=None, ratio=1.5):
                              vs_ref=rel_l2(basis, local[inc], ref_q, cube),
                              vs_ref_band=rel_l2(basis, local[inc], ref_q, band)))
         for name, (inc, variant, surf) in COMPOSITE_MODELS.items():
+            if not _composite_selected(variant, surf):
+                continue
             t1 = time.perf_counter()
             model, K = plain[inc]
             iface = None if variant == "plain" else nlfem.Interface(gamma, variant)
@@ -562,7 +572,8 @@ def composite_part(hs, h_ref=None, ratio=1.5):
             # weights, then the interface rows rebuilt from them, then the surface model)
             A = K if iface is None and surf is None else \
                 nlfem.assemble(basis, model, interface=iface, surface=surf)
-            u = solve_model(A, F, D, basis, model, symmetric=iface is None and surf is None)
+            u = solve_model(A, F, D, basis, model,
+                            symmetric=(iface is None and surf is None) or "exact" in name)
             ref_q = at_points(ref_basis, u_ref[inc], basis, cube)
             rows.append(dict(common, model=name,
                              vs_local=rel_l2(basis, u, local[inc], cube),
@@ -952,7 +963,7 @@ def tables(res) -> str:
 
 #: the fields that name a case of each part (rows of one case differ by model)
 CASE_KEYS = {"bar": ("kind", "P", "n", "section", "length"), "cantilever": ("n",),
-             "cube": ("n",), "plate": ("n",)}
+             "cube": ("n",), "plate": ("n",), "composite": ("h",)}
 
 
 def _merged(old, new, part):
@@ -960,13 +971,13 @@ def _merged(old, new, part):
     rows of their cases) replaced by the new ones; ordered by case, then model."""
     if not old:
         return new
-    plate = part == "plate"
+    plate = part in ("plate", "composite")
     old_rows, new_rows = (old["rows"], new["rows"]) if plate else (old, new)
     keys = CASE_KEYS[part]
     fresh = {(tuple(r[k] for k in keys), r["model"]) for r in new_rows}
     rows = [r for r in old_rows if (tuple(r[k] for k in keys), r["model"]) not in fresh]
     rows += new_rows
-    order = ["local P1"] + list(MODELS)
+    order = ["local P1", "local P1, no inclusion"] + list(MODELS) + list(COMPOSITE_MODELS)
     cases = []
     for r in old_rows + new_rows:
         c = tuple(r[k] for k in keys)
@@ -1034,7 +1045,7 @@ def main(argv=None):
             res[part] = cube_part([4] if q else [6, 10])
         elif part == "cost":
             res[part] = cost_part([6] if q else [12, 16], args.processes)
-        if args.models and part in ("bar", "cantilever", "cube", "plate"):
+        if args.models and part in CASE_KEYS:
             res[part] = _merged(old_res.get(part), res[part], part)
         res.setdefault("seconds", {})[part] = time.perf_counter() - t0
         JSON.write_text(json.dumps(res, indent=1))
