@@ -336,3 +336,26 @@ def test_interface_exact_on_a_non_planar_interface():
         ex._corrected_energy = original
     assert_twin(check, true, mutated, tol=1e-10)
     assert check(nlfem.assemble(basis, model, surface="symmetric")) >= 1e-3   # bonds across Γ
+
+
+def test_thin_beam_nu045_has_no_negative_eigenvalue():
+    """The thin cantilever 2 × 0.5 × 0.5 at h = 1/4, δ = 2h (two cells across, δ the whole
+    thickness), ν = 0.45, clamped by the layer x ≤ 0: the generalized eigenvalues of
+    ``(A_FF, K_loc,FF)`` on the free dofs are real and positive for the exact model
+    (smallest measured 0.073; the corrected model has real parts down to −0.31 here,
+    docs/surfaces.md)."""
+    import scipy.linalg as sla
+
+    lam, mu = nlfem.lame_from_young(1.0, 0.45)
+    h = 0.25
+    mesh = box((2.0, 0.5, 0.5), h, x0=-2 * 2 * h)
+    basis = vbasis(mesh)
+    model = nlfem.LPS(2 * h, lam, mu)
+    A = nlfem.assemble(basis, model, surface="exact")
+    Kl = local_stiffness(basis, lam, mu)
+    free = np.flatnonzero(basis.doflocs[0] > 1e-9 * h)
+    w = sla.eigh(A[free][:, free].toarray(), Kl[free][:, free].toarray(), eigvals_only=True)
+    assert w[0] > 0.05
+    Kc = nlfem.assemble(basis, model, surface="corrected")
+    wc = sla.eigvals(Kc[free][:, free].toarray(), Kl[free][:, free].toarray())
+    assert wc.real.min() < 0                          # the corrected model is not stable here

@@ -204,13 +204,14 @@ def _cells(basis, model, surface, rec, R):
 
 def _subset(rec, sel) -> dict:
     """The record of the cells at positions ``sel``."""
+    if sel.size == rec["elements"].size:
+        return rec
     sizes = np.diff(rec["cptr"])[sel]
     cptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     idx = np.repeat(rec["cptr"][sel] - cptr[:-1], sizes) + np.arange(cptr[-1])
-    ptr = 18 * cptr
-    didx = (18 * idx[:, None] + np.arange(18)).ravel()
-    return dict(elements=rec["elements"][sel], cptr=cptr, cols=rec["cols"][idx], ptr=ptr,
-                data=rec["data"][didx])
+    data = rec["data"].reshape(-1, 18)[idx].ravel()
+    return dict(elements=rec["elements"][sel], cptr=cptr, cols=rec["cols"][idx], ptr=18 * cptr,
+                data=data)
 
 
 def _corrected_energy(basis, Ks, U, R, rec, info):
