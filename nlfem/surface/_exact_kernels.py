@@ -11,11 +11,11 @@ def patch_projections(cells, edofs, nbr, xs, vol, pptr, pidx, pval):
     ``ω_T P⊥_T``, ``P⊥ = I − Q Qᵀ`` the projection off the affine functions on J'_T
     (``Q`` an orthonormal basis of ``[1, x, y, z]`` there), ``ω_T = |T|``.
 
-    Fills ``pidx[pptr[s]:pptr[s+1]]`` (the patch, sorted) and ``pval`` (row-major
-    |J'|² block per cell from ``pptr2`` = cumulative squares, computed by the caller).
-    Returns nothing; ``pptr`` was sized by :func:`patch_sizes`.
+    Fills ``pidx[pptr[s]:pptr[s+1]]`` (the patch, sorted; ``pptr`` from
+    :func:`patch_sizes`) and ``pval`` (the |J'|² blocks, row-major, one after the other).
     """
     nloc = edofs.shape[1]
+    buf = np.empty(5 * nloc, np.int64)
     o2 = 0
     for s in range(cells.shape[0]):
         T = cells[s]
@@ -23,7 +23,6 @@ def patch_projections(cells, edofs, nbr, xs, vol, pptr, pidx, pval):
         m = pptr[s + 1] - p0
         # the patch (sorted, unique), as patch_sizes counted it
         k = 0
-        buf = np.empty(5 * nloc, np.int64)
         for a in range(nloc):
             buf[k] = edofs[T, a]
             k += 1
@@ -83,21 +82,6 @@ def patch_sizes(cells, edofs, nbr):
                 k += 1
         out[s] = np.unique(buf[:k]).shape[0]
     return out
-
-
-@njit(cache=True)
-def _find(indptr, indices, i, j):
-    lo = indptr[i]
-    hi = indptr[i + 1]
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if indices[mid] < j:
-            lo = mid + 1
-        else:
-            hi = mid
-    if lo < indptr[i + 1] and indices[lo] == j:
-        return lo
-    return -1
 
 
 @njit(cache=True)
@@ -222,13 +206,3 @@ def patch_moments(pptr, pidx, pval, Lam):
         o2 += m * m
     return out
 
-
-@njit(cache=True)
-def add_into(aptr, aind, adata, bptr, bind, bdata):
-    """``A += B`` for CSR matrices with sorted columns, the pattern of A containing B's."""
-    for r in range(aptr.shape[0] - 1):
-        p = aptr[r]
-        for q in range(bptr[r], bptr[r + 1]):
-            while aind[p] < bind[q]:
-                p += 1
-            adata[p] += bdata[q]

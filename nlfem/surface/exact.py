@@ -246,15 +246,17 @@ def _corrected_energy(basis, Ks, U, R, rec, info):
     residual = float(np.abs(L @ Lam - Rs)[act].max() / scale)
     # H_T = |T| Λ_{J'}ᵀ P⊥_T, 18 values per patch dof
     hdata = _k.patch_moments(pptr, pidx, pval, Lam)
-    # the update on its block pattern (the cells' patch × reach-set pairs), then K_s + E
+    hflat = np.ascontiguousarray(hdata.ravel())
+    # the update on its own block pattern (the cells' patch × reach-set pairs), then K_s + E
+    # (measured faster than adding it straight into K_s's longer rows)
     S1 = sp.csr_matrix((np.ones(pidx.size), pidx, pptr), shape=(nc, ns))
     S2 = sp.csr_matrix((np.ones(cols.size), cols, cptr), shape=(nc, ns))
     pat = (S1.T @ ((S1 + S2) > 0) + S2.T @ S1).tocsr()
     pat.sort_indices()
     bptr_e, bind_e = pat.indptr.astype(np.int64), pat.indices.astype(np.int64)
     data = np.zeros((bind_e.size, 3, 3))
-    miss = _k.energy_update(cptr, cols, bptr, bdata, pptr, pidx,
-                            np.ascontiguousarray(hdata.ravel()), cinv, bptr_e, bind_e, data)
+    miss = _k.energy_update(cptr, cols, bptr, bdata, pptr, pidx, hflat, cinv, bptr_e, bind_e,
+                            data)
     if miss:
         raise RuntimeError(f"exact surface model: {miss} blocks outside the update's pattern")
     E = sp.bsr_matrix((data, bind_e, bptr_e), shape=Ks.shape).tocsr()
