@@ -218,6 +218,12 @@ class Numbers:
                     total=sum(v[0] for v in big["phases"].values()),
                     peak=big["peak_mib"] / 1024)
 
+    def cube_symmetric(self, model, n=10):
+        """Whether the free cube's matrix of a surface model is symmetric (surface_study)."""
+        s = self.d["surface"]
+        r = s and _one(s["cube"], n=n, model=model)
+        return None if r is None else r["sym"] < 1e-12
+
     def symmetric(self, model, n=DEMO_N):
         r = self.demo_row(model, n)
         return None if r is None else r["asymmetry"] < 1e-12
@@ -320,8 +326,36 @@ def rows(data: dict) -> list:
              cost_plain=x.surface_cost("symmetric") or NOT_MEASURED,
              cost_local=x.demo_vs_local("symmetric") or NOT_MEASURED,
              matrix=_matrix(x.symmetric("symmetric")),
-             when="free faces, one material: converges in bending, symmetric (CG, "
-                  "eigenvalues)"),
+             when="free faces, one material, when the patch test need not hold row by row: "
+                  "the exact model's energy and cost without its moment correction"),
+        dict(model='**surface "exact"** (recommended for free faces)',
+             call='`surface="exact"`',
+             exact="affine fields with free faces row by row (the free-surface patch test, "
+                   f"{_pct(x.free_bar('exact'))} on the bar) with a symmetric, positive "
+                   "semi-definite matrix and exactly the rigid modes in its kernel",
+             error=_errors([("free-surface bar", x.free_bar("exact")),
+                            ("cantilever", x.cantilever("exact")),
+                            ("plate", x.plate("exact")),
+                            ("eigenvalues", x.eigen("exact"))]),
+             cost_plain=x.surface_cost("exact") or NOT_MEASURED,
+             cost_local=NOT_MEASURED,
+             matrix=_matrix(x.cube_symmetric("exact")),
+             when="free faces, one material: exact patch test, symmetric (CG, eigenvalues), "
+                  "the closest to the references in bending and in the eigenvalues"),
+        dict(model="exact interface + exact surface",
+             call='`interface=nlfem.Interface(Γ, "exact"), surface="exact"`',
+             exact="continuous piecewise-affine fields across Γ and affine fields at the free "
+                   "faces, row by row, with a symmetric, positive semi-definite matrix (the "
+                   "sides glued at Γ: no bond crosses it)",
+             error=_errors([("composite", x.composite("exact interface + surface")),
+                            (demo_n, x.demo("exact"))]),
+             cost_plain=" · ".join(c for c in (x.composite_cost("iface_exact"),
+                                               x.plus_demo("exact")) if c) or NOT_MEASURED,
+             cost_local=x.demo_vs_local("exact") or NOT_MEASURED,
+             matrix=_matrix(x.symmetric("exact")),
+             when="composites where a symmetric matrix matters (CG, modal analysis of a "
+                  "composite); near Γ less accurate than the corrected interface on the "
+                  "composite (a different interface model: bonds do not cross Γ)"),
         dict(model="**corrected interface + symmetric surface** (recommended)",
              call='`interface=nlfem.Interface(Γ, "corrected"), surface="symmetric"`',
              exact="the corrected interface's fields near Γ (its rows are kept), the "
@@ -420,9 +454,11 @@ def short(data: dict) -> str:
         '`interface=nlfem.Interface(Γ, "corrected"), surface="symmetric"` — on the demo\'s '
         f"specimen {_pct(x.demo('recommended'))} from local FE where plain LPS is "
         f"{_pct(x.demo('plain'))} (n = {DEMO_N}).",
-        '* **Free faces, one material**: `surface="symmetric"` — symmetric (CG, eigenvalues); '
-        f"cantilever {_pct(x.cantilever('symmetric'))} from the reference where plain LPS is "
-        f"{_pct(x.cantilever('plain'))}.",
+        '* **Free faces, one material**: `surface="exact"` — symmetric (CG, eigenvalues) and '
+        f"exact for affine fields; cantilever {_pct(x.cantilever('exact'))} from the "
+        f"reference where plain LPS is {_pct(x.cantilever('plain'))} (symmetric surface "
+        f"model {_pct(x.cantilever('symmetric'))}), eigenvalues within "
+        f"{_pct(x.eigen('exact'))} of local P2.",
         '* **Interfaces, no free face**: `interface=nlfem.Interface(Γ, "corrected")` — sphere '
         f"with an exact solution {_pct(x.sphere('corrected'))} where plain LPS is "
         f"{_pct(x.sphere('plain'))}; not the published variant "

@@ -67,6 +67,10 @@ def best_of(fn, calls: int = timing.NONLOCAL_CALLS, once_above: float = 30.0):
     return again if again.wall < first.wall else first
 
 
+#: the models a run computes (``--models``; default all): the stored rows of the others kept
+SELECTED: list = []
+
+
 def measure_size(n: int, threads=None) -> list:
     """Every model on the demo specimen at ``n``: one row per model (local P1 first)."""
     import numpy as np
@@ -94,6 +98,8 @@ def measure_size(n: int, threads=None) -> list:
     best = best_of(lambda: assemble(sp.basis, sp.model, options=Options(threads=threads)))
     K, t_plain = best.value, best.wall
     for name in ("plain", *demo.MODELS):
+        if SELECTED and name not in SELECTED:
+            continue
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             best = best_of(lambda: demo.nonlocal_matrix(sp, name, K, threads=threads))
@@ -249,6 +255,12 @@ def rendered(data: dict | None = None) -> dict:
             (CHOOSING, OUT_BEGIN, OUT_END): output_block(data)}
 
 
+def demo_models() -> list:
+    from nlfem.app import demo
+
+    return list(demo.MODELS)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--write", action="store_true", help="measure, then write the docs")
@@ -257,7 +269,24 @@ def main(argv=None) -> None:
                     help="rerun only the demo (its printout and picture), keep the stored rows")
     ap.add_argument("--sizes", type=int, nargs="+", default=list(SIZES))
     ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--models", nargs="+", default=None,
+                    help="measure only these models (and plain LPS and local FE); the stored "
+                         "rows of the others are kept, the demo's summary too")
     args = ap.parse_args(argv)
+    if args.models:
+        SELECTED[:] = ["plain", *args.models]
+        old = json.loads(JSON.read_text())
+        rows = [r for n in args.sizes for r in measure_size(n, args.threads)]
+        new = {(r["n"], r["model"]) for r in rows}
+        old["rows"] = sorted([r for r in old["rows"] if (r["n"], r["model"]) not in new] + rows,
+                             key=lambda r: (r["n"], ["local", "plain", *demo_models()].index(
+                                 r["model"]) if r["model"] in ["local", "plain",
+                                                               *demo_models()] else 99))
+        JSON.write_text(json.dumps(old, indent=1, default=float) + "\n")
+        print(table(old))
+        if args.write:
+            write_docs(old)
+        return
     if args.write_only:
         data = json.loads(JSON.read_text())
     elif args.demo_only:

@@ -698,7 +698,8 @@ def cost_part(ns, processes=None):
 #: each surface model (the composite specimen of the composite part, one size)
 COMPOSITE_COST = {"t_plain": (None, None), "t_iface": ("corrected", None),
                   "t_iface_symmetric": ("corrected", "symmetric"),
-                  "t_iface_corrected": ("corrected", "corrected")}
+                  "t_iface_corrected": ("corrected", "corrected"),
+                  "t_iface_exact": ("exact", "exact")}
 COMPOSITE_COST_H = 0.08
 
 
@@ -953,10 +954,12 @@ def tables(res) -> str:
                     "timing: the whole assembly of plain LPS, of the corrected interface alone "
                     "and with each surface model (× the plain assembly, per process).", "",
                     "| plain [s] | corrected interface | + surface \"symmetric\" | "
-                    "+ surface \"corrected\" |", "|---|---|---|---|",
+                    "+ surface \"corrected\" | exact interface + surface |",
+                    "|---|---|---|---|---|",
                     f"| {fmt_spread(runs_of(r, 't_plain'), '{:.1f}')} | " + " | ".join(
                         f"{fmt_spread(runs_of(r, k), '{:.1f}')} s "
-                        f"({fmt_spread(runs_of(r, 'x_' + k[2:]), '{:.2f}', '×')})" for k in ks)
+                        f"({fmt_spread(runs_of(r, 'x_' + k[2:]), '{:.2f}', '×')})"
+                        if k in r else "—" for k in ks)
                     + " |", ""]
     return "\n".join(out)
 

@@ -359,3 +359,28 @@ def test_thin_beam_nu045_has_no_negative_eigenvalue():
     Kc = nlfem.assemble(basis, model, surface="corrected")
     wc = sla.eigvals(Kc[free][:, free].toarray(), Kl[free][:, free].toarray())
     assert wc.real.min() < 0                          # the corrected model is not stable here
+
+
+def test_interface_exact_on_a_sphere():
+    """A sphere inclusion (Gmsh, curved Γ, contrast 10) with free faces: ``A u = K_loc u`` on
+    every row for affine fields (1e-10; measured 7e-14), symmetric to 1e-14."""
+    pytest.importorskip("gmsh")
+    from nlfem.app.meshes import sphere_inclusion
+    from nlfem.interface import FacetInterface
+    from nlfem.solve import interpolate
+
+    mesh = sphere_inclusion(h=0.2, size=1.0, radius=0.3)
+    basis = vbasis(mesh)
+    inc = np.zeros(mesh.t.shape[1], bool)
+    inc[mesh.subdomains["inclusion"]] = True
+    lam, mu = np.where(inc, 10 * LAM, LAM), np.where(inc, 10 * MU, MU)
+    model = nlfem.LPS(0.3, lam, mu)
+    A = nlfem.assemble(basis, model, interface=nlfem.Interface(FacetInterface(mesh), "exact"),
+                       surface="exact")
+    Kl = local_stiffness(basis, lam, mu)
+    rng = np.random.default_rng(1)
+    for _ in range(2):
+        G = rng.normal(size=(3, 3))
+        u = interpolate(basis, lambda x: np.einsum("ij,j...->i...", G, x))
+        assert np.abs(A @ u - Kl @ u).max() <= 1e-10 * np.abs(Kl @ u).max()
+    assert abs(A - A.T).max() <= 1e-14 * abs(A).max()
