@@ -251,7 +251,8 @@ def _corrected_energy(basis, Ks, U, R, rec, info):
     # (measured faster than adding it straight into K_s's longer rows)
     S1 = sp.csr_matrix((np.ones(pidx.size), pidx, pptr), shape=(nc, ns))
     S2 = sp.csr_matrix((np.ones(cols.size), cols, cptr), shape=(nc, ns))
-    pat = (S1.T @ ((S1 + S2) > 0) + S2.T @ S1).tocsr()
+    M = (S1.T @ ((S1 + S2) > 0)).tocsr()                  # patch × (patch ∪ reach set)
+    pat = (M + M.T).tocsr()                               # and reach set × patch
     pat.sort_indices()
     bptr_e, bind_e = pat.indptr.astype(np.int64), pat.indices.astype(np.int64)
     data = np.zeros((bind_e.size, 3, 3))
@@ -278,7 +279,8 @@ def _solve_consistent(L, R, x) -> np.ndarray:
     keep = np.setdiff1d(np.arange(n), pin)
     out = np.zeros((n, R.shape[1]))
     if keep.size:
-        lu = spla.splu(sp.csc_matrix(L[keep][:, keep]))
+        lu = spla.splu(sp.csc_matrix(L[keep][:, keep]), permc_spec="MMD_AT_PLUS_A",
+                       diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
         out[keep] = lu.solve(np.ascontiguousarray(R[keep]))
     return out
 
