@@ -39,6 +39,7 @@ nav:
   - "Local–nonlocal coupling": coupling.md
   - "Reliability: hard cases": reliability.md
   - Patch-test convergence: patch_test.md
+  - Writing your own model: extending.md
   - Tutorials:
       - Overview: tutorials/index.md
       - 1. Local elasticity with scikit-fem: tutorials/step1_local.md

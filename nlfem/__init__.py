@@ -6,7 +6,9 @@ model), :func:`assemble` (the sparse stiffness matrix of the LPS weak form),
 the solver strategies of :mod:`nlfem.solvers`), :mod:`nlfem.fe` (the local FE comparison),
 :mod:`nlfem.core.factors` (the dilatation map and nonlocal gradient as sparse
 factors), :mod:`nlfem.pointwise` (strong-form operators at points) and
-:mod:`nlfem.interface` (material-interface geometry and models).
+:mod:`nlfem.interface` (material-interface geometry and models).  :func:`register` adds a
+user's :class:`InterfaceVariant`, :class:`SurfaceModel`, :class:`RegionKind` or
+:class:`SolverStrategy` (:mod:`nlfem.core.registry`), as the built-in ones are added.
 
 Layout, lowest layer first (``tests/test_layers.py``): ``nlfem.core`` (model, quadrature,
 mesh, geometry, kernels, registries, assembly, factors); ``nlfem.fe``, ``nlfem.loads``,
@@ -24,13 +26,15 @@ from .core.model import LPS, ball_volume, lame_from_young
 from .core.assembly import assemble
 from .core.quadrature import Quadrature
 from .core.options import Interface, Options, Surface
+from .core.registry import InterfaceVariant, RegionKind, SolverStrategy, SurfaceModel, register
 from .interface import FacetInterface, LevelSet, Plane, Sphere  # registers its variants
 from .interface import corrected as _corrected  # registers variant="corrected"
 from .coupling import near  # also registers region= with assemble
 from . import surface as _surface  # registers surface="corrected" / "symmetric" with assemble
 
 __all__ = ["LPS", "Plane", "Sphere", "LevelSet", "FacetInterface", "assemble", "near",
-           "ball_volume", "lame_from_young", "Quadrature", "Interface", "Surface", "Options"]
+           "ball_volume", "lame_from_young", "Quadrature", "Interface", "Surface", "Options",
+           "register", "InterfaceVariant", "SurfaceModel", "RegionKind", "SolverStrategy"]
 __version__ = "0.2.0"
 
 _SUBMODULES = {"core", "interface", "pointwise", "coupling", "solve", "solvers", "loads",

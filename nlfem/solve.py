@@ -235,7 +235,7 @@ def solve(K, f, D=None, x=None, method: str = "auto", tol: float = 1e-10, maxite
     The free dofs ``F`` solve ``K_FF u_F = f_F − K_FD x_D``; after the checks below the
     condensed system goes, as a :class:`nlfem.solvers.Problem`, to the solver strategy
     registered under ``method`` (:mod:`nlfem.solvers`; add one with
-    :func:`nlfem.solvers.register`).
+    :func:`nlfem.register` with a :class:`nlfem.SolverStrategy`).
 
     Parameters
     ----------

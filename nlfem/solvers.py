@@ -17,17 +17,20 @@ strategy, as ``"auto"`` does).  Built in:
 * ``"auto"`` – ``"direct"`` or the Krylov method by the predicted cost
   (:data:`COST_MODEL`, :func:`factorization_estimate`, :func:`iterative_estimate`).
 
-A user adds one with :func:`register`, after which ``solve(..., method="name")`` and
-the scene's ``[solver] method = "name"`` use it:
+A user adds one as a :class:`SolverStrategy` (the same protocol as the interface
+variants, surface models and region kinds of :mod:`nlfem.core.registry`) with
+:func:`register`, after which ``solve(..., method="name")`` and the scene's
+``[solver] method = "name"`` use it:
 
 >>> import scipy.sparse.linalg as spla
+>>> import nlfem
 >>> from nlfem import solvers
->>> @solvers.register("bicgstab")
-... def bicgstab(problem, options):
+>>> def bicgstab(problem, options):
 ...     M, name, setup = solvers.build_preconditioner(problem, options)
 ...     u, flag = spla.bicgstab(problem.A, problem.b, rtol=options.tol,
 ...                             maxiter=options.maxiter, M=M)
 ...     return u, {"preconditioner": name, "setup_time": setup}
+>>> _ = nlfem.register(nlfem.SolverStrategy("bicgstab", bicgstab))
 """
 from __future__ import annotations
 
@@ -40,8 +43,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ._compat import renamed as _renamed
+from .core.registry import SolverStrategy, register, solver_names, solver_strategy, unregister
 
-__all__ = ["Problem", "SolverOptions", "register", "unregister", "methods", "get", "run_strategy",
+__all__ = ["Problem", "SolverOptions", "SolverStrategy", "register", "unregister", "methods", "get", "run_strategy",
            "build_preconditioner", "amg_preconditioner", "relative_residual",
            "direct", "cg", "gmres", "auto", "COST_MODEL", "factorization_estimate",
            "iterative_estimate", "available_memory"]
@@ -127,105 +131,21 @@ class SolverOptions:
 # the registry
 # --------------------------------------------------------------------------------------------
 
-_REGISTRY: dict[str, Callable] = {}
-_ALIASES: dict[str, str] = {}
-
-
-def register(name: str, fn: Callable | None = None, *, aliases=(), replace: bool = False):
-    """Register ``fn(problem, options) -> (u_free, info)`` as the solver strategy ``name``.
-
-    Used as a decorator (``@register("name")``) or called (``register("name", fn)``).
-
-    Parameters
-    ----------
-    name : str
-        The method name for ``solve(..., method=name)`` and the scene's ``[solver]``.
-    fn : callable, optional
-        The strategy; omitted, a decorator is returned.
-    aliases : sequence of str
-        Further names for the same strategy (``"amg-cg"`` for ``"cg"``).
-    replace : bool
-        Allow replacing a strategy (or alias) of the same name.
-
-    Returns
-    -------
-    callable
-        ``fn`` itself (or the decorator).
-
-    Raises
-    ------
-    ValueError
-        A name that is not a non-empty string without spaces, or one already taken
-        (without ``replace=True``).
-    """
-    names = (name, *aliases)
-    for nm in names:
-        if not isinstance(nm, str) or not nm or nm != nm.strip() or " " in nm:
-            raise ValueError(f"solver method names must be non-empty strings without spaces, "
-                             f"got {nm!r}")
-    if len(set(names)) != len(names):
-        raise ValueError(f"solver method {name!r}: repeated name in {names}")
-
-    def deco(func):
-        if not callable(func):
-            raise ValueError(f"solver strategy {name!r} must be callable, got "
-                             f"{type(func).__name__}")
-        if not replace:
-            for nm in names:
-                if nm in _REGISTRY or nm in _ALIASES:
-                    raise ValueError(f"solver method {nm!r} is already registered; pass "
-                                     "replace=True to replace it")
-        for nm in names:
-            _drop(nm)
-        _REGISTRY[name] = func
-        for al in aliases:
-            _ALIASES[al] = name
-        return func
-
-    return deco if fn is None else deco(fn)
-
-
-def _drop(name):
-    """Remove ``name`` as a strategy (with its aliases) or as an alias."""
-    if name in _ALIASES:
-        del _ALIASES[name]
-    if name in _REGISTRY:
-        del _REGISTRY[name]
-        for al in [a for a, target in _ALIASES.items() if target == name]:
-            del _ALIASES[al]
-
-
-def unregister(name: str) -> None:
-    """Remove the strategy ``name`` and its aliases (or the alias ``name``).
-
-    Raises
-    ------
-    ValueError
-        ``name`` is not registered.
-    """
-    if name not in _REGISTRY and name not in _ALIASES:
-        raise ValueError(f"solver method {name!r} is not registered")
-    _drop(name)
-
-
 def methods(aliases: bool = False) -> tuple[str, ...]:
     """The registered method names in registration order (then the aliases, if asked)."""
-    return tuple(_REGISTRY) + (tuple(_ALIASES) if aliases else ())
+    return solver_names(aliases)
 
 
 def get(name: str) -> tuple[str, Callable]:
-    """``(canonical name, strategy)`` of a method name or alias.
+    """``(canonical name, strategy function)`` of a method name or alias.
 
     Raises
     ------
     ValueError
         One line naming the registered choices, for an unknown name.
     """
-    canon = _ALIASES.get(name, name) if isinstance(name, str) else None
-    if canon not in _REGISTRY:
-        raise ValueError(f"unknown solver method {name!r}; allowed: "
-                         f"{', '.join(methods(aliases=True))}")
-    return canon, _REGISTRY[canon]
+    s = solver_strategy(name)
+    return s.name, s.run
 
 
 def relative_residual(A, b, u) -> float:
@@ -254,9 +174,17 @@ def run_strategy(method: str, problem: Problem,
         An unknown method, a solution of the wrong shape, or a non-finite residual
         (a singular ``A``).
     """
-    canon, fn = get(method)
+    strategy = solver_strategy(method)
+    canon = strategy.name
+    if strategy.symmetric_only and not problem.symmetric:
+        raise ValueError(f"method={canon!r} needs a symmetric K, but K is not symmetric "
+                         f"(relative asymmetry {problem.asymmetry:.2g}); use method='gmres' "
+                         "or 'direct'")
+    if not strategy.operators and not problem.sparse:
+        raise ValueError(f"method={canon!r} needs an assembled sparse K; a LinearOperator is "
+                         "solved with 'cg' or 'gmres'")
     options = SolverOptions() if options is None else options
-    uf, sub = fn(problem, options)
+    uf, sub = strategy.run(problem, options)
     uf = np.asarray(uf, dtype=float).ravel()
     m = problem.free.size
     if uf.shape != (m,):
@@ -405,7 +333,6 @@ def iterative_estimate(n: int, nnz: int, ndofs: int | None = None) -> dict:
 # the built-in strategies
 # --------------------------------------------------------------------------------------------
 
-@register("auto")
 def auto(problem: Problem, options: SolverOptions):
     """The strategy the cost model predicts cheaper: ``"direct"`` or the Krylov method.
 
@@ -451,7 +378,6 @@ def auto(problem: Problem, options: SolverOptions):
     return uf, info
 
 
-@register("direct")
 def direct(problem: Problem, options: SolverOptions):
     """Sparse LU (SuperLU) of the assembled ``A``.
 
@@ -507,7 +433,6 @@ def _krylov(kind, problem, options):
                 "iterations": count[0], "setup_time": setup}
 
 
-@register("cg", aliases=("amg-cg",))
 def cg(problem: Problem, options: SolverOptions):
     """Conjugate gradients with the preconditioner of ``options`` (symmetric ``A``).
 
@@ -526,7 +451,6 @@ def cg(problem: Problem, options: SolverOptions):
     return _krylov("cg", problem, options)
 
 
-@register("gmres", aliases=("amg-gmres",))
 def gmres(problem: Problem, options: SolverOptions):
     """Restarted GMRES with the preconditioner of ``options`` (non-symmetric ``A``).
 
@@ -539,6 +463,11 @@ def gmres(problem: Problem, options: SolverOptions):
     """
     return _krylov("gmres", problem, options)
 
+
+register(SolverStrategy("auto", auto))
+register(SolverStrategy("direct", direct, operators=False))
+register(SolverStrategy("cg", cg, aliases=("amg-cg",), symmetric_only=True))
+register(SolverStrategy("gmres", gmres, aliases=("amg-gmres",)))
 
 #: release 0.2's spellings (``run`` was also the name of :func:`nlfem.app.run.run`)
 __getattr__ = _renamed(__name__, globals(), {"run": "run_strategy"})

@@ -395,3 +395,120 @@ def test_renamed_warning_shows_in_a_user_script(tmp_path):
                       (3, "nlfem.coupling.box_region")):
         assert f"{script}:{line}: DeprecationWarning" in r.stderr, r.stderr
         assert new in r.stderr
+
+
+# --------------------------------------------------------------------------- the 0.2 registries
+@pytest.fixture
+def saved_registries():
+    """Restore every registry table of :mod:`nlfem.core.registry` afterwards."""
+    from nlfem.core import registry
+    names = ("_VARIANT_FORMS", "_SURFACE_FORMS", "_SOLVERS", "_SOLVER_ALIASES")
+    saved = {n: dict(getattr(registry, n)) for n in names}
+    regions = list(registry._REGION_HANDLER)
+    yield registry
+    for n, value in saved.items():
+        getattr(registry, n).clear()
+        getattr(registry, n).update(value)
+    registry._REGION_HANDLER[:] = regions
+
+
+def test_register_variant_of_0_2_warns_and_builds_the_variant(saved_registries):
+    registry = saved_registries
+
+    def by_elements(basis, model, geometry, *, variant, halfwidth, quadrature, elements=None):
+        return None
+
+    def by_rows(basis, model, geometry, *, variant, halfwidth, quadrature, K=None,
+                K_local=None, rows=None):
+        return None
+
+    with pytest.warns(DeprecationWarning, match=r"register_variant\(name, form, \.\.\.\) is "
+                                                r"deprecated; use nlfem\.register\(nlfem\."
+                                                r"InterfaceVariant\(") as rec:
+        registry.register_variant("test-el", by_elements)
+    assert rec[0].filename == __file__                       # points at the caller
+    v = registry.interface_variant("test-el")
+    assert isinstance(v, nlfem.InterfaceVariant) and v.form is by_elements
+    assert v.on_ranks == "elements" and not v.reuses_matrix and v.in_region
+    with pytest.warns(DeprecationWarning):
+        registry.register_variant("test-rows", by_rows, reuses_matrix=True, system=by_rows)
+    v = registry.interface_variant("test-rows")
+    assert v.on_ranks == "rows" and v.needs_local_stiffness and v.system is by_rows
+    with pytest.warns(DeprecationWarning):
+        registry.register_variant("test-whole", by_rows, system=by_rows, builds_matrix=True)
+    v = registry.interface_variant("test-whole")
+    assert v.builds_matrix and v.on_ranks is None and not v.in_region
+
+
+def test_register_surface_of_0_2_warns_and_reads_the_keywords_once(saved_registries):
+    registry = saved_registries
+
+    def bare(basis, model, surface, *, K, quadrature, options):
+        return K
+
+    def rows_only(basis, model, surface, *, K, quadrature, options, rows=None):
+        return K
+
+    def everything(basis, model, surface, *, K, quadrature, options, **kw):
+        return K
+
+    with pytest.warns(DeprecationWarning, match=r"register_surface\(name, form, \.\.\.\) is "
+                                                r"deprecated; use nlfem\.register\(nlfem\."
+                                                r"SurfaceModel\("):
+        registry.register_surface("test-bare", bare, ray_weights=everything)
+    with pytest.warns(DeprecationWarning):
+        registry.register_surface("test-rows", rows_only)
+    with pytest.warns(DeprecationWarning):
+        registry.register_surface("test-all", everything)
+    s = registry.surface_model("test-bare")
+    assert s.ray_weights is everything and not (s.takes_rows or s.in_region or s.on_ranks)
+    s = registry.surface_model("test-rows")
+    assert s.takes_rows and s.in_region and s.on_ranks and not s.takes_local_stiffness
+    s = registry.surface_model("test-all")
+    assert s.takes_rows and s.takes_local_stiffness and s.takes_elements
+
+
+def test_register_region_of_0_2_warns_and_replaces_the_splice(saved_registries):
+    registry = saved_registries
+    from nlfem.coupling import splice_matrix
+
+    def handler(basis, model, region, **kw):
+        return "handled"
+
+    with pytest.warns(DeprecationWarning, match=r"register_region\(handler\) is deprecated; "
+                                                r"use nlfem\.register\(nlfem\.RegionKind\("):
+        registry.register_region(splice_matrix)              # the same handler again: fine
+    with pytest.warns(DeprecationWarning), pytest.raises(ValueError, match="a region handler "
+                                                                           "is registered already"):
+        registry.register_region(handler)
+    with pytest.warns(DeprecationWarning):
+        registry.register_region(handler, replace=True)
+    kind = registry.region_kind(object())
+    assert kind.name == "splice" and kind.handler is handler and not kind.on_ranks
+
+
+def test_solver_decorator_of_0_2_warns_and_builds_the_strategy(saved_registries):
+    registry = saved_registries
+    from nlfem import solvers
+
+    with pytest.warns(DeprecationWarning, match=r"nlfem\.solvers\.register\('test-deco', fn\) "
+                                                r"is deprecated; use nlfem\.register\(nlfem\."
+                                                r"SolverStrategy\(") as rec:
+        @solvers.register("test-deco", aliases=("test-deco-alias",))
+        def deco(problem, options):
+            return problem.b, {}
+    assert rec[0].filename == __file__
+    s = registry.solver_strategy("test-deco-alias")
+    assert isinstance(s, nlfem.SolverStrategy) and s.run is deco and s.name == "test-deco"
+    assert solvers.get("test-deco") == ("test-deco", deco)
+    solvers.unregister("test-deco")
+    assert "test-deco-alias" not in solvers.methods(aliases=True)
+
+
+def test_the_built_in_models_register_without_the_old_spellings():
+    """``import nlfem`` registers every built-in model through the protocol: no warning."""
+    code = ("import warnings; warnings.simplefilter('error')\n"
+            "import nlfem, nlfem.coupling, nlfem.surface, nlfem.solvers\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=str(ROOT))
+    assert proc.returncode == 0, proc.stderr[-2000:]

@@ -357,10 +357,15 @@ def test_halo_submesh_maps_dofs_and_sums_to_serial():
 
 
 def test_region_cases_cover_every_registered_variant():
-    """The MPI coupling cases name every registered variant ("interface" is an alias)."""
-    from nlfem.core.registry import variants
+    """The MPI coupling cases name every registered variant that declares it runs on ranks
+    and in a region ("interface" is an alias); the others (``"exact"``: builds the whole
+    matrix, no ranks) are refused there, before any work."""
+    from nlfem.core.registry import interface_variant, variants
 
-    assert set(variants()) - {"interface"} == {v for v, _ in REGION_CASES.values()}
+    able = {v for v in variants()
+            if interface_variant(v).on_ranks is not None and interface_variant(v).in_region}
+    assert able - {"interface"} == {v for v, _ in REGION_CASES.values()}
+    assert "exact" in set(variants()) - able
 
 
 def test_interface_forms_split_by_elements_and_by_rows():

@@ -48,6 +48,7 @@ MODELS = {
     "interface": ("corrected interface alone", "corrected", None),
     "symmetric": ("symmetric surface alone", None, "symmetric"),
     "published": ("published interface (Alali–Gunzburger)", "alali-gunzburger", None),
+    "exact": ("exact interface + exact surface (symmetric)", "exact", "exact"),
 }
 PLAIN_LABEL = "plain LPS"
 LOCAL_LABEL = "local P1 FE"
@@ -242,6 +243,8 @@ def nonlocal_matrix(sp: Specimen, name: str, K_plain=None, progress: bool = Fals
     surf = None if surface is None else Surface(surface)
     quad = Quadrature()
     K = K_plain
+    if variant == "exact":                       # builds the whole matrix itself
+        return add_models(sp.basis, sp.model, None, quad, iface, surf, options=options), True
     if surf is not None:
         cache = {} if cache is None else cache
         if "mirrored" not in cache:
@@ -250,7 +253,7 @@ def nonlocal_matrix(sp: Specimen, name: str, K_plain=None, progress: bool = Fals
         K = cache["mirrored"]
     A = add_models(sp.basis, sp.model, K, quad, iface, surf, options=options,
                    weighted=surf is not None)
-    return A, iface is None and surface in (None, "symmetric")
+    return A, (iface is None or variant == "exact") and surface in (None, "symmetric", "exact")
 
 
 def solve_model(sp: Specimen, A, symmetric: bool, local: bool = False):

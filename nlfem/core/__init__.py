@@ -1,8 +1,8 @@
 """The core: the LPS model, quadrature rules, mesh topology, geometry, the ray kernels and the assembly.
 
 Nothing here imports the interface, pointwise or application layers; they build
-on it.  :mod:`nlfem.core.registry` (``register_variant``, ``register_surface``,
-``register_region``) is how those layers add their models to :func:`nlfem.assemble`.
+on it.  :mod:`nlfem.core.registry` (``register`` with an ``InterfaceVariant``, ``SurfaceModel``,
+``RegionKind`` or ``SolverStrategy``) is how those layers, and a user, add their models.
 """
 from .model import LPS, ball_volume, lame_from_young
 from .quadrature import Quadrature

@@ -54,8 +54,8 @@ from .model import LPS, ball_volume, coefficient_at_points, coefficient_at_verti
 from .options import Interface, Options, Surface, as_options, as_surface
 from .quadrature import Quadrature, direction_rule, gauss_legendre_01, outer_points
 from .rayweights import PAIR_RULES, PairWeights
-from .registry import (_REGION_HANDLER, interface_form, interface_system, matrix_builder,
-                       surface_form, surface_weights, variant_form)
+from .registry import (check_region, interface_form, interface_system, interface_variant,
+                       region_kind, surface_model, surface_weights)
 from .threads import chunks, default_threads, run_partitioned, run_threads
 
 # release 0.2 listed these here; they live in the modules of their concepts now (the
@@ -63,9 +63,8 @@ from .threads import chunks, default_threads, run_partitioned, run_threads
 # same things
 from .options import as_interface  # noqa: F401
 from .quadrature import DILATATION_RULES, STRATEGIES, quadrature_of  # noqa: F401
-from .registry import (_REUSES_MATRIX, _SURFACE_FORMS, _SURFACE_WEIGHTS,  # noqa: F401
-                       _VARIANT_FORMS, _VARIANT_SYSTEMS, register_region, register_surface,
-                       register_variant, surfaces, variants)
+from .registry import (_SURFACE_FORMS, _VARIANT_FORMS, register_region,  # noqa: F401
+                       register_surface, register_variant, surfaces, variants)
 from ._legacy import _LEGACY  # noqa: F401
 from .mesh import _MESH_CACHE, _MESH_CACHE_SIZE, _fingerprint  # noqa: F401
 
@@ -569,24 +568,21 @@ def assemble(basis, model: LPS, quadrature: Quadrature | str | None = None, *,
     surf = as_surface(surface)
     if not isinstance(model, LPS):
         raise ValueError(f"model must be an nlfem.LPS, got {type(model).__name__}")
-    if iface is not None:
-        variant_form(iface.variant)                    # unknown names fail before any work
-    if surf is not None:
-        surface_form(surf.variant)
+    variant = None if iface is None else interface_variant(iface.variant)   # unknown names
+    smodel = None if surf is None else surface_model(surf.variant)          # fail before any work
     if region is not None:
-        if _REGION_HANDLER[0] is None:
-            raise ValueError("region= needs the coupling layer (import nlfem.coupling)")
+        kind = region_kind(region)
+        check_region(kind, variant, smodel)
         if elements is not None:
             raise ValueError("region= and elements= cannot be combined (the region chooses the "
                              "outer elements)")
-        return _REGION_HANDLER[0](basis, model, region, quadrature=quad, interface=iface,
-                                  surface=surf, options=opts)
+        return kind.handler(basis, model, region, quadrature=quad, interface=iface,
+                            surface=surf, options=opts)
     modelled = (iface is not None and iface.variant != "plain") or surf is not None
     if modelled and elements is not None:
         raise ValueError("elements= with an interface variant or a surface model is not supported")
-    builder = None if iface is None else matrix_builder(iface.variant)
-    if builder is not None:
-        return builder(
+    if variant is not None and variant.builds_matrix:
+        return variant.system(
             basis, model, iface.geometry, None, None, variant=iface.variant,
             halfwidth=iface.band_halfwidth, quadrature=quad, surface=surf, options=opts)
     weights = surface_weights(basis, model, surf, iface, quad)
@@ -631,15 +627,22 @@ def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interfac
     """``K`` with the interface variant's form added and the surface model applied.
 
     Interface first (the registered variant's matrix, reading ``K`` where the variant
-    reuses it), then the surface model (:func:`register_surface`), which rebuilds the
+    reuses it), then the surface model (its registered ``SurfaceModel``), which rebuilds the
     rows near the free boundary from the result.  ``overwrite``: ``K`` is handed over
     (a variant that builds ``K + form`` itself may reuse its memory).  ``weighted``: ``K``
     was assembled with the surface model's ray weights (:func:`surface_weights`; the
     :class:`PairWeights` object itself, or True), handed on to the surface form.  A plain
     ``K`` with an interface variant and a surface model that sets ray weights is assembled
     again with them (the interface rows are built on the weighted rows, as in
-    :func:`assemble`), so that every caller gets the same model.
+    :func:`assemble`), so that every caller gets the same model.  A variant that builds the
+    whole matrix (``builds_matrix``) builds it here, with the surface model, ignoring ``K``.
     """
+    builder = None if interface is None else interface_variant(interface.variant)
+    if builder is not None and builder.builds_matrix:
+        return builder.system(basis, model, interface.geometry, None, None,
+                              variant=interface.variant, halfwidth=interface.band_halfwidth,
+                              quadrature=quadrature, surface=surface,
+                              options=as_options(options))
     if surface is not None and not weighted and interface is not None \
             and interface.variant != "plain" and K.shape == (basis.N, basis.N):
         weights = surface_weights(basis, model, surface, interface, quadrature)
@@ -659,7 +662,7 @@ def add_models(basis, model: LPS, K, quadrature: Quadrature, interface: Interfac
         extra = {"interface": interface} if interface is not None else {}   # rows near Γ too
         if weighted:
             extra["weighted"] = weighted      # the PairWeights of the pass (or True)
-        K = surface_form(surface.variant)(basis, model, surface, K=sp.csr_matrix(K),
+        K = surface_model(surface.variant).form(basis, model, surface, K=sp.csr_matrix(K),
                                           quadrature=quadrature, options=as_options(options),
                                           **extra)
     return K

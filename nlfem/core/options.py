@@ -36,7 +36,7 @@ class Interface:
         ``"plain"`` (the LPS form alone: Γ is then only described, not modelled),
         ``"corrected"`` (nonlocal fluctuation + local reconstruction near Γ,
         ``docs/interfaces.md``), ``"alali-gunzburger"`` (the published ``L*``, eq. Lstar)
-        or any other name registered with :func:`nlfem.core.registry.register_variant`.
+        or any other name registered as a :class:`nlfem.core.registry.InterfaceVariant`.
     band_halfwidth
         Half-width ``w`` of the band ``Γ_w`` the published variants act on: a length, or
         ``"delta"`` / ``"2delta"`` (default δ; :func:`nlfem.interface.resolve_halfwidth`).
@@ -70,7 +70,7 @@ class Surface:
     ----------
     variant
         ``"none"`` (default: the paper's model, balls truncated by the boundary), or a
-        name registered with :func:`nlfem.core.registry.register_surface`
+        name registered as a :class:`nlfem.core.registry.SurfaceModel`
         (:mod:`nlfem.surface`: ``"corrected"``, ``"symmetric"``).
     width
         Rows within this distance of the free boundary are treated (default: the

@@ -10,7 +10,7 @@ beyond its formula: no second walk, no second matrix.
 
 This is the hook the surface models use (:mod:`nlfem.surface`); a new model registers a
 function returning :class:`PairWeights` with its surface form
-(:func:`nlfem.core.registry.register_surface` ``ray_weights=``).
+(:class:`nlfem.core.registry.SurfaceModel` ``ray_weights=``).
 The rules (:func:`nlfem.core.kernels.pair_factor`):
 
 * ``"odd"`` — ``s_{±d} = 2δ³ ℓ_{∓d} / (ℓ_{±d}³ (ℓ_d + ℓ_{−d}))``: the even moment and the

@@ -36,7 +36,6 @@ has no surface effect to correct).
 """
 from __future__ import annotations
 
-import inspect
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,7 +46,8 @@ from ..core.dofs import element_degree, scalar_dofs
 from ..core.mesh import element_radius, outer_elements_for
 from ..core.options import Interface, Options, Surface, as_options, as_surface
 from ..core.quadrature import Quadrature, outer_points
-from ..core.registry import interface_system, surface_form, surface_weights
+from ..core.registry import check_region, interface_system, interface_variant, refuse, \
+    surface_model, surface_weights
 from ..fe import local_stiffness
 from ..interface.forms import band_dofs, resolve_halfwidth
 from .regions import unwrap, element_mask, nonlocal_dofs
@@ -256,8 +256,9 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
     """
     quad = quadrature or Quadrature()
     surface = as_surface(surface)
-    if surface is not None:
-        surface_keywords(surface)                     # a form without rows= fails before any work
+    # what the models declare they cannot do in a region fails before any work
+    check_region(None, None if interface is None else interface_variant(interface.variant),
+                 None if surface is None else surface_model(surface.variant))
     pl = plan(basis, model, region, quad)
     _, constrained = unwrap(region)
     if constrained is not None:
@@ -297,29 +298,23 @@ def splice_matrix(basis, model, region, *, quadrature: Quadrature | None = None,
     return K
 
 
-def _accepts(form, name: str) -> bool:
-    """Whether ``form`` takes the keyword ``name`` (by name or through ``**kwargs``)."""
-    try:
-        params = inspect.signature(form).parameters.values()
-    except (TypeError, ValueError):                 # no signature to read: the base keywords
-        return False
-    return any(p.kind is p.VAR_KEYWORD
-               or (p.name == name and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD))
-               for p in params)
+def surface_keywords(surface: Surface, use: str = "combined with region=",
+                     capability: str = "in_region") -> tuple:
+    """The registered form of ``surface`` and which of ``K_local=``, ``elements=`` it takes
+    (what its :class:`nlfem.core.registry.SurfaceModel` declares).
 
-
-def surface_keywords(surface: Surface, use: str = "combined with region=") -> tuple:
-    """The registered form of ``surface`` and which of ``K_local=``, ``elements=`` it takes.
-
-    For a caller that applies the form to some rows only (``region=``, the ranks of
-    :mod:`nlfem.distributed`): ValueError when the form takes no ``rows=`` (it would
-    rebuild every row), the message ending "so it cannot be ``use``".
+    For a caller that applies the form to some rows only (``region=``; the ranks of
+    :mod:`nlfem.distributed` with ``capability="on_ranks"``): ValueError when the model
+    takes no ``rows=`` (it would rebuild every row) or declares it cannot work there, the
+    message naming the model and ending "``use``".
     """
-    form = surface_form(surface.variant)
-    if not _accepts(form, "rows"):
+    m = surface_model(surface.variant)
+    if not m.takes_rows:
         raise ValueError(f"surface model {surface.variant!r} takes no rows= (the rows it "
                          f"rebuilds), so it cannot be {use}")
-    return form, tuple(k for k in ("K_local", "elements") if _accepts(form, k))
+    refuse(m, capability, f"be {use}")
+    return m.form, tuple(k for k, on in (("K_local", m.takes_local_stiffness),
+                                         ("elements", m.takes_elements)) if on)
 
 
 def splice_surface(basis, model, surface: Surface | str, K, pl: CouplingPlan, local, *,
@@ -327,7 +322,7 @@ def splice_surface(basis, model, surface: Surface | str, K, pl: CouplingPlan, lo
                    options: Options | None = None, weighted: bool = False) -> sp.csr_matrix:
     """The surface model ``surface`` applied to the spliced matrix ``K`` on the rows ``N`` only.
 
-    Calls the registered form (:func:`nlfem.core.registry.register_surface`) with
+    Calls the registered form (:class:`nlfem.core.registry.SurfaceModel`) with
     ``rows=pl.nonlocal_rows`` (the other rows are kept: they are the local rows of the
     splice), and, where the form takes them, ``K_local=local`` (the local stiffness of
     the splice, not assembled again) and ``elements=pl.outer_elements`` (the outer

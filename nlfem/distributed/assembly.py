@@ -27,24 +27,25 @@ matrix ``K = P_N K_nl + (I − P_N) K_loc`` is assembled row block by row block:
   (:func:`nlfem.fe.local_stiffness`) on a submesh of the elements touching the
   rows it owns outside N, and adds exactly those rows.
 
-Interface variants (:func:`nlfem.core.registry.variant_form`, every registered
-name): no rank assembles a form on the whole mesh.
+Interface variants (every registered :class:`nlfem.core.registry.InterfaceVariant`
+that declares ``on_ranks``; the others are refused): no rank assembles a form on the
+whole mesh.
 
-* a form that takes ``elements=`` (:func:`nlfem.interface.forms.interface_matrix`,
-  ``"alali-gunzburger"``) is a sum over outer points: rank r calls it with its own
-  elements and adds the result (the rows of N with a region);
-* a form that takes ``rows=`` (:func:`nlfem.interface.corrected.corrected_matrix`,
-  ``"corrected"``) replaces rows using the assembled rows of ``K``: after the
+* ``on_ranks="elements"`` (:func:`nlfem.interface.forms.interface_matrix`,
+  ``"alali-gunzburger"``): the form is a sum over outer points: rank r calls it with its
+  own elements (``elements=``) and adds the result (the rows of N with a region);
+* ``on_ranks="rows"`` (:func:`nlfem.interface.corrected.corrected_matrix`,
+  ``"corrected"``; the rows it may rebuild: its declared ``replaced_nodes``) replaces rows using the assembled rows of ``K``: after the
   matrix above is assembled, rank r reads the replaced rows it owns (with a region,
   those in N) back from PETSc, calls the form with those rows, ``K=`` them and
-  ``K_local=`` their local stiffness (assembled on the elements touching them), and
+  (``needs_local_stiffness``) ``K_local=`` their local stiffness (assembled on the elements touching them), and
   adds the result (``MatAXPY``, the pattern grows by the fit stencils).
 
-Surface models (``surface=``, :mod:`nlfem.surface`; every registered form that takes
-``rows=``) come last, as in :func:`nlfem.core.assembly.add_models`: rank r reads back
+Surface models (``surface=``, :mod:`nlfem.surface`; every registered
+:class:`nlfem.core.registry.SurfaceModel` that declares ``on_ranks``) come last, as in :func:`nlfem.core.assembly.add_models`: rank r reads back
 the rows it owns (with a region, those in N) within the surface width of the free
-boundary, and calls the form with ``rows=`` its own rows, ``K=`` those rows,
-``K_local=`` their local stiffness and ``elements=`` the band elements whose outer
+boundary, and calls the form with ``rows=`` its own rows, ``K=`` those rows and, as the
+model declares, ``K_local=`` their local stiffness and ``elements=`` the band elements whose outer
 points reach its rows; the change on its rows is added (``MatAXPY``).  The mirrored
 ray pass is thus split by rows: a band element near a cut between ranks is treated by
 each rank whose rows it reaches.
@@ -69,11 +70,11 @@ from ..core.mesh import outer_elements_for
 from ..core.model import LPS
 from ..core.options import as_surface
 from ..core.quadrature import outer_rule
-from ..core.registry import surface_weights, variant_form
+from ..core.registry import check_region, interface_variant, refuse, region_kind, \
+    surface_model, surface_weights
 from ..core.threads import default_threads
 from ..coupling.regions import element_mask, nonlocal_dofs, unwrap
 from ..coupling.splice import check_constraints, surface_keywords
-from ..interface.corrected import corrected_nodes
 from ..interface.forms import band_dofs, resolve_halfwidth
 from ..fe import local_stiffness
 from ..surface.band import surface_band_elements, surface_dofs
@@ -163,7 +164,9 @@ def _restrict(spec, elements):
 
 
 def form_restriction(form, variant: str) -> str:
-    """How a registered variant form is split over ranks: ``"elements"`` or ``"rows"``.
+    """How a form *could* be split over ranks, read from its signature: ``"elements"`` or
+    ``"rows"`` (release 0.2's probe; the assembly reads the variant's declared
+    :attr:`nlfem.core.registry.InterfaceVariant.on_ranks` instead).
 
     ``"elements"``: the form takes ``elements=`` (outer elements) and is a sum over
     them, so each rank passes its own; ``"rows"``: it takes ``rows=`` and ``K=`` and
@@ -181,9 +184,11 @@ def form_restriction(form, variant: str) -> str:
 
 
 def replaced_nodes(variant: str, basis, model, geometry) -> np.ndarray:
-    """Scalar dofs whose rows a ``"rows"`` variant may rebuild (all of them if unknown)."""
-    if variant == "corrected":
-        return corrected_nodes(basis.mesh, geometry, model.horizon)
+    """Scalar dofs whose rows a ``"rows"`` variant may rebuild: what it declares
+    (:attr:`nlfem.core.registry.InterfaceVariant.replaced_nodes`), all of them if nothing."""
+    declared = interface_variant(variant).replaced_nodes
+    if declared is not None:
+        return np.asarray(declared(basis, model, geometry), dtype=np.int64)
     return np.arange(basis.N // 3)
 
 
@@ -255,8 +260,8 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
         each rank assembling the nonlocal work of its own elements that the rows N need
         and the local rows it owns.
     surface
-        A free-surface model (as for :func:`nlfem.assemble`; every registered form that
-        takes ``rows=``, i.e. ``"corrected"`` and ``"symmetric"``): applied last, each
+        A free-surface model (as for :func:`nlfem.assemble`; every registered model that
+        declares ``on_ranks``, i.e. ``"corrected"`` and ``"symmetric"``): applied last, each
         rank rebuilding the rows it owns (with a region, those in N) from the assembled
         ones (module notes).
     options
@@ -281,12 +286,20 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
     if not isinstance(model, LPS):
         raise ValueError(f"model must be an nlfem.LPS, got {type(model).__name__}")
     surf = as_surface(surface)
-    if surf is not None:                  # unknown names and forms without rows= fail here
-        sform, s_optional = surface_keywords(surf, "assembled by nlfem.distributed")
-    form = variant_form(iface.variant) if iface is not None else None   # unknown names fail here
+    if surf is not None:       # unknown names and models that cannot work on ranks fail here
+        sform, s_optional = surface_keywords(surf, "assembled by nlfem.distributed",
+                                             "on_ranks")
+    variant = interface_variant(iface.variant) if iface is not None else None  # unknown names
+    if variant is not None and variant.name != "plain":
+        refuse(variant, "on_ranks", "be assembled on MPI ranks (nlfem.distributed)")
+    form = variant.form if variant is not None else None
     if form is not None and iface.geometry is None:
         raise ValueError(f"variant {iface.variant!r} needs an interface (nlfem.Plane, ...)")
-    kind = form_restriction(form, iface.variant) if form is not None else None
+    kind = variant.on_ranks if form is not None else None
+    if region is not None:
+        rkind = region_kind(region)
+        refuse(rkind, "on_ranks", "be assembled on MPI ranks (nlfem.distributed)")
+        check_region(rkind, variant, None if surf is None else surface_model(surf.variant))
     deg = element_degree(basis)
     threads = opts.threads
     comm = comm or PETSc.COMM_WORLD
@@ -400,7 +413,7 @@ def assemble(basis, model, quadrature=None, *, comm=None, partition=None, interf
              "t_surface": t7 - t6,
              "peak_mib": peak_memory_mib()}
     symmetric = (iface is None or iface.variant == "plain") and (is_n is None or is_n.all()) \
-        and (surf is None or surf.variant == "symmetric")
+        and (surf is None or surface_model(surf.variant).symmetric)
     return DistributedMatrix(mat=A, layout=lay, halo=hl, basis=basis, stats=stats,
                              symmetric=symmetric)
 
@@ -456,7 +469,7 @@ def _rebuild_rows(PETSc, comm, mcomm, A, basis, model, iface, form, quad, lay, r
     K = _read_rows(PETSc, A, lay, rows, N)
     kw = dict(variant=iface.variant, halfwidth=iface.band_halfwidth, quadrature=quad, K=K,
               rows=rows)
-    if "K_local" in inspect.signature(form).parameters:
+    if interface_variant(iface.variant).needs_local_stiffness:
         kw["K_local"] = K_loc if K_loc is not None else sp.csr_matrix((N, N))
     M = agreed(mcomm, lambda: form(basis, model, iface.geometry, **kw))
     del K

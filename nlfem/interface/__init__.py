@@ -1,7 +1,7 @@
 """Material interfaces: geometry of Γ (planes, spheres, level sets, mesh facets) and the
 interface models added to the LPS form (``nlfem.assemble(..., interface=, variant=)``).
 
-Importing this package registers its variants with :func:`nlfem.core.registry.register_variant`;
+Importing this package registers its variants with :func:`nlfem.core.registry.register`;
 ``variant="corrected"`` is registered by :mod:`nlfem.interface.corrected` (imported by
 ``import nlfem``), which builds on :mod:`nlfem.fe` (local FE) and :mod:`nlfem.pointwise`
 and is not imported here.

@@ -92,7 +92,7 @@ The reconstruction (the space ``V``, the fits, ``[σ(Π u)]n`` and ``N(Π u)``) 
 (:func:`nlfem.pointwise.operators.evaluate_corrected`); both sit below this module,
 which re-exports their public names (``KAPPA``, ``DEGREE``, ``kinked_basis``, ...,
 ``evaluate_corrected``).  Importing it registers ``variant="corrected"`` with
-:func:`nlfem.core.registry.register_variant` (``import nlfem`` does).
+:func:`nlfem.core.registry.register` (``import nlfem`` does).
 """
 from __future__ import annotations
 
@@ -108,7 +108,7 @@ from ..core.dofs import element_degree
 from ..core.mesh import mesh_data
 from ..core.model import LPS
 from ..core.quadrature import Quadrature
-from ..core.registry import register_variant
+from ..core.registry import InterfaceVariant, register
 from ..fe import local_stiffness
 from ..pointwise.operators import evaluate_corrected
 from ..reconstruction import (DEGREE, KAPPA, fit_radius, gradient_maps, kinked_basis,
@@ -478,7 +478,15 @@ def _corrected_rows(mesh, nodes, fits, R, d, degree, K, L, with_k,
     return out
 
 
-register_variant("corrected", corrected_matrix, reuses_matrix=True, system=corrected_system)
+def _replaced_nodes(basis, model, interface):
+    """The scalar dofs whose rows the corrected variant may rebuild (on MPI ranks)."""
+    return corrected_nodes(basis.mesh, interface, model.horizon)
+
+
+# rows rebuilt from the assembled K and the local stiffness: on ranks, each rank its own rows
+register(InterfaceVariant("corrected", corrected_matrix, system=corrected_system,
+                          reuses_matrix=True, needs_local_stiffness=True, on_ranks="rows",
+                          replaced_nodes=_replaced_nodes))
 
 #: release 0.2's spellings of the reconstruction's names (:mod:`nlfem.reconstruction`)
 __getattr__ = _renamed(__name__, globals(), {"basis_values": "kinked_basis",

@@ -63,7 +63,7 @@ from ..core.assembly import check_walks, reach
 from ..core.dofs import element_degree, scalar_dofs
 from ..core.mesh import mesh_data, outer_elements
 from ..core.quadrature import Quadrature, outer_points
-from ..core.registry import register_variant
+from ..core.registry import InterfaceVariant, register
 from ..core.model import (LPS, ball_volume, coefficient_at_points, coefficient_at_vertices,
                     coefficient_per_element)
 from ..core.quadrature import direction_rule, gauss_legendre_01
@@ -425,6 +425,8 @@ def interface_load(basis, b, interface=None, halfwidth=None, delta: float | None
     return load.assemble(qb)
 
 
+# the plain model adds nothing; the Alali–Gunzburger form is a sum over outer elements
+register(InterfaceVariant("plain", on_ranks="elements"))
 for _name in VARIANTS[1:]:
-    register_variant(_name, interface_matrix)
+    register(InterfaceVariant(_name, interface_matrix, on_ranks="elements"))
 # variant="corrected" registers itself (nlfem.interface.corrected, imported by nlfem)
