@@ -326,11 +326,11 @@ def test_interface_exact_on_a_non_planar_interface():
     original = ex._corrected_energy
     try:
         for s in (0.5, 2.0):
-            def scaled(basis_, Ks, U, R, rec, info, s=s):
-                return original(basis_, s * Ks, U, R + Ks @ U - s * (Ks @ U), rec, info)
+            def scaled(basis_, Ks, U, R, rec, sel, info, s=s):
+                return original(basis_, s * Ks, U, R + Ks @ U - s * (Ks @ U), rec, sel, info)
             ex._corrected_energy = scaled
             mutated[f"K_s x {s:g}"] = glued()
-        ex._corrected_energy = lambda basis_, Ks, U, R, rec, info: Ks
+        ex._corrected_energy = lambda basis_, Ks, U, R, rec, sel, info: Ks
         mutated["no correction"] = glued()
     finally:
         ex._corrected_energy = original

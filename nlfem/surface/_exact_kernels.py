@@ -85,13 +85,15 @@ def patch_sizes(cells, edofs, nbr):
 
 
 @njit(cache=True)
-def _add(bptr, bind, data, rows, cols, M, transpose):
+def _add(bptr, bind, data, rows, cols, M, transpose, r0, r1):
     """Block ``(rows[a], cols[b]) += M[3a:3a+3, 3b:3b+3]`` (``M[3b:3b+3, 3a:3a+3]ᵀ`` when
     ``transpose``) in the block pattern ``bptr, bind`` (block p at ``data[p]``, 3×3);
     ``cols`` sorted.  Returns the blocks missing from the pattern (not written)."""
     miss = 0
     for a in range(rows.shape[0]):
         i = rows[a]
+        if i < r0 or i >= r1:                  # another worker's row
+            continue
         lo = bptr[i]
         end = bptr[i + 1]
         for b in range(cols.shape[0]):
@@ -115,20 +117,28 @@ def _add(bptr, bind, data, rows, cols, M, transpose):
     return miss
 
 
-@njit(cache=True)
-def energy_update(cptr, cols, bptr, bdata, pptr, pidx, hdata, cinv, indptr, indices, data):
+@njit(cache=True, nogil=True)
+def energy_update(sel, cptr, cols, bptr, bdata, pptr, pidx, hdata, cinv, indptr, indices, data,
+                  r0, r1):
     """Add ``Σ_T [H_Tᵀ C_T⁻¹ B_T + B_Tᵀ C_T⁻¹ H_T + H_Tᵀ C_T⁻¹ H_T]`` into the 3×3 blocks
     ``data[p]`` of the block pattern ``(indptr, indices)`` (scalar dofs, sorted).
 
-    ``B_T``: ``bdata[bptr[s] + 18 k + 6 c + m]`` over the reach set
-    ``cols[cptr[s]:cptr[s+1]]`` (sorted); ``H_T``: ``hdata[18 (pptr[s] + k) + 6 c + m]``
-    over the patch ``pidx[pptr[s]:pptr[s+1]]`` (sorted); ``cinv[s]``: ``C_T⁻¹`` (6×6).
-    Returns the number of entries missing from the pattern (nothing written there).
+    Cell i is the recorded cell ``s = sel[i]``: ``B_T`` is ``bdata[bptr[s] + 18 k + 6 c + m]``
+    over its reach set ``cols[cptr[s]:cptr[s+1]]`` (sorted); ``H_T`` is
+    ``hdata[18 (pptr[i] + k) + 6 c + m]`` over the patch ``pidx[pptr[i]:pptr[i+1]]``
+    (sorted); ``cinv[i]`` is ``C_T⁻¹`` (6×6).
+    Only the block rows ``[r0, r1)`` are written (a worker's own rows: the workers of one
+    update write disjoint rows, each in the same cell order, so the result does not depend
+    on their number); a cell with no row there is skipped.  Returns the number of entries
+    missing from the pattern (nothing written there).
     """
     miss = 0
-    for s in range(cptr.shape[0] - 1):
+    for i in range(sel.shape[0]):
+        s = sel[i]
         J = cols[cptr[s]:cptr[s + 1]]
-        P = pidx[pptr[s]:pptr[s + 1]]
+        P = pidx[pptr[i]:pptr[i + 1]]
+        if min(J[0], P[0]) >= r1 or max(J[-1], P[-1]) < r0:
+            continue
         nj = J.shape[0]
         npp = P.shape[0]
         B = np.empty((6, 3 * nj))
@@ -140,22 +150,24 @@ def energy_update(cptr, cols, bptr, bdata, pptr, pidx, hdata, cinv, indptr, indi
         for k in range(npp):
             for c in range(3):
                 for m in range(6):
-                    H[m, 3 * k + c] = hdata[18 * (pptr[s] + k) + 6 * c + m]
-        Ci = cinv[s]
+                    H[m, 3 * k + c] = hdata[18 * (pptr[i] + k) + 6 * c + m]
+        Ci = cinv[i]
         Z = Ci @ H                     # 6 × 3np
         X = Z.T @ B                    # Hᵀ C⁻¹ B (C symmetric), and its transpose Bᵀ C⁻¹ H
-        miss += _add(indptr, indices, data, P, J, X, False)
-        miss += _add(indptr, indices, data, J, P, X, True)
-        miss += _add(indptr, indices, data, P, P, H.T @ Z, False)
+        miss += _add(indptr, indices, data, P, J, X, False, r0, r1)
+        miss += _add(indptr, indices, data, J, P, X, True, r0, r1)
+        miss += _add(indptr, indices, data, P, P, H.T @ Z, False, r0, r1)
     return miss
 
 
 @njit(cache=True)
-def cell_grams(cptr, cols, bptr, bdata, U):
-    """``C_T = B_T U`` (6×6) per cell; ``U[3 g + c, m]`` the strain modes at the dofs."""
-    nc = cptr.shape[0] - 1
+def cell_grams(sel, cptr, cols, bptr, bdata, U):
+    """``C_T = B_T U`` (6×6) for the recorded cells ``sel``; ``U[3 g + c, m]`` the strain
+    modes at the dofs."""
+    nc = sel.shape[0]
     C = np.zeros((nc, 6, 6))
-    for s in range(nc):
+    for i in range(nc):
+        s = sel[i]
         for k in range(cptr[s + 1] - cptr[s]):
             g = cols[cptr[s] + k]
             o = bptr[s] + 18 * k
@@ -165,12 +177,12 @@ def cell_grams(cptr, cols, bptr, bdata, U):
                     if b == 0.0:
                         continue
                     for n in range(6):
-                        C[s, m, n] += b * U[3 * g + c, n]
+                        C[i, m, n] += b * U[3 * g + c, n]
         for m in range(6):
             for n in range(m):
-                v = 0.5 * (C[s, m, n] + C[s, n, m])
-                C[s, m, n] = v
-                C[s, n, m] = v
+                v = 0.5 * (C[i, m, n] + C[i, n, m])
+                C[i, m, n] = v
+                C[i, n, m] = v
     return C
 
 

@@ -45,17 +45,18 @@ from scipy.sparse.csgraph import connected_components
 
 from ..core.assembly import assemble, lps_matrix
 from ..core.dofs import scalar_dofs
-from ..core.mesh import element_volumes, face_neighbours, mesh_data
+from ..core.mesh import barycentric_maps, element_volumes, face_neighbours, mesh_data
 from ..core.options import Surface
 from ..core.quadrature import quadrature_of
 from ..core.rayweights import PairWeights
+from ..core.threads import default_threads, run_partitioned
 from ..fe import local_stiffness
 from ..interface.forms import check_interface
 from . import _exact_kernels as _k
 from .band import surface_distance
 from .weights import pair_weights
 
-__all__ = ["exact_form", "exact_weights", "strain_modes"]
+__all__ = ["exact_form", "exact_weights", "strain_modes", "affine_loads", "glued_matrix"]
 
 #: the largest defect (relative) left on rows no cell reaches before the default band widens
 DEFECT_TOL = 1e-12
@@ -163,26 +164,58 @@ def exact_form(basis, model, surface: Surface | str = "exact", *, K, quadrature=
         K = lps_matrix(basis, model, quad, options=options, weights=w)
     Ks = sp.csr_matrix(K)
     U = strain_modes(basis)
-    Kl = local_stiffness(basis, model.lam, model.mu)
-    R = Kl @ U - Ks @ U
-    rec, extended = _cells(basis, model, surface, w.record, R)
+    R = affine_loads(basis, model, U) - Ks @ U
+    sel, extended = _cells(basis, model, surface, w.record, R)
     if info is not None:
         info["extended"] = extended
-    return _corrected_energy(basis, Ks, U, R, rec, info)
+    return _corrected_energy(basis, Ks, U, R, w.record, sel, info)
+
+
+def affine_loads(basis, model, U) -> np.ndarray:
+    """``K_loc U``: the local elasticity's loads of the strain modes ``U`` (their traction
+    loads), in closed form for P1 with λ, μ constant per element (``∫_T σ(A_m) : ∇φ``),
+    else from :func:`nlfem.fe.local_stiffness`."""
+    import skfem
+
+    mesh, el = basis.mesh, basis.elem
+    p1 = (isinstance(el, skfem.ElementVector) and type(el.elem) is skfem.ElementTetP1
+          and basis.N == 3 * mesh.p.shape[1] and getattr(basis, "tind", None) is None)
+    ne = mesh.t.shape[1]
+    coef = []
+    for spec in (model.lam, model.mu):
+        if p1 and np.ndim(spec) == 0 and not callable(spec):
+            coef.append(np.full(ne, float(spec)))
+        elif p1 and not callable(spec) and np.shape(spec) == (ne,):
+            coef.append(np.asarray(spec, dtype=float))
+        else:
+            return local_stiffness(basis, model.lam, model.mu) @ U
+    lam, mu = coef
+    G = barycentric_maps(mesh)[:, :, 1:]                  # (ne, 4, 3): ∇φ_a
+    vol = element_volumes(mesh)
+    out = np.zeros((basis.N, 6))
+    for m, (i, j) in enumerate(MODES):
+        A = np.zeros((3, 3))
+        A[i, j] = A[j, i] = 1.0 if i == j else 0.5
+        S = lam[:, None, None] * np.trace(A) * np.eye(3) + 2.0 * mu[:, None, None] * A
+        f = vol[:, None, None] * np.einsum("tcd,tad->tac", S, G)     # (ne, 4, 3)
+        dofs = 3 * mesh.t.T[:, :, None] + np.arange(3)
+        np.add.at(out[:, m], dofs.ravel(), f.ravel())
+    return out
 
 
 def _cells(basis, model, surface, rec, R):
-    """The recorded moments of the cells the model corrects, and whether the default band
-    was widened to every element.
+    """The positions (in the record) of the cells the model corrects, and whether the
+    default band was widened to every element.
 
     Every row of ``R`` must lie in a cell's patch: ``Σ_T H_T`` is orthogonal to the affine
     fields, so a defect left on rows no patch reaches would spoil the rows it does reach
     too.  The default band holds every row of the free-surface defect; on meshes whose
     plain LPS rows carry a quadrature defect of their own (jittered, unstructured) the
     rows farther in do too, and the default widens to every element."""
+    everything = np.arange(rec["elements"].size)
     band = _band(basis, model, surface)
     if band is None:
-        return rec, False
+        return everything, False
     edofs = scalar_dofs(basis)
     nbr = face_neighbours(basis.mesh)
     els = np.union1d(band, nbr[band][nbr[band] >= 0])
@@ -192,32 +225,21 @@ def _cells(basis, model, surface, rec, R):
     defect = Rs[~reached].max(initial=0.0) / (Rs.max() or 1.0)
     have = rec["elements"]
     if defect <= DEFECT_TOL:
-        return _subset(rec, np.flatnonzero(np.isin(have, band))), False
+        return np.flatnonzero(np.isin(have, band)), False
     if surface.width is not None:
         warnings.warn(f"surface 'exact' with width={surface.width:g}: rows no cell reaches "
                       f"carry a defect of {defect:.2g} (relative) of their own, so the model "
                       "is not exact for affine fields; use the default width or width=inf",
                       RuntimeWarning, stacklevel=4)
-        return rec, False
-    return rec, True
+        return everything, False
+    return everything, True
 
 
-def _subset(rec, sel) -> dict:
-    """The record of the cells at positions ``sel``."""
-    if sel.size == rec["elements"].size:
-        return rec
-    sizes = np.diff(rec["cptr"])[sel]
-    cptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-    idx = np.repeat(rec["cptr"][sel] - cptr[:-1], sizes) + np.arange(cptr[-1])
-    data = rec["data"].reshape(-1, 18)[idx].ravel()
-    return dict(elements=rec["elements"][sel], cptr=cptr, cols=rec["cols"][idx], ptr=18 * cptr,
-                data=data)
-
-
-def _corrected_energy(basis, Ks, U, R, rec, info):
+def _corrected_energy(basis, Ks, U, R, rec, sel, info):
     mesh = basis.mesh
     ns = basis.N // 3
-    cells = rec["elements"]
+    sel = np.ascontiguousarray(sel, dtype=np.int64)
+    cells = np.ascontiguousarray(rec["elements"][sel])
     cptr, cols, bptr, bdata = rec["cptr"], rec["cols"], rec["ptr"], rec["data"]
     edofs = scalar_dofs(basis)
     nbr = np.ascontiguousarray(face_neighbours(mesh))
@@ -225,7 +247,7 @@ def _corrected_energy(basis, Ks, U, R, rec, info):
     vol = element_volumes(mesh)
     # C_T = B_T U (6×6)
     nc = cells.size
-    cinv = np.linalg.inv(_k.cell_grams(cptr, cols, bptr, bdata, U))
+    cinv = np.linalg.inv(_k.cell_grams(sel, cptr, cols, bptr, bdata, U))
     # the patches and L = Σ |T| P⊥_T
     psz = _k.patch_sizes(cells, edofs, nbr)
     pptr = np.concatenate([[0], np.cumsum(psz)]).astype(np.int64)
@@ -250,14 +272,21 @@ def _corrected_energy(basis, Ks, U, R, rec, info):
     # the update on its own block pattern (the cells' patch × reach-set pairs), then K_s + E
     # (measured faster than adding it straight into K_s's longer rows)
     S1 = sp.csr_matrix((np.ones(pidx.size), pidx, pptr), shape=(nc, ns))
-    S2 = sp.csr_matrix((np.ones(cols.size), cols, cptr), shape=(nc, ns))
+    S2 = sp.csr_matrix((np.ones(cols.size), cols, cptr), shape=(rec["elements"].size, ns))[sel]
     M = (S1.T @ ((S1 + S2) > 0)).tocsr()                  # patch × (patch ∪ reach set)
     pat = (M + M.T).tocsr()                               # and reach set × patch
     pat.sort_indices()
     bptr_e, bind_e = pat.indptr.astype(np.int64), pat.indices.astype(np.int64)
     data = np.zeros((bind_e.size, 3, 3))
-    miss = _k.energy_update(cptr, cols, bptr, bdata, pptr, pidx, hflat, cinv, bptr_e, bind_e,
-                            data)
+    # on threads, each writing its own block rows (balanced by the pattern's blocks)
+    nthreads = max(1, min(default_threads(), 8))
+    cuts = np.searchsorted(bptr_e, np.linspace(0, bptr_e[-1], nthreads + 1)[1:-1])
+    bounds = np.concatenate([[0], cuts, [ns]]).astype(np.int64)
+    miss = sum(run_partitioned(
+        [[(int(bounds[w]), int(bounds[w + 1]))] for w in range(nthreads)],
+        lambda w, job: _k.energy_update(sel, cptr, cols, bptr, bdata, pptr, pidx, hflat, cinv,
+                                        bptr_e, bind_e, data, job[0], job[1]),
+        False, "nlfem: exact surface model"))
     if miss:
         raise RuntimeError(f"exact surface model: {miss} blocks outside the update's pattern")
     E = sp.bsr_matrix((data, bind_e, bptr_e), shape=Ks.shape).tocsr()
