@@ -172,8 +172,9 @@ class Numbers:
         if not runs:
             return None
         whole = any(c.get("composite") for c in cost)
-        return (f"+{_range([100 * (x - 1) if whole else 100 * x for x in runs])} % "
-                f"(free cube {n}³, δ = 2h)")
+        vals = [100 * (x - 1) if whole else 100 * x for x in runs]
+        pct = ("+" + _range(vals)) if min(vals) >= 0 else _range(vals, "{:+.0f}")
+        return f"{pct.replace('-', '−')} % (free cube {n}³, δ = 2h)"
 
     def composite_cost(self, key) -> str | None:
         """The whole assembly of the corrected interface (with a surface model) on the

@@ -918,7 +918,9 @@ def tables(res) -> str:
         def pct(r, k):       # what the model adds to the plain assembly, per process
             vals = [100 * (x - 1) for x in runs_of(r, "x_" + k)] if "x_" + k in r else \
                 [100 * (r["t_" + k] / r["t_plain"] - 1)]
-            return "+" + fmt_spread(vals, "{:.0f}", " %")
+            signed = "{:.0f}" if min(vals) >= 0 else "{:+.0f}"        # +8–9 %, −10…+5 %
+            return (("+" if min(vals) >= 0 else "")
+                    + fmt_spread(vals, signed, " %").replace("-", "−"))
 
         names = [k for k, v in MODELS.items() if v is not None]
         fresh = "processes" in res["cost"][0]

@@ -703,6 +703,28 @@ def assemble_rays(g0, g1, rays, forms, groups, tg, YY, loc_of, eptr, esets):
 
     Returns the numbers of lost walks, of walks that filled the segment buffers
     and of blocks outside the pattern (all 0 unless something is broken).
+
+    Glossary of the short names below (what each array holds):
+
+    * ``A`` barycentric maps of the elements, ``nbr`` face neighbours, ``edofs`` scalar
+      dofs per element, ``lamq`` barycentric coordinates of the outer rule's points,
+      ``X`` the outer points, ``dirs``/``dw`` the direction rule, ``gx``/``gw`` the Gauss
+      rule on [0, 1] per segment;
+    * ``Wq`` outer weights W, ``cq`` the dilatation coefficient ``(λ − μ)(x)``,
+      ``muv`` μ at the element vertices (μ(y) interpolated), ``cshear``/``cdil`` the
+      constants 15/(2|B_δ|) and 3/|B_δ|;
+    * ``gptr``/``gel`` the element groups (pass-2 work units), ``lptr``/``lsets`` each
+      group's reach set (the dofs its rays reach), ``eptr``/``esets`` each element's own;
+      ``loc_of`` a dof's position in the current reach set; ``emask``/``dmask`` which
+      element of the group reaches a dof (shear / dilatation), one bit per element;
+    * per ray segment: ``Cb`` the x–y shear sum ``Σ_g ω_s g (μ(x)+μ(y)) φ(y)``, ``Db`` θ's
+      y part ``Σ_g g r φ(y)``, ``Eb`` the strain-mode moment ``Σ_g ω_s g (μ(x)+μ(y)) r φ(y)``; per
+      element crossed, ``Pd`` the y–y shear sums of the pair (upper triangle of φφᵀ);
+    * per outer point: ``Mxx = Σ s e⊗e`` (x–x shear), ``C[j] = Σ s φ_j(y) e⊗e`` (x–y
+      shear), ``tx`` θ's x part, ``phix`` φ(x), ``mux`` μ(x); per element ``Krow`` its
+      shear rows (own dofs × reach set), ``DT`` the θ rows of the group's points,
+      ``wc`` their energy weights ``W (λ − μ)``, ``Bl``/``X3`` the stress moments ``B_T``;
+    * ``tg`` where the blocks go (:data:`Target`), ``YY`` the y–y blocks per element.
     """
     A, nbr, edofs, deg, lamq, X = rays.A, rays.nbr, rays.edofs, rays.deg, rays.lamq, rays.X
     dirs, dw, gx, gw, delta, maxseg = rays.dirs, rays.dw, rays.gx, rays.gw, rays.delta, rays.maxseg
