@@ -6,6 +6,24 @@ from numba import njit
 
 
 @njit(cache=True)
+def _patch(T, edofs, nbr, buf):
+    """The patch J'_T: the scalar dofs of T and of its face neighbours, sorted, unique."""
+    nloc = edofs.shape[1]
+    k = 0
+    for a in range(nloc):
+        buf[k] = edofs[T, a]
+        k += 1
+    for f in range(4):
+        Tn = nbr[T, f]
+        if Tn < 0:
+            continue
+        for a in range(nloc):
+            buf[k] = edofs[Tn, a]
+            k += 1
+    return np.unique(buf[:k])
+
+
+@njit(cache=True)
 def patch_projections(cells, edofs, nbr, xs, vol, pptr, pidx, pval):
     """Per cell T: its patch J'_T (the scalar dofs of T and of its face neighbours) and
     ``ω_T P⊥_T``, ``P⊥ = I − Q Qᵀ`` the projection off the affine functions on J'_T
@@ -21,19 +39,7 @@ def patch_projections(cells, edofs, nbr, xs, vol, pptr, pidx, pval):
         T = cells[s]
         p0 = pptr[s]
         m = pptr[s + 1] - p0
-        # the patch (sorted, unique), as patch_sizes counted it
-        k = 0
-        for a in range(nloc):
-            buf[k] = edofs[T, a]
-            k += 1
-        for f in range(4):
-            Tn = nbr[T, f]
-            if Tn < 0:
-                continue
-            for a in range(nloc):
-                buf[k] = edofs[Tn, a]
-                k += 1
-        u = np.unique(buf[:k])
+        u = _patch(T, edofs, nbr, buf)             # as patch_sizes counted it
         for i in range(m):
             pidx[p0 + i] = u[i]
         # orthonormal basis of the affine functions on the patch (centred, scaled)
@@ -63,24 +69,11 @@ def patch_projections(cells, edofs, nbr, xs, vol, pptr, pidx, pval):
 
 @njit(cache=True)
 def patch_sizes(cells, edofs, nbr):
-    """Size of each cell's patch (see :func:`patch_projections`)."""
-    nloc = edofs.shape[1]
+    """Size of each cell's patch (:func:`_patch`)."""
     out = np.empty(cells.shape[0], np.int64)
-    buf = np.empty(5 * nloc, np.int64)
+    buf = np.empty(5 * edofs.shape[1], np.int64)
     for s in range(cells.shape[0]):
-        T = cells[s]
-        k = 0
-        for a in range(nloc):
-            buf[k] = edofs[T, a]
-            k += 1
-        for f in range(4):
-            Tn = nbr[T, f]
-            if Tn < 0:
-                continue
-            for a in range(nloc):
-                buf[k] = edofs[Tn, a]
-                k += 1
-        out[s] = np.unique(buf[:k]).shape[0]
+        out[s] = _patch(cells[s], edofs, nbr, buf).shape[0]
     return out
 
 
