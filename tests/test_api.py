@@ -178,10 +178,29 @@ def test_registries_refuse_to_overwrite(small):
         registry._SURFACE_FORMS.pop("test-twice", None)
 
 
+def _in_region(variant) -> bool:
+    from nlfem.core.registry import interface_variant
+
+    return bool(interface_variant(variant).in_region)
+
+
+def test_variants_that_declare_no_region_are_refused_there():
+    """A variant declaring ``in_region=False`` (``"exact"``: it builds the whole matrix) is
+    refused with ``region=`` in one line naming it, before any work."""
+    basis, plane, model, _ = bar(10)
+    region = C.near(plane, 2 * DELTA + 0.15)
+    outside = [v for v in variants() if not _in_region(v)]
+    assert "exact" in outside
+    for v in outside:
+        with pytest.raises(ValueError, match=f"interface variant '{v}' cannot be used inside"):
+            nlfem.assemble(basis, model, interface=nlfem.Interface(plane, v), region=region)
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("variant", [v for v in variants() if v != "plain"])
+@pytest.mark.parametrize("variant", [v for v in variants() if v != "plain" and _in_region(v)])
 def test_region_with_every_registered_variant(variant):
-    """Issue 19 item 0: the splice goes through the variant registry (``"corrected"`` included).
+    """Issue 19 item 0: the splice goes through the variant registry (``"corrected"`` included;
+    every variant that declares it works in a region).
 
     Rows of the region == rows of the unspliced matrix with the same variant; the other
     rows are local FE; for ``"corrected"`` the interface patch test (exact piecewise-linear
