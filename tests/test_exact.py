@@ -257,30 +257,10 @@ def test_interface_and_surface_exact_together():
     """Bimaterial bar with free lateral faces (tests/test_surface.py's case, contrast 10,
     ν 0.45 / 0.2): ``Interface(Γ, "exact")`` with ``surface="exact"`` reproduces the exact
     piecewise-linear solution on every free row (1e-10) and in the solve (1e-8); symmetric."""
-    from nlfem.interface import side_materials
-    from nlfem.pointwise.elasticity import bimaterial_gradient
-    from nlfem.solve import interpolate, solve
-    from test_surface import G_GENERIC, rel_l2, stress, traction_load
+    from nlfem.solve import solve
+    from test_surface import bimaterial_bar_with_free_faces, rel_l2
 
-    mesh = box((1.0, 0.6, 0.6), 0.1, x0=-1.0)
-    basis = vbasis(mesh)
-    plane = nlfem.Plane((1.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-    lm, mm = nlfem.lame_from_young(2 * 1.45, 0.45)
-    lp, mp = nlfem.lame_from_young(2 * 1.2 * 10, 0.2)
-    lam, mu = side_materials(mesh, plane, plus=(lp, mp), minus=(lm, mm))
-    model = nlfem.LPS(0.15, lam, mu)
-    Am = G_GENERIC
-    Ap = bimaterial_gradient(Am, plane.n, lp, mp, lm, mm)
-    Sm, Sp = stress(Am, lm, mm), stress(Ap, lp, mp)
-    uI = interpolate(basis, lambda x: np.where(x[0] >= 0, np.einsum("ij,j...->i...", Ap, x),
-                                               np.einsum("ij,j...->i...", Am, x)))
-    bf = mesh.boundary_facets()
-    mid = mesh.p[:, mesh.facets[:, bf]].mean(axis=1)
-    lateral = bf[np.abs(mid[0]) < 1.0 - 1e-9]
-    F = traction_load(basis, lateral, lambda m: np.where(m[0] >= 0, Sp[:, :, None],
-                                                         Sm[:, :, None]))
-    D = np.flatnonzero(np.abs(basis.doflocs[0]) > 1.0 - 2 * 0.15 - 1e-9)
-    free = np.setdiff1d(np.arange(basis.N), D)
+    basis, plane, model, uI, F, D, free = bimaterial_bar_with_free_faces()
     A = nlfem.assemble(basis, model, interface=nlfem.Interface(plane, "exact"), surface="exact")
     assert np.abs((A @ uI - F)[free]).max() <= 1e-10 * np.abs(A @ uI).max()
     assert abs(A - A.T).max() <= 1e-14 * abs(A).max()

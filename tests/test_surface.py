@@ -294,10 +294,10 @@ def test_cube_eigenvalues():
 
 
 # --------------------------------------------------------------------------- composition
-def test_interface_corrected_with_free_lateral_faces():
-    """Bimaterial bar [−1, 1] × [0, 0.6]², Γ: x = 0, layers |x| > 0.7, free faces y, z: interface
-    'corrected' + surface 'corrected' reproduce the exact piecewise-linear solution on every
-    free row (rows |x| < 2δ + h: the interface model's; 0.4 ≤ |x| ≤ 0.7: the surface model's)."""
+def bimaterial_bar_with_free_faces():
+    """Bimaterial bar [−1, 1] × [0, 0.6]², Γ: x = 0 (contrast 10, ν 0.45 / 0.2), layers
+    |x| > 0.7 carrying the exact piecewise-linear solution, the faces y, z free with its
+    tractions: ``(basis, plane, model, uI, F, D, free)``."""
     from nlfem.interface import side_materials
     from nlfem.pointwise.elasticity import bimaterial_gradient
 
@@ -323,6 +323,14 @@ def test_interface_corrected_with_free_lateral_faces():
     F = traction_load(basis, lateral, lambda m: np.where(m[0] >= 0, Sp[:, :, None], Sm[:, :, None]))
     D = np.flatnonzero(np.abs(basis.doflocs[0]) > 1.0 - 2 * 0.15 - 1e-9)
     free = np.setdiff1d(np.arange(basis.N), D)
+    return basis, plane, model, uI, F, D, free
+
+
+def test_interface_corrected_with_free_lateral_faces():
+    """Bimaterial bar [−1, 1] × [0, 0.6]², Γ: x = 0, layers |x| > 0.7, free faces y, z: interface
+    'corrected' + surface 'corrected' reproduce the exact piecewise-linear solution on every
+    free row (rows |x| < 2δ + h: the interface model's; 0.4 ≤ |x| ≤ 0.7: the surface model's)."""
+    basis, plane, model, uI, F, D, free = bimaterial_bar_with_free_faces()
     iface = nlfem.Interface(plane, "corrected")
     Ki = nlfem.assemble(basis, model, interface=iface)
     A = corrected_form(basis, model, "corrected", K=Ki, interface=iface)
