@@ -342,7 +342,9 @@ def rows(data: dict) -> list:
              cost_local=NOT_MEASURED,
              matrix=_matrix(x.cube_symmetric("exact")),
              when="free faces, one material: exact patch test, symmetric (CG, eigenvalues), "
-                  "the closest to the references in bending and in the eigenvalues"),
+                  "the closest to the local references in bending and in the eigenvalues; "
+                  "within 2δ + h of a free face it is another nonlocal operator (judged on a "
+                  "nonlocal answer it converges more slowly there: docs/surfaces.md)"),
         dict(model="exact interface + exact surface",
              call='`interface=nlfem.Interface(Γ, "exact"), surface="exact"`',
              exact="continuous piecewise-affine fields across Γ and affine fields at the free "
